@@ -25,13 +25,6 @@ std::string join(const std::vector<std::string>& items, std::string_view sep);
 // Example: ascii_lower(".PLY") == ".ply"; ascii_lower("Caf\xC3\x89") == "caf\xC3\x89".
 std::string ascii_lower(std::string_view s);
 
-// A name usable as one path component of a run folder: bytes in
-// [A-Za-z0-9._-] kept, every other byte '_', and a '_' put before an empty
-// name or one that starts with '.'. score writes maps/<file_stem(label)>.npy
-// with it and render finds them with it (docs/run_dir.md).
-// Example: file_stem("sim lag/2") == "sim_lag_2"; file_stem(".x") == "_.x".
-std::string file_stem(std::string_view name);
-
 // Levenshtein distance: the fewest single-byte insertions, deletions and
 // substitutions that turn `a` into `b` (bytes, case-sensitive).
 // O(|a| |b|) time, O(|b|) memory. Throws nothing.

@@ -9,4 +9,4 @@ tb_add_library(tb_reports
     report_html.cpp
     ${TB_PAPER_TABLES_CPP}
     gallery.cpp  # renders/index.json for report.html
-  DEPS tb_metrics)
+  DEPS tb_metrics tb_evaluation)

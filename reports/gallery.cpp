@@ -7,6 +7,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "evaluation/run_dir.h"
 
 namespace tb {
 
@@ -27,7 +28,7 @@ std::string html_escape(const std::string& text) {
 }
 
 std::vector<GalleryImage> read_gallery(const std::filesystem::path& run_dir) {
-  const std::filesystem::path index = run_dir / "renders" / "index.json";
+  const std::filesystem::path index = RunDir(run_dir).render_index();
   std::error_code ec;
   if (!std::filesystem::exists(index, ec)) return {};
   const std::string file = index.string();
@@ -83,7 +84,7 @@ std::string render_gallery_html(const std::filesystem::path& run_dir) {
     for (const auto& img : images) {
       if (img.kind != kind) continue;
       std::error_code ec;
-      if (!std::filesystem::exists(run_dir / "renders" / img.file, ec)) continue;
+      if (!std::filesystem::exists(RunDir(run_dir).renders_dir() / img.file, ec)) continue;
       const std::string cap = html_escape(img.caption);
       figures += fmt::format(
           "<figure><a href=\"renders/{0}\"><img src=\"renders/{0}\" alt=\"{1}\" loading=\"lazy\"></a>"

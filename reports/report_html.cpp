@@ -8,6 +8,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "evaluation/run_dir.h"
 #include "reports/gallery.h"
 #include "reports/paper_tables.h"
 #include "reports/tables.h"
@@ -262,16 +263,17 @@ std::string report_html(const json& summary, const json& paper, const std::strin
 }
 
 void write_run_reports(const std::filesystem::path& run_dir, const json& summary) {
-  check_summary_shape(summary, (run_dir / "summary.json").string());
+  const RunDir run(run_dir);
+  check_summary_shape(summary, run.summary_json().string());
   const json& paper = paper_tables();
-  write_file_atomic(run_dir / "tables.md", tables_markdown_file(summary, paper));
-  write_file_atomic(run_dir / "tables.tex", latex_tables(summary));
-  write_file_atomic(run_dir / "tables.csv", csv_table(summary));
-  write_file_atomic(run_dir / "report.html", report_html(summary, paper, render_gallery_html(run_dir)));
+  write_file_atomic(run.tables_md(), tables_markdown_file(summary, paper));
+  write_file_atomic(run.tables_tex(), latex_tables(summary));
+  write_file_atomic(run.tables_csv(), csv_table(summary));
+  write_file_atomic(run.report_html(), report_html(summary, paper, render_gallery_html(run_dir)));
 }
 
 void write_run_reports(const std::filesystem::path& run_dir) {
-  const std::filesystem::path path = run_dir / "summary.json";
+  const std::filesystem::path path = RunDir(run_dir).summary_json();
   json summary = json::parse(read_file(path), nullptr, false);
   if (summary.is_discarded()) throw format_error(path.string(), "", "not valid JSON");
   write_run_reports(run_dir, summary);

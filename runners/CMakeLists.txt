@@ -4,11 +4,11 @@ tb_add_library(tb_runners
     commands.cpp
     inspect.cpp
     render.cpp
-    score.cpp score_run.cpp  # talkbench score
+    score.cpp                # talkbench score
     demo.cpp demo_run.cpp    # talkbench demo
     synth.cpp                # talkbench synth
     model_loader.cpp
-  DEPS tb_datasets tb_render tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
+  DEPS tb_datasets tb_evaluation tb_render tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
 
 add_executable(talkbench main.cpp)
 target_link_libraries(talkbench PRIVATE tb_runners)

@@ -13,6 +13,7 @@
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
 #include "reports/render/render.h"
+#include "evaluation/run_dir.h"
 #include "reports/report_html.h"
 
 namespace tb {
@@ -165,7 +166,7 @@ DemoResult demo_run(const DemoOptions& options) {
   progress.finish();
   result.simulate_s = seconds_since(t1);
 
-  // 3. Score through the score runner.
+  // 3. Score through the score pipeline.
   ScoreOptions o;
   o.layout = "vocaset";
   o.dataset_dir = corpus;
@@ -185,6 +186,7 @@ DemoResult demo_run(const DemoOptions& options) {
   o.quiet = options.quiet;
   o.command = options.command;
   result.score = score_run(o);
+  write_run_reports(options.out, result.score.summary);
 
   // 4. Renders.
   if (options.render) {
@@ -194,7 +196,7 @@ DemoResult demo_run(const DemoOptions& options) {
     write_run_reports(options.out);
     result.render_s = seconds_since(t2);
   }
-  result.report = options.out / "report.html";
+  result.report = RunDir(options.out).report_html();
   result.total_s = seconds_since(t0);
   return result;
 }

@@ -16,7 +16,7 @@
 //                   (max of jaw, lip-opening and lip-width weights, in [0, 1])
 //       sim-style   the synthetic motion of the same alignment on the same
 //                   subject's head, driven with the next subject's style vector
-//  3. `talkbench score`'s own code path (runners/score_run.h) on every sample
+//  3. `talkbench score`'s own code path (evaluation/score.h) on every sample
 //     of the corpus with every metric, writing the run folder into OUT
 //     (report.html, tables, summary.json, maps/).
 //  4. With `render`, the renders (reports/render/render.h) and report.html
@@ -30,7 +30,7 @@
 #include <string>
 #include <vector>
 
-#include "runners/score_run.h"
+#include "evaluation/score.h"
 
 namespace tb {
 

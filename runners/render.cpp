@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "evaluation/run_dir.h"
 #include "reports/render/render.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
@@ -52,10 +53,10 @@ int run_render(const Args& args) {
   require_display();
   const RenderResult r = render_run(run_dir, o);
   // report.html embeds renders/index.json: write it again when the run has one.
-  if (out.empty() && std::filesystem::exists(std::filesystem::path(run_dir) / "summary.json", ec)) {
+  if (out.empty() && std::filesystem::exists(RunDir(run_dir).summary_json(), ec)) {
     write_run_reports(run_dir);
   }
-  const std::filesystem::path dest = out.empty() ? std::filesystem::path(run_dir) / "renders" : std::filesystem::path(out);
+  const std::filesystem::path dest = out.empty() ? RunDir(run_dir).renders_dir() : std::filesystem::path(out);
   std::printf("render: %zu image(s) and %zu data file(s) in %s (error range 0 to %.4g)\n", r.images.size(),
               r.data_files.size(), dest.string().c_str(), r.error_range_hi);
   return 0;

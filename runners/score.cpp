@@ -8,7 +8,7 @@
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
-#include "runners/score_run.h"
+#include "evaluation/score.h"
 
 namespace tb {
 
@@ -81,6 +81,7 @@ int run_score(const Args& args) {
   // Without a display the run fails now, before any scoring work, not after it.
   if (render) require_display();
   const ScoreResult r = score_run(o);
+  write_run_reports(o.out, r.summary);
   std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());
   std::printf("%lld sequences scored by every method; report: %s/report.html\n",
               static_cast<long long>(r.sequences), out.c_str());

@@ -54,9 +54,10 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
-#include "core/strings.h"
 #include "core/progress.h"
+#include "core/strings.h"
 #include "datasets/formats/npy.h"
+#include "evaluation/run_dir.h"
 #include "metrics/weight_masks.h"
 
 namespace tb {
@@ -611,13 +612,11 @@ std::vector<float> read_float_vector(const nlohmann::json& j, const std::string&
   return out;
 }
 
-// maps/<label>.npy or maps/<file_stem(label)>.npy, float (V,).
-std::vector<float> read_map(const std::filesystem::path& dir, const std::string& label, std::int64_t vertices) {
-  std::filesystem::path path = dir / (label + ".npy");
+// A per-vertex map of the run folder (evaluation/run_dir.h), float (V,).
+std::vector<float> read_map(const std::filesystem::path& path, std::int64_t vertices) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) path = dir / (file_stem(label) + ".npy");
   if (!std::filesystem::exists(path, ec)) {
-    throw DatasetError(fmt::format("{}: missing (named by maps/meta.json)", (dir / (label + ".npy")).string()));
+    throw DatasetError(fmt::format("{}: missing (named by maps/meta.json)", path.string()));
   }
   const NdArray a = read_npy(path);
   const bool vector_shape = a.shape.size() == 1 || (a.shape.size() == 2 && a.shape[1] == 1);
@@ -643,9 +642,9 @@ std::string joined(const std::vector<double>& v) {
 
 RenderResult render_run(const std::filesystem::path& run_dir, const RenderOptions& options) {
   options.check();
-  const std::filesystem::path maps = run_dir / "maps";
-  const std::string meta_file = (maps / "meta.json").string();
-  const nlohmann::json meta = read_json(maps / "meta.json");
+  const RunDir run(run_dir);
+  const std::string meta_file = run.maps_meta().string();
+  const nlohmann::json meta = read_json(run.maps_meta());
   if (!meta.is_object() || !meta.contains("methods") || !meta["methods"].is_array()) {
     throw format_error(meta_file, "", "expected an object with an array \"methods\"");
   }
@@ -672,16 +671,16 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
              sequences.size());
   }
 
-  const Mesh mesh = read_mesh(maps / "template.ply");
+  const Mesh mesh = read_mesh(run.template_ply());
   const std::int64_t vertices = mesh.num_vertices();
 
   // The maps.
   std::vector<std::vector<float>> errors;
   for (const auto& m : methods) {
-    errors.push_back(options.sequence.empty() ? read_map(maps, m, vertices)
-                                              : read_map(maps / file_stem(m), options.sequence, vertices));
+    errors.push_back(read_map(options.sequence.empty() ? run.method_map(m) : run.sequence_map(m, options.sequence),
+                              vertices));
   }
-  const std::vector<float> variation = read_map(maps, "gt_variation", vertices);
+  const std::vector<float> variation = read_map(run.gt_variation_map(), vertices);
 
   RenderResult result;
   double hi = options.error_max;
@@ -711,7 +710,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
   double var_hi = *std::max_element(variation.begin(), variation.end());
   if (var_hi <= 0) var_hi = 1;
 
-  const std::filesystem::path out = options.out_dir.empty() ? run_dir / "renders" : options.out_dir;
+  const std::filesystem::path out = options.out_dir.empty() ? run.renders_dir() : options.out_dir;
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
   TB_CHECK(!ec, IoError, "{}: cannot create the folder: {}", out.string(), ec.message());
@@ -721,7 +720,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
           ? (sequences.empty() ? std::string("mean over the split")
                                : fmt::format("mean over the split ({} sequences)", sequences.size()))
           : fmt::format("mean over sequence {}", options.sequence);
-  const std::string suffix = options.sequence.empty() ? "" : "__" + file_stem(options.sequence);
+  const std::string suffix = options.sequence.empty() ? "" : "__" + path_component(options.sequence);
   const std::string unit_text = unit.empty() ? "dataset units" : unit;
 
   const int n_views = 2 * static_cast<int>(errors.size() + diffs.size() + 2);
@@ -744,7 +743,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
     style.bar_title = fmt::format("error\n({})", unit_text);
     style.range_lo = 0;
     style.range_hi = hi;
-    emit(errors[i], style, "error_" + file_stem(methods[i]), "error",
+    emit(errors[i], style, "error_" + path_component(methods[i]), "error",
          fmt::format("{}: per-vertex mean L2 error, {}; colour range 0 to {} {} shared by all methods", methods[i],
                      scope, fmt_value(hi), unit_text));
   }
@@ -756,7 +755,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
     style.map = ColorMap::kCoolWarm;
     style.range_lo = -d;
     style.range_hi = d;
-    emit(diffs[i - 1], style, fmt::format("diff_{}_minus_{}", file_stem(methods[i]), file_stem(methods[0])),
+    emit(diffs[i - 1], style, fmt::format("diff_{}_minus_{}", path_component(methods[i]), path_component(methods[0])),
          "difference",
          fmt::format("{} minus {}: difference of per-vertex error, {}; blue: {} errs less, red: more (range +-{} {})",
                      methods[i], methods[0], scope, methods[i], fmt_value(d), unit_text));
@@ -793,15 +792,13 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
   std::string mouth_seq = options.sequence;
   if (mouth_seq.empty()) {
     for (const auto& s : sequences) {
-      if (std::filesystem::exists(maps / "mouth" / (file_stem(s) + ".json"), ec) ||
-          std::filesystem::exists(maps / "mouth" / (s + ".json"), ec)) {
+      if (std::filesystem::exists(run.mouth_json(s), ec)) {
         mouth_seq = s;
         break;
       }
     }
   }
-  std::filesystem::path mouth_file = maps / "mouth" / (mouth_seq + ".json");
-  if (!std::filesystem::exists(mouth_file, ec)) mouth_file = maps / "mouth" / (file_stem(mouth_seq) + ".json");
+  const std::filesystem::path mouth_file = run.mouth_json(mouth_seq);
   if (!mouth_seq.empty() && std::filesystem::exists(mouth_file, ec)) {
     const nlohmann::json j = read_json(mouth_file);
     const std::string f = mouth_file.string();
@@ -830,7 +827,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
       }
     }
     if (j.contains("events_source") && j["events_source"].is_string()) s.events_source = j["events_source"];
-    const std::string file = fmt::format("mouth_{}.png", file_stem(mouth_seq));
+    const std::string file = fmt::format("mouth_{}.png", path_component(mouth_seq));
     render_mouth_plot(s, options.size_px * 5 / 4, options.size_px * 3 / 4, out / file);
     result.images.push_back(
         {file,
@@ -857,7 +854,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
   write_vtp(out / vtp, mesh, arrays);
   result.data_files.push_back(vtp);
   for (std::size_t i = 0; i < methods.size(); ++i) {
-    const std::string ply = fmt::format("error_{}{}.ply", file_stem(methods[i]), suffix);
+    const std::string ply = fmt::format("error_{}{}.ply", path_component(methods[i]), suffix);
     write_colored_ply(out / ply, mesh, errors[i], ColorMap::kViridis, 0, hi);
     result.data_files.push_back(ply);
   }

@@ -8,6 +8,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "datasets/formats/npy.h"
+#include "evaluation/run_dir.h"
 #include "reports/render/render.h"
 
 namespace tb {
@@ -80,24 +81,23 @@ std::vector<float> synthetic_variation(const Mesh& mesh) {
 
 void write_synthetic_run(const std::filesystem::path& dir, const SyntheticRunOptions& o) {
   o.check();
-  const std::filesystem::path maps = dir / "maps";
-  std::filesystem::create_directories(maps / "mouth");
+  const RunDir run(dir);
+  std::filesystem::create_directories(run.maps_dir() / "mouth");
   const Mesh mesh = synthetic_head(o.rows, o.cols);
-  write_ply(maps / "template.ply", mesh.positions, mesh.topology);
+  write_ply(run.template_ply(), mesh.positions, mesh.topology);
   const std::vector<std::int64_t> shape = {mesh.num_vertices()};
   for (std::size_t i = 0; i < o.methods.size(); ++i) {
     const std::vector<float> e = synthetic_error(mesh, static_cast<int>(i));
-    write_npy(maps / (o.methods[i] + ".npy"), e.data(), shape);
-    std::filesystem::create_directories(maps / o.methods[i]);
+    write_npy(run.method_map(o.methods[i]), e.data(), shape);
     for (std::size_t s = 0; s < o.sequences.size(); ++s) {
       std::vector<float> es = e;
       const float f = static_cast<float>(0.8 + 0.4 * static_cast<double>(s) / std::max<std::size_t>(1, o.sequences.size()));
       for (float& x : es) x *= f;
-      write_npy(maps / o.methods[i] / (o.sequences[s] + ".npy"), es.data(), shape);
+      write_npy(run.sequence_map(o.methods[i], o.sequences[s]), es.data(), shape);
     }
   }
   const std::vector<float> var = synthetic_variation(mesh);
-  write_npy(maps / "gt_variation.npy", var.data(), shape);
+  write_npy(run.gt_variation_map(), var.data(), shape);
 
   for (const auto& seq : o.sequences) {
     nlohmann::json j;
@@ -125,7 +125,7 @@ void write_synthetic_run(const std::filesystem::path& dir, const SyntheticRunOpt
     }
     j["events"] = events;
     j["events_source"] = "geometry";
-    write_file_atomic(maps / "mouth" / (seq + ".json"), j.dump() + "\n");
+    write_file_atomic(run.mouth_json(seq), j.dump() + "\n");
   }
 
   nlohmann::json meta;
@@ -137,7 +137,7 @@ void write_synthetic_run(const std::filesystem::path& dir, const SyntheticRunOpt
   meta["methods"] = o.methods;
   meta["sequences"] = o.sequences;
   meta["fps"] = o.fps;
-  write_file_atomic(maps / "meta.json", meta.dump(2) + "\n");
+  write_file_atomic(run.maps_meta(), meta.dump(2) + "\n");
 }
 
 RgbImage render_reference_heatmap(int size_px) {

@@ -55,17 +55,3 @@ TEST(Strings, EditDistanceCounts) {
 
 }  // namespace
 }  // namespace tb
-
-namespace tb {
-namespace {
-
-TEST(Strings, FileStemKeepsSafeBytesOnly) {
-  EXPECT_EQ(file_stem("sim lag/2"), "sim_lag_2");
-  EXPECT_EQ(file_stem(".x"), "_.x");
-  EXPECT_EQ(file_stem(""), "_");
-  EXPECT_EQ(file_stem("FaceTalk_170809_00138_TA_sentence21"), "FaceTalk_170809_00138_TA_sentence21");
-  EXPECT_EQ(file_stem("a\xC3\xA9-b.c"), "a__-b.c");  // each byte of a UTF-8 character
-}
-
-}  // namespace
-}  // namespace tb

@@ -1,4 +1,4 @@
-#include "runners/score_run.h"
+#include "evaluation/score.h"
 
 #include <signal.h>
 #include <sys/wait.h>
@@ -16,6 +16,8 @@
 #include "datasets/dataset.h"
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
+#include "evaluation/run_dir.h"
+#include "reports/report_html.h"
 #include "runners/commands.h"
 #include "tests/support/test_support.h"
 
@@ -24,6 +26,13 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+
+// What `talkbench score` does: the run, then its tables and report.html.
+ScoreResult score_and_report(const ScoreOptions& o) {
+  ScoreResult r = score_run(o);
+  write_run_reports(o.out, r.summary);
+  return r;
+}
 
 // One tiny synthetic corpus (2 subjects x 2 sentences) for every test here.
 class ScoreTest : public ::testing::Test {
@@ -100,7 +109,7 @@ TEST_F(ScoreTest, TwoMethodsSummaryShapeAndValues) {
   write_shifted(shifted, subject(0), 0.001f);
   ScoreOptions o = base(root() / "run_basic");
   o.preds = {pred(exact, "exact"), pred(shifted, "shift1mm")};
-  const ScoreResult r = score_run(o);
+  const ScoreResult r = score_and_report(o);
   const json& s = r.summary;
   EXPECT_EQ(r.sequences, 4);
   ASSERT_TRUE(s.at("methods").contains("exact"));
@@ -161,17 +170,17 @@ TEST_F(ScoreTest, GreedyPicksSmallestDVerCondition) {
   ScoreOptions o = base(root() / "run_greedy");
   o.metrics = "d_ver,lip_max_mm";
   o.preds = {pred(p, "m")};
-  const ScoreResult g = score_run(o);
+  const ScoreResult g = score_and_report(o);
   EXPECT_NEAR(mean_of(g.summary, "m", "d_ver"), 0.1, 1e-4);
   EXPECT_NEAR(mean_of(g.summary, "m", "lip_max_mm"), 1.0, 1e-3);  // scored on every metric
   EXPECT_EQ(g.summary.at("methods").at("m").at("conditions_chosen").at(subject(2)), 4);
   o.identity = "fixed:" + subject(0);
   o.out = root() / "run_fixed";
-  const ScoreResult f = score_run(o);
+  const ScoreResult f = score_and_report(o);
   EXPECT_NEAR(mean_of(f.summary, "m", "d_ver"), 0.2, 1e-4);
   o.identity = "all";
   o.out = root() / "run_all";
-  const ScoreResult a = score_run(o);
+  const ScoreResult a = score_and_report(o);
   EXPECT_NEAR(mean_of(a.summary, "m@" + subject(0), "d_ver"), 0.2, 1e-4);
   EXPECT_NEAR(mean_of(a.summary, "m@" + subject(2), "d_ver"), 0.1, 1e-4);
   const std::string csv = read_file(o.out / "metrics.csv");
@@ -195,7 +204,7 @@ TEST_F(ScoreTest, ShortAndLongPredictionsFollowLengthPolicy) {
   ScoreOptions o = base(root() / "run_len_min");
   o.metrics = "d_ver";
   o.preds = {pred(p, "m")};
-  const ScoreResult mn = score_run(o);
+  const ScoreResult mn = score_and_report(o);
   EXPECT_EQ(mn.sequences, 4);
   EXPECT_NEAR(mean_of(mn.summary, "m", "d_ver"), 0.0, 1e-9);
   const std::string csv = read_file(o.out / "metrics.csv");
@@ -206,7 +215,7 @@ TEST_F(ScoreTest, ShortAndLongPredictionsFollowLengthPolicy) {
             std::string::npos);
   o.length = "pred_to_gt";
   o.out = root() / "run_len_p2g";
-  const ScoreResult p2g = score_run(o);
+  const ScoreResult p2g = score_and_report(o);
   EXPECT_EQ(p2g.sequences, 3);  // the short one is skipped, the long one truncated
   const json& sk = p2g.summary.at("methods").at("m").at("skipped");
   ASSERT_EQ(sk.size(), 1u);
@@ -230,7 +239,7 @@ TEST_F(ScoreTest, NonFiniteSequenceIsExcludedAndListed) {
   ScoreOptions o = base(root() / "run_nan");
   o.metrics = "d_ver";
   o.preds = {pred(good, "good"), pred(bad, "bad")};
-  const ScoreResult r = score_run(o);
+  const ScoreResult r = score_and_report(o);
   EXPECT_EQ(r.sequences, 3);  // both methods on the same 3 sequences
   EXPECT_EQ(r.summary.at("methods").at("good").at("metrics").at("d_ver").at("n"), 3);
   const json& sk = r.summary.at("methods").at("bad").at("skipped");
@@ -253,7 +262,7 @@ TEST_F(ScoreTest, WrongVertexCountNamesTheFile) {
   o.metrics = "d_ver";
   o.preds = {pred(p, "m")};
   try {
-    score_run(o);
+    score_and_report(o);
     FAIL() << "expected a ShapeError";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
@@ -268,7 +277,7 @@ TEST_F(ScoreTest, MissingPredictionsAreListed) {
   ScoreOptions o = base(root() / "run_missing");
   o.metrics = "d_ver";
   o.preds = {pred(p, "m")};
-  const ScoreResult r = score_run(o);
+  const ScoreResult r = score_and_report(o);
   EXPECT_EQ(r.sequences, 3);
   const json& sk = r.summary.at("methods").at("m").at("skipped");
   ASSERT_EQ(sk.size(), 1u);
@@ -287,26 +296,26 @@ TEST_F(ScoreTest, ResumeEndsWithTheSameNumbers) {
   write_shifted(b, subject(0), 0.001f);
   ScoreOptions o = base(root() / "run_resume");
   o.preds = {pred(a, "a"), pred(b, "b")};
-  const ScoreResult first = score_run(o);
+  const ScoreResult first = score_and_report(o);
   EXPECT_EQ(first.reused, 0);
   EXPECT_EQ(first.scored, 8);
   // Delete some results and the summary, rerun.
   fs::remove(o.out / "summary.json");
-  fs::remove(o.out / "results" / "a" / ((*infos_)[1].id + "__greedy.json"));
-  fs::remove(o.out / "results" / "b" / ((*infos_)[3].id + "__greedy.json"));
-  const ScoreResult second = score_run(o);
+  ASSERT_TRUE(fs::remove(RunDir(o.out).result_file("a", (*infos_)[1].id, "greedy")));
+  ASSERT_TRUE(fs::remove(RunDir(o.out).result_file("b", (*infos_)[3].id, "greedy")));
+  const ScoreResult second = score_and_report(o);
   EXPECT_EQ(second.reused, 6);
   EXPECT_EQ(second.scored, 2);
   EXPECT_EQ(numbers(second.summary), numbers(first.summary));
   // A rewritten prediction file is scored again, the others reused.
   std::filesystem::last_write_time(a / fmt::format("{}_condition_{}.npy", (*infos_)[0].id, subject(0)),
                                    std::filesystem::file_time_type::clock::now() + std::chrono::seconds(5));
-  const ScoreResult again = score_run(o);
+  const ScoreResult again = score_and_report(o);
   EXPECT_EQ(again.reused, 7);
   EXPECT_EQ(again.scored, 1);
   // A changed config does not reuse stale results.
   o.metrics = "d_ver,d_sigma";
-  const ScoreResult third = score_run(o);
+  const ScoreResult third = score_and_report(o);
   EXPECT_EQ(third.reused, 0);
 }
 
@@ -319,14 +328,14 @@ TEST_F(ScoreTest, KilledRunResumes) {
   o.preds = {pred(a, "a")};
   ScoreOptions clean = o;
   clean.out = root() / "run_kill_clean";
-  const ScoreResult ref = score_run(clean);
+  const ScoreResult ref = score_and_report(clean);
 
   const pid_t child = ::fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
     ::setenv("TB_SCORE_KILL_AFTER", "3", 1);
     try {
-      score_run(o);
+      score_and_report(o);
     } catch (...) {
     }
     std::_Exit(0);  // not reached when the hook fires
@@ -336,7 +345,7 @@ TEST_F(ScoreTest, KilledRunResumes) {
   ASSERT_TRUE(WIFSIGNALED(status));
   EXPECT_EQ(WTERMSIG(status), SIGKILL);
   EXPECT_FALSE(fs::exists(o.out / "summary.json"));
-  const ScoreResult resumed = score_run(o);
+  const ScoreResult resumed = score_and_report(o);
   EXPECT_EQ(resumed.reused, 3);
   EXPECT_EQ(resumed.scored, 1);
   EXPECT_EQ(numbers(resumed.summary), numbers(ref.summary));
@@ -403,7 +412,7 @@ TEST_F(ScoreTest, WithoutAlignmentsClosuresComeFromGeometryAndTheReportSaysSo) {
   o.metrics = "d_close_0,d_close_2";
   o.alignments_dir = empty;
   o.preds = {pred(p, "m")};
-  const ScoreResult r = score_run(o);
+  const ScoreResult r = score_and_report(o);
   const auto& notes = r.summary.at("run").at("notes");
   ASSERT_EQ(notes.size(), 1u) << notes.dump();
   EXPECT_NE(notes[0].get<std::string>().find("ground-truth geometry"), std::string::npos);

@@ -1,0 +1,11 @@
+# The scoring pipeline as a library (DESIGN.md section 1): above baselines and
+# metrics, below reports and runners; `score`, `demo` and `ablate` call it.
+tb_add_library(tb_evaluation
+  SRCS
+    run_dir.cpp       # the run folder's layout
+    inputs.cpp        # options, dataset, vertex sets, adapters
+    identity.cpp      # greedy / fixed / all
+    result_cache.cpp  # per-sequence results and fingerprints
+    summary.cpp       # aggregates, comparisons, metrics.csv
+    score.cpp         # the run
+  DEPS tb_baselines tb_datasets tb_metrics)

@@ -1,0 +1,159 @@
+#include "evaluation/identity.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+
+namespace tb {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+}  // namespace
+
+Identity parse_identity(const std::string& text) {
+  Identity id;
+  if (text == "greedy") return id;
+  if (text == "all") {
+    id.mode = Identity::Mode::kAll;
+    return id;
+  }
+  TB_CHECK(text.rfind("fixed:", 0) == 0 && text.size() > 6, ConfigError,
+           "score: --identity {}: expected greedy, all or fixed:SUBJECT", text);
+  id.mode = Identity::Mode::kFixed;
+  id.subject = text.substr(6);
+  return id;
+}
+
+std::vector<std::string> entry_conditions(const Identity& identity,
+                                          const std::map<std::string, std::vector<PredictionKey>>& keys_of) {
+  if (identity.mode != Identity::Mode::kAll) return {""};
+  std::set<std::string> seen;
+  for (const auto& [seq, ks] : keys_of)
+    for (const auto& k : ks) seen.insert(k.condition);
+  std::vector<std::string> out(seen.begin(), seen.end());
+  if (out.empty()) out.push_back("");
+  return out;
+}
+
+std::string entry_label(const Identity& identity, const std::string& label, const std::string& condition) {
+  return identity.mode == Identity::Mode::kAll && !condition.empty() ? fmt::format("{}@{}", label, condition) : label;
+}
+
+std::string result_token(const Identity& identity, const std::string& condition) {
+  switch (identity.mode) {
+    case Identity::Mode::kAll:
+      return condition.empty() ? "none" : condition;
+    case Identity::Mode::kGreedy:
+      return "greedy";
+    case Identity::Mode::kFixed:
+      return identity.subject;
+  }
+  return "greedy";
+}
+
+std::vector<PredictionKey> candidates(const Identity& identity, const std::string& entry_condition,
+                                      const std::vector<PredictionKey>& ks,
+                                      const std::vector<std::string>& condition_subjects) {
+  std::vector<PredictionKey> cands;
+  switch (identity.mode) {
+    case Identity::Mode::kAll:
+      for (const auto& k : ks)
+        if (k.condition == entry_condition) cands.push_back(k);
+      break;
+    case Identity::Mode::kFixed:
+      for (const auto& k : ks)
+        if (k.condition == identity.subject) cands.push_back(k);
+      if (cands.empty())
+        for (const auto& k : ks)
+          if (k.condition.empty()) cands.push_back(k);
+      break;
+    case Identity::Mode::kGreedy:
+      for (const auto& k : ks)
+        if (std::find(condition_subjects.begin(), condition_subjects.end(), k.condition) != condition_subjects.end())
+          cands.push_back(k);
+      if (cands.empty()) cands = ks;
+      break;
+  }
+  return cands;
+}
+
+NonFinite find_non_finite(const VertexSequence& s) {
+  NonFinite out;
+  const std::int64_t per = s.vertices() * 3;
+  for (std::int64_t t = 0; t < s.frames(); ++t) {
+    const float* f = s.frame_data(t);
+    std::int64_t bad = 0;
+    for (std::int64_t i = 0; i < per; ++i) bad += std::isfinite(f[i]) ? 0 : 1;
+    if (bad) {
+      out.count += bad;
+      if (out.frames.size() < 2) out.frames.push_back(t);
+      else out.frames.back() = t;
+    }
+  }
+  return out;
+}
+
+std::string frames_text(const std::vector<std::int64_t>& frames) {
+  if (frames.empty()) return "";
+  return frames.size() == 1 ? fmt::format("frame {}", frames.front())
+                            : fmt::format("frames {}..{}", frames.front(), frames.back());
+}
+
+Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey>& cands, const VertexSequence& gt,
+                         const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver) {
+  Choice c;
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& key : cands) {
+    const auto t0 = Clock::now();
+    VertexSequence pred = adapter.load(key);
+    c.read_s += seconds_since(t0);
+    TB_CHECK(pred.vertices() == gt.vertices(), ShapeError, "{}: {} vertices per frame, the dataset's {} has {}",
+             key.path.string(), pred.vertices(), sequence, gt.vertices());
+    const NonFinite bad = find_non_finite(pred);
+    if (bad.count > 0) {
+      c.reason = fmt::format("{}: {} non-finite coordinate(s) (NaN or Inf) in {}; excluded",
+                             key.path.filename().string(), bad.count, frames_text(bad.frames));
+      ++c.non_finite;
+      if (cands.size() > 1) c.rejected.push_back({key.id(), c.reason});
+      continue;
+    }
+    if (length == LengthPolicy::kPredToGt && pred.frames() < gt.frames()) {
+      c.reason = fmt::format(
+          "{}: {} frames, the ground truth has {}: --length pred_to_gt needs at least as many (or use --length min)",
+          key.path.filename().string(), pred.frames(), gt.frames());
+      continue;
+    }
+    if (std::fabs(pred.fps() - gt.fps()) > 1e-6) {
+      c.reason = fmt::format("{}: {} fps, the ground truth {} fps", key.path.filename().string(), pred.fps(), gt.fps());
+      continue;
+    }
+    if (cands.size() == 1 || !greedy) {
+      c.chosen = std::move(pred);
+      c.condition = key.condition;
+      break;
+    }
+    const auto t1 = Clock::now();
+    SequenceInput in;
+    in.pred = &pred;
+    in.gt = &gt;
+    const SequenceScores s = dver.evaluate(in);
+    c.score_s += seconds_since(t1);
+    const double d = s.values[0].defined ? s.values[0].value : std::numeric_limits<double>::infinity();
+    c.candidates.push_back({{"condition", key.condition}, {"d_ver", d}});
+    if (d < best) {
+      best = d;
+      c.chosen = std::move(pred);
+      c.condition = key.condition;
+    }
+  }
+  return c;
+}
+
+}  // namespace tb

@@ -1,0 +1,94 @@
+#pragma once
+// The identity choice: which of a method's predictions of a sequence is
+// scored, under --identity.
+//
+//   greedy    of the predictions conditioned on each training subject (the
+//             split's condition subjects; all conditions when none of them is
+//             present), the one with the smallest d_ver (the paper's "optimal
+//             identity via greedy search"), then scored on every metric; a
+//             prediction without a condition is used as is;
+//   fixed:S   the prediction conditioned on S (or the one without a condition);
+//   all       every condition separately: one entry "<label>@<condition>" each.
+//
+//   const Identity id = parse_identity("fixed:F2");
+//   entry_conditions(id, keys)    // {""}: one entry per method
+//   candidates(id, "", keys_of_seq, conditions)   // the keys conditioned on F2
+//   Choice c = choose_prediction(...);            // loads, checks, picks
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "baselines/adapter.h"
+#include "core/vertex_sequence.h"
+#include "metrics/length.h"
+#include "metrics/registry.h"
+
+namespace tb {
+
+struct Identity {
+  enum class Mode { kGreedy, kFixed, kAll };
+  Mode mode = Mode::kGreedy;
+  std::string subject;  // kFixed: the condition subject
+};
+// "greedy" | "fixed:SUBJECT" | "all"; throws ConfigError otherwise.
+Identity parse_identity(const std::string& text);
+
+// One scored column of the tables: a method, or (identity all) one
+// (method, condition).
+struct Entry {
+  std::string label;       // "FaceFormer", or "FaceFormer@F2" under identity all
+  std::size_t method = 0;  // index into ScoreOptions::preds
+  std::string condition;   // identity all: the condition; else ""
+};
+
+// The conditions a method's entries stand for: under `all` the sorted
+// conditions of its predictions ({""} when none has one), else {""}.
+std::vector<std::string> entry_conditions(const Identity& identity,
+                                          const std::map<std::string, std::vector<PredictionKey>>& keys_of);
+// "<label>@<condition>" under `all` with a condition, else the label.
+std::string entry_label(const Identity& identity, const std::string& label, const std::string& condition);
+// The name of a per-sequence result: "greedy", the fixed subject, or the
+// condition ("none" for a prediction without one).
+std::string result_token(const Identity& identity, const std::string& condition);
+
+// The predictions of one sequence that an entry chooses from (empty: none).
+std::vector<PredictionKey> candidates(const Identity& identity, const std::string& entry_condition,
+                                      const std::vector<PredictionKey>& keys_of_sequence,
+                                      const std::vector<std::string>& condition_subjects);
+
+// Non-finite coordinates of a sequence: how many, and the first and last
+// frame holding one (frames empty when count is 0).
+struct NonFinite {
+  std::int64_t count = 0;
+  std::vector<std::int64_t> frames;  // at most two: first, last
+};
+NonFinite find_non_finite(const VertexSequence& s);
+// "frame 3" / "frames 3..9" / "".
+std::string frames_text(const std::vector<std::int64_t>& frames);
+
+// What choose_prediction found.
+struct Choice {
+  std::optional<VertexSequence> chosen;
+  std::string condition;                 // of the chosen prediction
+  std::string reason;                    // no choice: why the last candidate was refused
+  nlohmann::json candidates = nlohmann::json::array();  // greedy: [{"condition", "d_ver"}]
+  std::int64_t non_finite = 0;           // candidates with NaN or Inf
+  std::vector<SkippedItem> rejected;     // several candidates: those refused for NaN or Inf, and why
+  double read_s = 0.0, score_s = 0.0;    // time spent loading and computing d_ver
+};
+
+// Loads the candidates in order and refuses, with the reason, those with
+// NaN or Inf, too few frames for `length` kPredToGt, or another fps. The
+// first usable one is chosen, unless `greedy` with several candidates: then
+// the one with the smallest d_ver against `gt` (`dver` scores only d_ver).
+// Throws ShapeError naming the file when a prediction's vertex count differs
+// from the ground truth's `sequence`.
+Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey>& cands, const VertexSequence& gt,
+                         const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver);
+
+}  // namespace tb

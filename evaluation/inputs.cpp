@@ -1,0 +1,200 @@
+#include "evaluation/inputs.h"
+
+#include <chrono>
+#include <cmath>
+#include <iterator>
+#include <map>
+#include <set>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "core/error.h"
+#include "datasets/formats/index_list.h"
+#include "datasets/split.h"
+#include "metrics/registry.h"
+
+namespace tb {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+bool label_ok(const std::string& label) {
+  if (label.empty()) return false;
+  for (char c : label) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
+                    c == '_' || c == '+' || c == '-' || c == '@';
+    if (!ok) return false;
+  }
+  return label != "." && label != "..";
+}
+
+// The adapters' dataset name for a layout ("" when they have no default for it).
+std::string dataset_family_for_adapter(const std::string& layout) {
+  if (layout == "vocaset" || layout == "vocaset-original") return "vocaset";
+  if (layout == "biwi" || layout == "biwi-raw") return "biwi";
+  return "";
+}
+
+struct LayoutDefaults {
+  double scale = 1.0;
+  double mm_per_unit = 0.0;
+};
+LayoutDefaults layout_defaults(const std::string& layout) {
+  if (layout == "vocaset" || layout == "vocaset-original") return {100.0, 1000.0};
+  return {1.0, 0.0};
+}
+
+}  // namespace
+
+PredSpec parse_pred_spec(const std::string& value) {
+  PredSpec p;
+  const auto colon = value.find(':');
+  TB_CHECK(colon != std::string::npos && colon > 0, ConfigError,
+           "--pred {}: expected ADAPTER:DIR[=LABEL], e.g. faceformer:/runs/ff/result=FaceFormer", value);
+  p.adapter = value.substr(0, colon);
+  std::string rest = value.substr(colon + 1);
+  const auto eq = rest.rfind('=');
+  if (eq != std::string::npos) {
+    p.label = rest.substr(eq + 1);
+    rest = rest.substr(0, eq);
+    TB_CHECK(label_ok(p.label), ConfigError,
+             "--pred {}: label '{}' may hold only letters, digits and . _ + - @ (it names files)", value, p.label);
+  }
+  TB_CHECK(!rest.empty(), ConfigError, "--pred {}: no folder after '{}:'", value, p.adapter);
+  p.dir = rest;
+  if (p.label.empty()) p.label = p.adapter;
+  return p;
+}
+
+void ScoreOptions::check() const {
+  TB_CHECK(!dataset_dir.empty(), ConfigError, "score: no dataset folder (--dataset LAYOUT:DIR)");
+  TB_CHECK(!preds.empty(), ConfigError, "score: no method to score (--pred ADAPTER:DIR[=LABEL])");
+  TB_CHECK(!out.empty(), ConfigError, "score: no output folder (--out)");
+  std::set<std::string> labels;
+  for (const auto& p : preds) {
+    TB_CHECK(label_ok(p.label), ConfigError, "score: label '{}' may hold only letters, digits and . _ + - @", p.label);
+    TB_CHECK(labels.insert(p.label).second, ConfigError,
+             "score: label '{}' names two methods; give each --pred its own =LABEL", p.label);
+  }
+  TB_CHECK(pooling.empty() || pooling == "sequences" || pooling == "frames", ConfigError,
+           "score: --pool {}: expected sequences or frames", pooling);
+  TB_CHECK(length == "min" || length == "pred_to_gt", ConfigError, "score: --length {}: expected min or pred_to_gt",
+           length);
+  TB_CHECK(identity == "greedy" || identity == "all" || (identity.rfind("fixed:", 0) == 0 && identity.size() > 6),
+           ConfigError, "score: --identity {}: expected greedy, all or fixed:SUBJECT", identity);
+  TB_CHECK(scale >= 0.0 && std::isfinite(scale), ConfigError, "score: --scale {}: expected a positive number", scale);
+  TB_CHECK(std::isfinite(mm_per_unit), ConfigError, "score: --mm-per-unit {}: expected a number", mm_per_unit);
+  TB_CHECK(bootstrap_resamples >= 1, ConfigError, "score: bootstrap_resamples {}: expected >= 1", bootstrap_resamples);
+  if (split != "all") parse_split_part(part);
+}
+
+std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
+  options.check();
+  auto in = std::make_unique<ScoreInputs>();
+
+  // The dataset, the split, the sequences.
+  TB_CHECK(fs::is_directory(options.dataset_dir), DatasetError, "{}: no such dataset folder",
+           options.dataset_dir.string());
+  in->layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
+  DatasetOptions dopt;
+  dopt.load_audio = false;
+  dopt.alignments_dir = options.alignments_dir;
+  in->dataset = open_dataset(in->layout, options.dataset_dir, dopt);
+  const Dataset& ds = *in->dataset;
+  const Split split = load_split(options.split);
+  const SplitPart part = options.split == "all" ? SplitPart::kTest : parse_split_part(options.part);
+  in->samples = select(ds, split, part);
+  if (in->samples.empty()) {
+    std::set<std::string> subjects;
+    for (const auto& s : ds.list()) subjects.insert(s.subject);
+    throw DatasetError(fmt::format(
+        "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}); try --split all or "
+        "--split ratio:80-10-10",
+        options.dataset_dir.string(), options.split, options.split == "all" ? "all" : options.part, subjects.size(),
+        subjects.size() <= 4 ? fmt::format("{}", fmt::join(subjects, ", "))
+                             : fmt::format("{}, ...", fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", "))));
+  }
+  in->conditions = condition_subjects(ds, split);
+  in->root = options.dataset_dir;
+  const fs::path& root = in->root;
+  in->synthetic = options.synthetic_hint || fs::exists(root / "synth.json");
+
+  // Vertex sets, landmarks, mesh.
+  if (!options.lips.empty()) {
+    in->lips = vertex_set_from_spec(options.lips, "lips");
+    in->input_files["lips"] = options.lips;
+  } else if (fs::exists(root / "regions" / "lips.txt")) {
+    in->lips = vertex_set_from_spec((root / "regions" / "lips.txt").string(), "lips");
+    in->input_files["lips"] = (root / "regions" / "lips.txt").string();
+  }
+  if (!options.upper_face.empty()) {
+    in->upper_face = vertex_set_from_spec(options.upper_face, "upper_face");
+    in->input_files["upper_face"] = options.upper_face;
+  } else if (fs::exists(root / "regions" / "upper_face.txt")) {
+    in->upper_face = vertex_set_from_spec((root / "regions" / "upper_face.txt").string(), "upper_face");
+    in->input_files["upper_face"] = (root / "regions" / "upper_face.txt").string();
+  }
+  if (!options.landmarks.empty()) {
+    in->landmarks = LandmarkEmbedding::read_text(options.landmarks);
+    in->input_files["landmarks"] = options.landmarks;
+  } else if (fs::exists(root / "landmarks_68.txt")) {
+    in->landmarks = LandmarkEmbedding::read_text(root / "landmarks_68.txt");
+    in->input_files["landmarks"] = (root / "landmarks_68.txt").string();
+  }
+  in->mesh_path = options.mesh;
+  if (in->mesh_path.empty() && fs::exists(root / "head.ply")) in->mesh_path = root / "head.ply";
+
+  const LayoutDefaults defaults = layout_defaults(in->layout);
+  MetricContext& ctx = in->context;
+  ctx.units = ds.units();
+  ctx.scale = options.scale > 0 ? options.scale : defaults.scale;
+  ctx.mm_per_unit = options.mm_per_unit >= 0 ? options.mm_per_unit : defaults.mm_per_unit;
+  ctx.lips = in->lips ? &*in->lips : nullptr;
+  ctx.upper_face = in->upper_face ? &*in->upper_face : nullptr;
+  ctx.landmarks = in->landmarks ? &*in->landmarks : nullptr;
+  ctx.check();
+
+  // Metrics: "all" leaves out those whose inputs are missing.
+  in->metrics = parse_metric_list(options.metrics);
+  if (options.metrics == "all") {
+    std::vector<std::string> kept;
+    std::map<std::string, std::vector<std::string>> dropped;
+    for (const auto& name : in->metrics) {
+      const MetricDecl& d = find_metric(name);
+      std::string why;
+      if ((d.needs & kNeedsLips) && !ctx.lips) why = "no lip vertex set (--lips)";
+      else if ((d.needs & kNeedsUpperFace) && !ctx.upper_face) why = "no upper-face vertex set (--upper-face)";
+      else if ((d.needs & kNeedsLandmarks) && !ctx.landmarks) why = "no landmark embedding (--landmarks)";
+      if (why.empty()) kept.push_back(name);
+      else dropped[why].push_back(name);
+    }
+    for (const auto& [why, names] : dropped)
+      in->notes.push_back(fmt::format("left out {}: {}", fmt::join(names, ", "), why));
+    in->metrics = kept;
+    TB_CHECK(!in->metrics.empty(), ConfigError, "score: no metric can be computed (give --lips, --landmarks)");
+  }
+  const std::int64_t V = ds.vertices_per_frame();
+  if (V > 0) {
+    if (ctx.lips) ctx.lips->check_within(V);
+    if (ctx.upper_face) ctx.upper_face->check_within(V);
+    if (ctx.landmarks) ctx.landmarks->check_within(V);
+  }
+
+  // Every method's folder is opened (and so checked) before anything is scored.
+  AdapterOptions aopt;
+  aopt.dataset = dataset_family_for_adapter(in->layout);
+  if (aopt.dataset.empty()) {
+    aopt.fps = ds.fps();
+    aopt.units = ds.units();
+  }
+  aopt.expected_vertices = V;
+  aopt.train_subjects = in->conditions;
+  const auto t_open = std::chrono::steady_clock::now();
+  for (const auto& spec : options.preds) in->adapters.push_back(open_adapter(spec.adapter, spec.dir, aopt));
+  in->open_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_open).count();
+  return in;
+}
+
+}  // namespace tb

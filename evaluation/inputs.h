@@ -1,0 +1,103 @@
+#pragma once
+// What a score run reads, resolved and checked before anything is scored:
+// the options (ScoreOptions), the dataset and the split's sequences, the
+// vertex sets, landmarks and mesh, the metric context and list, and every
+// method's prediction folder, opened through its adapter.
+//
+//   ScoreOptions o;  o.layout = "vocaset";  o.dataset_dir = "/data/vocaset";
+//   o.preds = {parse_pred_spec("faceformer:/runs/ff/result=FaceFormer")};
+//   o.out = "/runs/score1";
+//   auto in = open_score_inputs(o);          // throws on the first bad input
+//   in->samples.size();                      // sequences of the split
+//
+// Defaults of the vertex sets and landmarks: the given specs, else the
+// synthetic corpus's own (DIR/regions/lips.txt, regions/upper_face.txt,
+// landmarks_68.txt, head.ply), else none; `metrics` "all" then leaves out the
+// metrics whose inputs are missing and says so in `notes`, while a named
+// metric without its inputs is a ConfigError.
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "baselines/adapter.h"
+#include "core/landmarks.h"
+#include "core/vertex_set.h"
+#include "datasets/dataset.h"
+#include "metrics/metric.h"
+
+namespace tb {
+
+// One --pred value: "ADAPTER:DIR[=LABEL]".
+struct PredSpec {
+  std::string adapter;             // "faceformer", ...
+  std::filesystem::path dir;       // the method's output folder
+  std::string label;               // the method's name in tables; default: the adapter's name
+  std::string simulation;          // non-empty: this method is a simulation, described so
+};
+// Parses "ADAPTER:DIR[=LABEL]". Throws ConfigError naming the value when the
+// adapter or the folder is missing or the label has characters other than
+// letters, digits and . _ + - @ (labels name files).
+PredSpec parse_pred_spec(const std::string& value);
+
+struct ScoreOptions {
+  std::string layout;                    // dataset layout (datasets/dataset.h); "" detects it
+  std::filesystem::path dataset_dir;     // the dataset folder
+  std::string split = "all";             // split name (datasets/split.h) or "all"
+  std::string part = "test";             // train | val | test (ignored for "all")
+  std::vector<PredSpec> preds;           // the methods, at least one
+  std::string metrics = "all";           // comma-separated names or "all"
+  std::string pooling;                   // "sequences" | "frames"; "" = each metric's default
+  std::string length = "min";            // "min" | "pred_to_gt"
+  std::string identity = "greedy";       // "greedy" | "fixed:SUBJECT" | "all"
+  std::string lips;                      // vertex-set spec (datasets/formats/index_list.h); "" = default
+  std::string upper_face;                // vertex-set spec; "" = default
+  std::string landmarks;                 // landmark embedding file (core/landmarks.h); "" = default
+  std::filesystem::path mesh;            // a PLY/OBJ with the faces the maps are drawn on; "" = default
+  std::filesystem::path alignments_dir;  // "" = the dataset's alignments/
+  double scale = 0.0;                    // paper metrics' factor; 0 = the layout's (vocaset 100, else 1)
+  double mm_per_unit = -1.0;             // mm per dataset unit; < 0 = the layout's (vocaset 1000, else 0)
+  std::filesystem::path out;             // the run folder
+  int bootstrap_resamples = 2000;        // B for every CI
+  std::uint64_t seed = 0;                // bootstrap seed
+  bool synthetic_hint = false;           // the caller knows the dataset is the synthetic corpus
+  std::vector<std::string> command;      // the command line, for provenance
+  bool quiet = false;                    // no stage lines on stderr (progress bars still follow TB_PROGRESS)
+  // Throws ConfigError naming the bad field and its value.
+  void check() const;
+};
+
+// Everything a run reads, opened and checked.
+struct ScoreInputs {
+  std::string layout;                          // resolved (detected when options.layout is "")
+  std::filesystem::path root;                  // the dataset folder
+  std::unique_ptr<Dataset> dataset;
+  std::vector<SampleInfo> samples;             // the split's sequences, in dataset order
+  std::vector<std::string> conditions;         // the split's condition (train) subjects
+  bool synthetic = false;                      // the dataset is the synthetic corpus
+  std::optional<VertexSet> lips, upper_face;
+  std::optional<LandmarkEmbedding> landmarks;
+  std::filesystem::path mesh_path;             // "" when there is none
+  MetricContext context;                       // points into lips, upper_face, landmarks
+  std::vector<std::string> metrics;            // the metrics computed, in registry order
+  std::vector<std::string> notes;              // for the report ("left out d_lmk: ...")
+  nlohmann::json input_files = nlohmann::json::object();  // lips / upper_face / landmarks -> path
+  std::vector<std::unique_ptr<Adapter>> adapters;         // one per options.preds
+  double open_s = 0.0;                         // time spent opening the prediction folders
+
+  ScoreInputs() = default;
+  ScoreInputs(ScoreInputs&&) = delete;  // context points into the members
+};
+
+// Opens and checks everything `options` names, in this order: the dataset
+// and split (an empty selection names the dataset's subjects), vertex sets,
+// landmarks, metrics, then every method's folder. Throws ConfigError /
+// DatasetError / FormatError / ShapeError / IoError with one line.
+std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options);
+
+}  // namespace tb

@@ -1,0 +1,62 @@
+#pragma once
+// The per-sequence result cache: one scored (or skipped) sequence of one
+// entry, as written to results/<entry>/<sequence>=<token>.json
+// (evaluation/run_dir.h), with the fingerprint of everything that changes
+// its values. A rerun with the same run folder reuses a result only while
+// its fingerprint and its input files match, so an interrupted run resumes
+// and ends with the same numbers.
+//
+//   SeqResult r = ...;                               // scored now
+//   write_result(path, r, fingerprint, entry, seq);
+//   std::optional<SeqResult> again = read_result(path, fingerprint);  // nullopt: score again
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "datasets/dataset.h"
+#include "metrics/metric.h"
+
+namespace tb {
+
+// One scored (or skipped) sequence of one entry.
+struct SeqResult {
+  bool scored = false;
+  std::string reason;  // when skipped
+  std::string condition;
+  std::int64_t frames = 0, pred_frames = 0, gt_frames = 0, pred_dropped = 0, gt_dropped = 0;
+  std::map<std::string, SequenceValue> values;
+  std::vector<std::int64_t> events;
+  std::string events_source;
+  std::vector<double> mouth_pred, mouth_gt;  // dataset units
+  nlohmann::json candidates = nlohmann::json::array();
+  nlohmann::json inputs = nlohmann::json::array();  // the prediction files read (file_stamp)
+  std::int64_t non_finite = 0;                      // candidate predictions with NaN or Inf
+  std::vector<SkippedItem> rejected;                // greedy: conditions left out of the choice, and why
+  std::vector<float> vertex_error_scaled;           // V; not in the JSON: maps/<entry>/<seq>.npy
+};
+
+// Size and modification time of a file: {"path", "size", "mtime"}.
+nlohmann::json file_stamp(const std::filesystem::path& p);
+
+// A stable 16-hex-digit hash of a JSON value's text (FNV-1a, 64 bits).
+std::string fingerprint_of(const nlohmann::json& value);
+
+// Writes `r` atomically. Throws IoError.
+void write_result(const std::filesystem::path& path, const SeqResult& r, const std::string& fingerprint,
+                  const std::string& entry, const std::string& sequence);
+// The result at `path` when it parses and carries `fingerprint`; nullopt
+// otherwise (a damaged or stale result is scored again). Throws nothing.
+std::optional<SeqResult> read_result(const std::filesystem::path& path, const std::string& fingerprint);
+
+// A per-vertex map (float32, (V,)): read back, or empty when its size is not
+// `expected` (> 0) or it is damaged; written atomically.
+std::vector<float> read_vertex_map(const std::filesystem::path& p, std::int64_t expected);
+void write_vertex_map(const std::filesystem::path& p, const std::vector<float>& v);
+
+}  // namespace tb

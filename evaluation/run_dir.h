@@ -1,0 +1,77 @@
+#pragma once
+// The layout of a run folder (docs/run_dir.md), in one place: every writer
+// (evaluation/score, the render test scenes) and every reader (render,
+// report.html, resume) builds its paths here.
+//
+//   RunDir run("/runs/score1");
+//   run.summary_json()                       // /runs/score1/summary.json
+//   run.result_file("FaceFormer", "F2_e37", "greedy")
+//                                            // results/FaceFormer/F2_e37=greedy.json
+//   run.method_map("FaceFormer")             // maps/FaceFormer.npy
+//
+// Names from users (method labels, sequence ids, conditions) become path
+// components through path_component(), which is injective, so two different
+// labels never share a file.
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace tb {
+
+// A name as one path component, injectively: bytes in [A-Za-z0-9._-] are
+// kept, every other byte is written ~XX (two upper-case hex digits; '~'
+// itself is ~7E), a leading '.' is written ~2E, and the empty name is "~".
+// Two different names never give the same component, no component is "." or
+// "..", and every component is safe unquoted in a shell and in a URL (report.html
+// links renders by name). Throws nothing.
+// Example: path_component("sim lag/2") == "sim~20lag~2F2";
+// path_component("A+B") == "A~2BB"; path_component("A_B") == "A_B";
+// path_component(".x") == "~2Ex"; path_component("\xC3\xA9") == "~C3~A9".
+std::string path_component(std::string_view name);
+
+class RunDir {
+ public:
+  explicit RunDir(std::filesystem::path root) : root_(std::move(root)) {}
+  const std::filesystem::path& root() const { return root_; }
+
+  // What score writes at the top.
+  std::filesystem::path metrics_csv() const { return root_ / "metrics.csv"; }
+  std::filesystem::path summary_json() const { return root_ / "summary.json"; }
+  std::filesystem::path tables_md() const { return root_ / "tables.md"; }
+  std::filesystem::path tables_tex() const { return root_ / "tables.tex"; }
+  std::filesystem::path tables_csv() const { return root_ / "tables.csv"; }
+  std::filesystem::path report_html() const { return root_ / "report.html"; }
+  // The advisory lock a running score holds (evaluation/run_lock.h).
+  std::filesystem::path lock_file() const { return root_ / ".talkbench.lock"; }
+
+  // results/: the per-sequence resume points.
+  std::filesystem::path results_dir() const { return root_ / "results"; }
+  // results/<entry>/<sequence>=<token>.json; token: greedy, the fixed
+  // subject, the condition, or "none". '=' never occurs in a path_component,
+  // so (entry, sequence, token) -> file is injective too.
+  std::filesystem::path result_file(std::string_view entry, std::string_view sequence, std::string_view token) const;
+  // results/_gt/<sequence>.npy: one sequence's ground-truth variation map.
+  std::filesystem::path gt_variation_of(std::string_view sequence) const;
+
+  // maps/: what render reads.
+  std::filesystem::path maps_dir() const { return root_ / "maps"; }
+  std::filesystem::path maps_meta() const { return maps_dir() / "meta.json"; }
+  std::filesystem::path template_ply() const { return maps_dir() / "template.ply"; }
+  std::filesystem::path gt_variation_map() const { return maps_dir() / "gt_variation.npy"; }
+  // maps/<method>.npy: the method's mean error map over the split.
+  std::filesystem::path method_map(std::string_view method) const;
+  // maps/<method>/<sequence>.npy: one sequence's error map.
+  std::filesystem::path sequence_map(std::string_view method, std::string_view sequence) const;
+  // maps/mouth/<sequence>.json: inner-mouth distance per frame.
+  std::filesystem::path mouth_json(std::string_view sequence) const;
+
+  // renders/: what render writes; index.json lists the pictures.
+  std::filesystem::path renders_dir() const { return root_ / "renders"; }
+  std::filesystem::path render_index() const { return renders_dir() / "index.json"; }
+
+ private:
+  std::filesystem::path root_;
+};
+
+}  // namespace tb

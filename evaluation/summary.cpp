@@ -1,0 +1,142 @@
+#include "evaluation/summary.h"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "metrics/registry.h"
+
+namespace tb {
+
+using nlohmann::json;
+
+namespace {
+AggregateOptions options_for(const MetricDecl& d, const SummaryOptions& o) {
+  AggregateOptions a = o.aggregate;
+  a.pooling = o.pooling.empty() ? d.default_pooling : parse_pooling(o.pooling);
+  return a;
+}
+}  // namespace
+
+std::vector<std::string> common_sequences(const RunResults& rr, const std::vector<SampleInfo>& samples) {
+  std::vector<std::string> common;
+  for (const auto& s : samples) {
+    bool everywhere = true;
+    for (const auto& e : rr.entries) {
+      const auto eit = rr.results.find(e.label);
+      if (eit == rr.results.end()) {
+        everywhere = false;
+        continue;
+      }
+      auto it = eit->second.find(s.id);
+      if (it == eit->second.end() || !it->second.scored) everywhere = false;
+    }
+    if (everywhere) common.push_back(s.id);
+  }
+  return common;
+}
+
+json methods_json(const RunResults& rr, const std::vector<std::string>& common, const std::vector<PredSpec>& preds,
+                  bool greedy, const SummaryOptions& options) {
+  json methods = json::object();
+  static const std::map<std::string, SeqResult> kNone;
+  for (const auto& e : rr.entries) {
+    const PredSpec& spec = preds[e.method];
+    const auto rit = rr.results.find(e.label);
+    const auto& results = rit == rr.results.end() ? kNone : rit->second;
+    json mj;
+    json metrics = json::object();
+    for (std::size_t k = 0; k < options.metrics.size(); ++k) {
+      const MetricDecl& d = find_metric(options.metrics[k]);
+      std::vector<SequenceValue> vals;
+      for (const auto& id : common) vals.push_back(results.at(id).values.at(options.metrics[k]));
+      const Aggregate g = aggregate(vals, d.poolable, options_for(d, options));
+      metrics[options.metrics[k]] = {{"mean", g.mean},
+                                     {"std", g.std},
+                                     {"median", g.median},
+                                     {"ci95", {g.ci_low, g.ci_high}},
+                                     {"n", g.n},
+                                     {"unit", options.units[k]},
+                                     {"direction", std::string(direction_name(d.direction))},
+                                     {"pooling", std::string(pooling_name(g.pooling))},
+                                     {"n_undefined", g.n_undefined},
+                                     {"items", g.items}};
+    }
+    mj["metrics"] = metrics;
+    mj["n_sequences"] = common.size();
+    mj["n_scored"] = std::count_if(results.begin(), results.end(), [](const auto& kv) { return kv.second.scored; });
+    json sk = json::array();
+    auto add_skipped = [&](const std::string& key) {
+      auto it = rr.skipped.find(key);
+      if (it == rr.skipped.end()) return;
+      for (const auto& s : it->second) sk.push_back({{"item", s.item}, {"reason", s.reason}});
+    };
+    add_skipped(e.label);
+    if (e.label != spec.label) add_skipped(spec.label);
+    mj["skipped"] = sk;
+    const auto nf = rr.non_finite.find(e.label);
+    mj["non_finite_predictions"] = nf == rr.non_finite.end() ? 0 : nf->second;
+    mj["adapter"] = spec.adapter;
+    mj["dir"] = spec.dir.string();
+    mj["label"] = spec.label;
+    if (!e.condition.empty()) mj["condition"] = e.condition;
+    if (!spec.simulation.empty()) mj["simulation"] = spec.simulation;
+    // Which conditions greedy chose, counted.
+    if (greedy) {
+      std::map<std::string, int> chosen;
+      for (const auto& id : common) ++chosen[results.at(id).condition];
+      mj["conditions_chosen"] = chosen;
+    }
+    methods[e.label] = mj;
+  }
+  return methods;
+}
+
+json comparisons_json(const RunResults& rr, const std::vector<std::string>& common, const SummaryOptions& options) {
+  json comparisons = json::array();
+  const auto& entries = rr.entries;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    for (std::size_t j = i + 1; j < entries.size(); ++j) {
+      for (const auto& m : options.metrics) {
+        const MetricDecl& d = find_metric(m);
+        std::vector<SequenceValue> va, vb;
+        for (const auto& id : common) {
+          va.push_back(rr.results.at(entries[i].label).at(id).values.at(m));
+          vb.push_back(rr.results.at(entries[j].label).at(id).values.at(m));
+        }
+        const PairedComparison c = compare_paired(va, vb, d.poolable, options_for(d, options));
+        comparisons.push_back({{"a", entries[i].label},
+                               {"b", entries[j].label},
+                               {"metric", m},
+                               {"diff_mean", c.difference},
+                               {"ci95", {c.ci_low, c.ci_high}},
+                               {"n", c.n},
+                               {"p_two_sided", c.p_two_sided},
+                               {"within_noise", c.ci_low <= 0.0 && c.ci_high >= 0.0}});
+      }
+    }
+  }
+  return comparisons;
+}
+
+std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& samples, const SummaryOptions& options) {
+  std::string csv = "method,sequence,condition,metric,value,unit,frames,frames_dropped\n";
+  for (const auto& e : rr.entries) {
+    const auto rit = rr.results.find(e.label);
+    if (rit == rr.results.end()) continue;
+    for (const auto& s : samples) {
+      auto it = rit->second.find(s.id);
+      if (it == rit->second.end() || !it->second.scored) continue;
+      const SeqResult& r = it->second;
+      for (std::size_t k = 0; k < options.metrics.size(); ++k) {
+        const SequenceValue& v = r.values.at(options.metrics[k]);
+        csv += fmt::format("{},{},{},{},{},{},{},{}\n", e.label, s.id, r.condition, options.metrics[k],
+                           v.defined ? fmt::format("{:.9g}", v.value) : "", options.units[k], r.frames,
+                           r.pred_dropped + r.gt_dropped);
+      }
+    }
+  }
+  return csv;
+}
+
+}  // namespace tb
