@@ -6,9 +6,15 @@
 // UsageError). Messages name the thing at fault (a file, an option, a shape)
 // and carry both the expected and the actual value.
 //
+// The source place of a check (file:line) is kept apart from the message, in
+// place(): a user reads what is wrong with their input, not where in
+// talkbench it was found. `main` prints the place for an InternalError (a
+// talkbench bug) always, and for every error when TB_DEBUG is set.
+//
 // Example:
 //   TB_CHECK_EQ(pred.vertices(), gt.vertices(), ShapeError, "vertex count");
-//   // throws ShapeError("vertex count: expected 5023, got 5022 (metrics/ver.cpp:41)")
+//   // throws ShapeError: what() "vertex count: expected 5023, got 5022",
+//   // place() "metrics/ver.cpp:41"
 
 #include <stdexcept>
 #include <string>
@@ -20,6 +26,12 @@ namespace tb {
 class Error : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+  // "file.cpp:41" for errors thrown by the check macros; "" otherwise.
+  const std::string& place() const { return place_; }
+  void set_place(std::string place) { place_ = std::move(place); }
+
+ private:
+  std::string place_;
 };
 
 // Array shapes, index ranges, lengths that disagree.
@@ -59,6 +71,13 @@ class IoError : public Error {
   using Error::Error;
 };
 
+// A broken invariant of talkbench itself (a bug, never bad input); `main`
+// prints it with its source place.
+class InternalError : public Error {
+ public:
+  using Error::Error;
+};
+
 // Bad command-line usage; `main` exits 2 on it.
 class UsageError : public Error {
  public:
@@ -70,18 +89,23 @@ class UsageError : public Error {
 FormatError format_error(const std::string& file, const std::string& where, const std::string& what);
 
 namespace detail {
-std::string with_place(const std::string& message, const char* file, int line);
+// `error` with place() set to "file:line".
+template <typename E>
+E placed(E error, const char* file, int line) {
+  error.set_place(fmt::format("{}:{}", file, line));
+  return error;
+}
 }  // namespace detail
 
 }  // namespace tb
 
 // TB_CHECK(cond, ErrorType, "format {}", args...): throws ErrorType with the
-// formatted message and the source place when cond is false.
-#define TB_CHECK(cond, ErrorType, ...)                                                   \
-  do {                                                                                   \
-    if (!(cond)) {                                                                       \
-      throw ErrorType(::tb::detail::with_place(fmt::format(__VA_ARGS__), __FILE__, __LINE__)); \
-    }                                                                                    \
+// formatted message (and the source place in place()) when cond is false.
+#define TB_CHECK(cond, ErrorType, ...)                                                        \
+  do {                                                                                        \
+    if (!(cond)) {                                                                            \
+      throw ::tb::detail::placed(ErrorType(fmt::format(__VA_ARGS__)), __FILE__, __LINE__);    \
+    }                                                                                         \
   } while (0)
 
 // TB_CHECK_EQ(a, b, ErrorType, "what"): "what: expected <b>, got <a>".
@@ -90,9 +114,9 @@ std::string with_place(const std::string& message, const char* file, int line);
     const auto& tb_actual_ = (actual);                                                   \
     const auto& tb_expected_ = (expected);                                               \
     if (!(tb_actual_ == tb_expected_)) {                                                 \
-      throw ErrorType(::tb::detail::with_place(                                          \
-          fmt::format("{}: expected {}, got {}", what, tb_expected_, tb_actual_), __FILE__, \
-          __LINE__));                                                                    \
+      throw ::tb::detail::placed(                                                        \
+          ErrorType(fmt::format("{}: expected {}, got {}", what, tb_expected_, tb_actual_)), \
+          __FILE__, __LINE__);                                                           \
     }                                                                                    \
   } while (0)
 
@@ -101,8 +125,8 @@ std::string with_place(const std::string& message, const char* file, int line);
   do {                                                                                   \
     const auto& tb_value_ = (value);                                                     \
     if (!(tb_value_ >= (lo) && tb_value_ < (hi))) {                                      \
-      throw ErrorType(::tb::detail::with_place(                                          \
-          fmt::format("{}: {} is outside [{}, {})", what, tb_value_, (lo), (hi)), __FILE__, \
-          __LINE__));                                                                    \
+      throw ::tb::detail::placed(                                                        \
+          ErrorType(fmt::format("{}: {} is outside [{}, {})", what, tb_value_, (lo), (hi))), \
+          __FILE__, __LINE__);                                                           \
     }                                                                                    \
   } while (0)

@@ -1,7 +1,9 @@
 #include "runners/commands.h"
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <filesystem>
 
 #include <fmt/format.h>
 
@@ -76,8 +78,21 @@ int run_main(const std::vector<std::string>& argv) {
   } catch (const UsageError& e) {
     std::fprintf(stderr, "talkbench: %s\n", e.what());
     return 2;
+  } catch (const InternalError& e) {
+    std::fprintf(stderr, "talkbench: internal error: %s (%s)\n", e.what(), e.place().c_str());
+    return 1;
   } catch (const Error& e) {
-    std::fprintf(stderr, "talkbench: %s\n", e.what());
+    // The source place is for developers (TB_DEBUG=1), not part of the user's line.
+    const char* debug = std::getenv("TB_DEBUG");
+    if (debug != nullptr && *debug != '\0' && *debug != '0' && !e.place().empty())
+      std::fprintf(stderr, "talkbench: %s (%s)\n", e.what(), e.place().c_str());
+    else
+      std::fprintf(stderr, "talkbench: %s\n", e.what());
+    return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // The operating system refused a file operation that no reader turned into an IoError.
+    const std::string path = e.path1().empty() ? std::string() : e.path1().string() + ": ";
+    std::fprintf(stderr, "talkbench: %s%s\n", path.c_str(), e.code().message().c_str());
     return 1;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "talkbench: out of memory\n");

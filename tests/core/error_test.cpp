@@ -5,15 +5,22 @@
 namespace tb {
 namespace {
 
-TEST(Error, CheckEqCarriesBothValuesAndThePlace) {
+TEST(Error, CheckEqCarriesBothValuesAndKeepsThePlaceApart) {
   try {
     TB_CHECK_EQ(5022, 5023, ShapeError, "vertex count");
     FAIL() << "no throw";
   } catch (const ShapeError& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find("vertex count: expected 5023, got 5022"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("tests/core/error_test.cpp:"), std::string::npos) << msg;
+    EXPECT_STREQ(e.what(), "vertex count: expected 5023, got 5022");  // no "(file.cpp:NN)" for the user
+    EXPECT_EQ(e.place().rfind("tests/core/error_test.cpp:", 0), 0u) << e.place();
   }
+  try {
+    TB_CHECK(false, InternalError, "broken invariant {}", 7);
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "broken invariant 7");
+    EXPECT_NE(e.place().find("error_test.cpp:"), std::string::npos);
+  }
+  EXPECT_EQ(ConfigError("x").place(), "");
 }
 
 TEST(Error, HierarchyIsRootedAtError) {
