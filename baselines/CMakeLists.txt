@@ -1,4 +1,4 @@
 tb_add_library(tb_baselines
   SRCS
     adapter.cpp
-  DEPS tb_formats)
+  DEPS tb_datasets)

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/strings.h"
+#include "datasets/family.h"
 #include "datasets/formats/mesh.h"
 #include "datasets/formats/npy.h"
 #include "datasets/formats/pickle.h"
@@ -629,21 +630,16 @@ const std::vector<std::string>& names_sorted() {
 
 double AdapterOptions::resolved_fps() const {
   if (fps > 0) return fps;
-  if (dataset == "vocaset") return 30.0;
-  if (dataset == "biwi") return 25.0;
-  return 0.0;
+  return dataset.empty() ? 0.0 : find_family(dataset).fps;
 }
 
 std::string AdapterOptions::resolved_units() const {
   if (!units.empty()) return units;
-  if (dataset == "vocaset") return "m";
-  if (dataset == "biwi") return "biwi";
-  return "";
+  return dataset.empty() ? "" : find_family(dataset).units;
 }
 
 void AdapterOptions::check() const {
-  TB_CHECK(dataset == "vocaset" || dataset == "biwi" || dataset.empty(), ConfigError,
-           "AdapterOptions.dataset: expected 'vocaset', 'biwi' or '', got '{}'", dataset);
+  if (!dataset.empty()) find_family(dataset);  // ConfigError naming the known families
   TB_CHECK(std::isfinite(fps) && fps >= 0, ConfigError, "AdapterOptions.fps: expected >= 0, got {}", fps);
   TB_CHECK(std::isfinite(source_fps) && source_fps >= 0, ConfigError,
            "AdapterOptions.source_fps: expected >= 0, got {}", source_fps);

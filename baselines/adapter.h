@@ -101,9 +101,9 @@
 namespace tb {
 
 struct AdapterOptions {
-  // The dataset the predictions were made for: "vocaset" or "biwi" give the
-  // default fps (30, 25) and units ("m", "biwi"); "" gives no defaults (then
-  // fps and units must be set).
+  // The dataset family the predictions were made for (datasets/family.h):
+  // "vocaset" or "biwi" give its default fps (30, 25) and units ("m",
+  // "biwi"); "" gives no defaults (then fps and units must be set).
   std::string dataset = "vocaset";
   // Frame rate of the sequences load() returns; 0 means the dataset's default.
   // generic: required (> 0), whatever the dataset.

@@ -11,6 +11,7 @@ tb_embed_json(TB_SPLITS_CPP SYMBOL embedded_splits FILES ${TB_SPLIT_FILES} COMME
 tb_add_library(tb_datasets
   SRCS
     dataset.cpp
+    family.cpp
     loader_common.cpp
     processed.cpp
     vocaset.cpp

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "datasets/family.h"
 #include "datasets/formats/mesh.h"
 #include "datasets/formats/vl.h"
 #include "datasets/loader_common.h"
@@ -19,8 +20,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr double kBiwiFps = 25.0;
-constexpr std::int64_t kBiwiVertices = 23370;
+const DatasetFamily& biwi_family() { return find_family("biwi"); }
+const std::int64_t kBiwiVertices = biwi_family().vertices;
+const double kBiwiFps = biwi_family().native_fps;
 
 // "01" or "e01" -> 1; nullopt otherwise.
 std::optional<int> biwi_sequence_number(const std::string& name) {
@@ -34,9 +36,10 @@ std::optional<int> biwi_sequence_number(const std::string& name) {
 class BiwiRaw final : public DatasetBase {
  public:
   BiwiRaw(const fs::path& root, const DatasetOptions& options) : DatasetBase("biwi-raw", root, options) {
-    set_rates(kBiwiFps, kBiwiFps);
-    units_ = "";
-    vertices_per_frame_ = kBiwiVertices;
+    const DatasetFamily& f = biwi_family();
+    set_rates(f.native_fps, f.fps);
+    units_ = f.units;
+    vertices_per_frame_ = f.vertices;
     const fs::path faces = root_ / "faces";
     if (!is_dir(faces)) throw DatasetError(fmt::format("{}: missing (a biwi-raw folder holds faces/<subj>/<seq>/frame_NNN.vl)", faces.string()));
     std::vector<fs::path> subjects;
@@ -154,12 +157,13 @@ class BiwiRaw final : public DatasetBase {
 }  // namespace
 
 std::unique_ptr<Dataset> make_biwi(const fs::path& root, const DatasetOptions& options) {
+  const DatasetFamily& f = biwi_family();
   ProcessedLayout layout;
   layout.name = "biwi";
-  layout.native_fps = kBiwiFps;
-  layout.default_fps = kBiwiFps;
-  layout.vertices = kBiwiVertices;
-  layout.units = "";
+  layout.native_fps = f.native_fps;
+  layout.default_fps = f.fps;
+  layout.vertices = f.vertices;
+  layout.units = f.units;
   layout.parse_id = parse_biwi_id;
   layout.id_pattern = "<subj>_eNN.npy";
   layout.normalisation = options.normalisation;

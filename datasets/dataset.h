@@ -33,8 +33,10 @@
 //   "ljspeech": metadata.csv (id|text|normalized text, no header, no quoting)
 //       and wavs/<id>.wav; subject "LJ"; the transcript is the normalized text
 //       (the text when that is empty).
-// Units: VOCAset "m"; BIWI "" (the processed files are normalised, the raw
-// .vl scale is the release's own). Splits: datasets/split.h.
+// Frame rates, vertex counts and units come from the family table
+// (datasets/family.h): VOCAset "m"; BIWI "biwi", the release's own normalised
+// units (both BIWI layouts; Sample::normalisation records which). Splits:
+// datasets/split.h.
 //
 // What a loader skips (list() leaves it out, skipped() says why): a file whose
 // name does not parse, an unreadable npy header or wav header, a shape that is

@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "datasets/formats/npy.h"
 #include "datasets/formats/pickle.h"
+#include "datasets/family.h"
 #include "datasets/loader_common.h"
 
 namespace tb {
@@ -20,9 +21,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr double kVocasetFps = 60.0;         // on disk
-constexpr double kVocasetDefaultFps = 30.0;  // loaded: every other frame, as every peer does
-constexpr std::int64_t kVocasetVertices = 5023;
+const DatasetFamily& vocaset_family() { return find_family("vocaset"); }
+// On disk 60 fps; loaded by default at 30 fps, every other frame, as every peer does.
+const double kVocasetFps = vocaset_family().native_fps;
+const double kVocasetDefaultFps = vocaset_family().fps;
+const std::int64_t kVocasetVertices = vocaset_family().vertices;
 
 // Samples of an int16 (or float) pickled array as floats in [-1, 1].
 Audio audio_from_array(const NdArray& a, int sample_rate_hz, const std::string& what) {
@@ -60,7 +63,7 @@ class VocasetOriginal final : public DatasetBase {
   VocasetOriginal(const fs::path& root, const DatasetOptions& options)
       : DatasetBase("vocaset-original", root, options) {
     set_rates(kVocasetFps, kVocasetDefaultFps);
-    units_ = "m";
+    units_ = vocaset_family().units;
     vertices_per_frame_ = kVocasetVertices;
     for (const char* name : {"data_verts.npy", "raw_audio_fixed.pkl", "templates.pkl", "subj_seq_to_idx.pkl"}) {
       std::error_code ec;
@@ -209,7 +212,7 @@ std::unique_ptr<Dataset> make_vocaset(const fs::path& root, const DatasetOptions
   layout.native_fps = kVocasetFps;
   layout.default_fps = kVocasetDefaultFps;
   layout.vertices = kVocasetVertices;
-  layout.units = "m";
+  layout.units = vocaset_family().units;
   layout.parse_id = parse_vocaset_id;
   layout.id_pattern = "<subject>_sentenceNN.npy";
   return make_processed(root, options, layout);

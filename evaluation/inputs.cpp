@@ -1,5 +1,6 @@
 #include "evaluation/inputs.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iterator>
@@ -10,6 +11,7 @@
 #include <fmt/ranges.h>
 
 #include "core/error.h"
+#include "datasets/family.h"
 #include "datasets/formats/index_list.h"
 #include "datasets/split.h"
 #include "metrics/registry.h"
@@ -28,22 +30,6 @@ bool label_ok(const std::string& label) {
     if (!ok) return false;
   }
   return label != "." && label != "..";
-}
-
-// The adapters' dataset name for a layout ("" when they have no default for it).
-std::string dataset_family_for_adapter(const std::string& layout) {
-  if (layout == "vocaset" || layout == "vocaset-original") return "vocaset";
-  if (layout == "biwi" || layout == "biwi-raw") return "biwi";
-  return "";
-}
-
-struct LayoutDefaults {
-  double scale = 1.0;
-  double mm_per_unit = 0.0;
-};
-LayoutDefaults layout_defaults(const std::string& layout) {
-  if (layout == "vocaset" || layout == "vocaset-original") return {100.0, 1000.0};
-  return {1.0, 0.0};
 }
 
 }  // namespace
@@ -98,6 +84,15 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   TB_CHECK(fs::is_directory(options.dataset_dir), DatasetError, "{}: no such dataset folder",
            options.dataset_dir.string());
   in->layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
+  if (family_of_layout(in->layout) == nullptr) {
+    std::vector<std::string> mesh_layouts;
+    for (const auto& f : dataset_families()) mesh_layouts.insert(mesh_layouts.end(), f.layouts.begin(), f.layouts.end());
+    // open_dataset names an unknown layout; a known audio-only one has nothing to score against.
+    if (std::find(layout_names().begin(), layout_names().end(), in->layout) != layout_names().end())
+      throw DatasetError(fmt::format("{}: the {} layout holds audio only, no vertex sequences to score "
+                                     "predictions against; score reads {}",
+                                     options.dataset_dir.string(), in->layout, fmt::join(mesh_layouts, ", ")));
+  }
   DatasetOptions dopt;
   dopt.load_audio = false;
   dopt.alignments_dir = options.alignments_dir;
@@ -146,11 +141,11 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   in->mesh_path = options.mesh;
   if (in->mesh_path.empty() && fs::exists(root / "head.ply")) in->mesh_path = root / "head.ply";
 
-  const LayoutDefaults defaults = layout_defaults(in->layout);
+  const DatasetFamily* family = family_of_layout(in->layout);
   MetricContext& ctx = in->context;
   ctx.units = ds.units();
-  ctx.scale = options.scale > 0 ? options.scale : defaults.scale;
-  ctx.mm_per_unit = options.mm_per_unit >= 0 ? options.mm_per_unit : defaults.mm_per_unit;
+  ctx.scale = options.scale > 0 ? options.scale : (family ? family->scale : 1.0);
+  ctx.mm_per_unit = options.mm_per_unit >= 0 ? options.mm_per_unit : (family ? family->mm_per_unit : 0.0);
   ctx.lips = in->lips ? &*in->lips : nullptr;
   ctx.upper_face = in->upper_face ? &*in->upper_face : nullptr;
   ctx.landmarks = in->landmarks ? &*in->landmarks : nullptr;
@@ -184,7 +179,7 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
 
   // Every method's folder is opened (and so checked) before anything is scored.
   AdapterOptions aopt;
-  aopt.dataset = dataset_family_for_adapter(in->layout);
+  aopt.dataset = family ? family->name : "";
   if (aopt.dataset.empty()) {
     aopt.fps = ds.fps();
     aopt.units = ds.units();

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "datasets/family.h"
 #include "reports/gallery.h"
 #include "reports/tables.h"
 
@@ -78,9 +79,8 @@ const json& paper_tables() {
 }
 
 std::string dataset_family(const std::string& layout) {
-  if (layout == "vocaset" || layout == "vocaset-original") return "vocaset";
-  if (layout == "biwi" || layout == "biwi-raw") return "biwi";
-  return layout;
+  const DatasetFamily* f = family_of_layout(layout);
+  return f ? f->name : layout;
 }
 
 RunTask run_task(const json& summary) {

@@ -11,12 +11,13 @@
 namespace tb {
 
 int run_demo(const Args& args) {
-  std::string out = "talkbench-demo", subjects, sentences, seed;
+  std::string out = "talkbench-demo", layout = "vocaset", subjects, sentences, seed;
   bool render = false;
   ArgParser p("demo",
               "Synthesise a small corpus, make simulated method outputs (lag, over-smoothing, damping, another "
               "subject's style), score them with every metric and write the report.");
   p.option("--out", "DIR", "output folder (default ./talkbench-demo)", &out);
+  p.option("--layout", "vocaset|biwi", "the synthetic corpus's layout (default vocaset)", &layout);
   p.option("--subjects", "N", "synthetic subjects (default 3)", &subjects);
   p.option("--sentences", "N", "sentences per subject (default 4)", &sentences);
   p.option("--seed", "N", "corpus and bootstrap seed (default 0)", &seed);
@@ -26,6 +27,7 @@ int run_demo(const Args& args) {
   if (!p.parse(args)) return 0;
   DemoOptions o;
   o.out = out;
+  o.layout = layout;
   if (!subjects.empty()) o.subjects = static_cast<int>(p.to_int("--subjects", subjects));
   if (!sentences.empty()) o.sentences = static_cast<int>(p.to_int("--sentences", sentences));
   if (!seed.empty()) o.seed = static_cast<std::uint64_t>(p.to_int("--seed", seed));

@@ -88,18 +88,19 @@ void write_faceformer(const fs::path& dir, const std::string& sequence, const st
 
 }  // namespace
 
-const std::vector<std::pair<std::string, std::string>>& demo_simulations() {
-  static const std::vector<std::pair<std::string, std::string>> k = {
-      {"sim-lag2", "sim: lag 2 frames (the ground truth delayed by 2 frames, 67 ms at 30 fps)"},
+std::vector<std::pair<std::string, std::string>> demo_simulations(double fps) {
+  return {
+      {"sim-lag2", fmt::format("sim: lag {} frames (the ground truth delayed by {} frames, {:.0f} ms at {:g} fps)",
+                               kLagFrames, kLagFrames, 1000.0 * kLagFrames / fps, fps)},
       {"sim-smooth", "sim: over-smoothed (the ground truth blurred in time, Gaussian sigma 3 frames)"},
       {"sim-damped", "sim: mouth damped 30% (jaw and lip displacements from the template x 0.7)"},
       {"sim-style", "sim: another subject's style (same alignment and head, the next subject's style vector)"},
   };
-  return k;
 }
 
 void DemoOptions::check() const {
   TB_CHECK(!out.empty(), ConfigError, "demo: out is empty");
+  TB_CHECK(layout == "vocaset" || layout == "biwi", ConfigError, "demo: layout '{}': expected vocaset or biwi", layout);
   TB_CHECK(subjects >= 2 && subjects <= 12, ConfigError, "demo: subjects {}: expected 2..12", subjects);
   TB_CHECK(sentences >= 1 && sentences <= 40, ConfigError, "demo: sentences {}: expected 1..40", sentences);
   TB_CHECK(bootstrap_resamples >= 1, ConfigError, "demo: bootstrap_resamples {}: expected >= 1", bootstrap_resamples);
@@ -119,7 +120,7 @@ DemoResult demo_run(const DemoOptions& options) {
 
   // 1. The corpus.
   SynthOptions so;
-  so.layout = "vocaset";
+  so.layout = options.layout;
   so.subjects = options.subjects;
   so.sentences = options.sentences;
   so.seed = options.seed;
@@ -133,9 +134,9 @@ DemoResult demo_run(const DemoOptions& options) {
   const auto t1 = Clock::now();
   DatasetOptions dopt;
   dopt.load_audio = false;
-  const auto ds = open_dataset("vocaset", corpus, dopt);
-  const HeadMesh head = make_head(synth_preset("vocaset"));
-  const std::vector<std::string> subjects = synth_subject_names("vocaset", options.subjects);
+  const auto ds = open_dataset(options.layout, corpus, dopt);
+  const HeadMesh head = make_head(synth_preset(options.layout));
+  const std::vector<std::string> subjects = synth_subject_names(options.layout, options.subjects);
   std::vector<float> mouth_w(static_cast<std::size_t>(head.num_vertices()), 0.0f);
   for (std::size_t v = 0; v < mouth_w.size(); ++v) {
     const float w = std::max({head.rig.jaw[v], head.rig.lip_open[v], head.rig.lip_wide[v]});
@@ -158,7 +159,7 @@ DemoResult demo_run(const DemoOptions& options) {
     write_faceformer(preds / "sim-damped", info.id, info.subject, damped(gt, s.template_v3, mouth_w, kDamping));
     TB_CHECK(s.alignment.has_value(), DatasetError, "demo: {}: the synthetic corpus has no alignment for it", info.id);
     const int other = (index + 1) % options.subjects;
-    const SubjectStyle style = subject_style(options.seed, other, synth_voice("vocaset", other));
+    const SubjectStyle style = subject_style(options.seed, other, synth_voice(options.layout, other));
     const VertexSequence styled = synth_sequence(head, options.seed, index, *s.alignment, style, gt.fps(), gt.frames());
     write_faceformer(preds / "sim-style", info.id, info.subject, styled);
     progress.tick();
@@ -168,10 +169,10 @@ DemoResult demo_run(const DemoOptions& options) {
 
   // 3. Score through the score pipeline.
   ScoreOptions o;
-  o.layout = "vocaset";
+  o.layout = options.layout;
   o.dataset_dir = corpus;
   o.split = "all";
-  for (const auto& [label, desc] : demo_simulations()) {
+  for (const auto& [label, desc] : demo_simulations(ds->fps())) {
     PredSpec p;
     p.adapter = "faceformer";
     p.dir = preds / label;

@@ -2,12 +2,12 @@
 // The `talkbench demo` job: the whole pipeline on the embedded default, with
 // nothing to download.
 //
-//  1. A small synthetic corpus (datasets/synth/synth.h) in the vocaset layout
-//     in OUT/corpus (a few subjects and sentences; alignments, landmarks and
+//  1. A small synthetic corpus (datasets/synth/synth.h) in the vocaset (or
+//     biwi) layout in OUT/corpus (a few subjects and sentences; alignments, landmarks and
 //     vertex sets ship with it).
 //  2. Simulated method outputs, in FaceFormer's own format
 //     (OUT/predictions/<label>/<seq>_condition_<subject>.npy, T x 3V float32,
-//     absolute positions, 30 fps), each labelled as a simulation everywhere:
+//     absolute positions, the layout's fps), each labelled as a simulation everywhere:
 //       sim-lag2    the ground truth lagged by 2 frames: P_t = G_max(t-2, 0)
 //       sim-smooth  the ground truth over-smoothed in time: a Gaussian of
 //                   sigma 3 frames along t (clamped at the ends)
@@ -36,6 +36,7 @@ namespace tb {
 
 struct DemoOptions {
   std::filesystem::path out = "talkbench-demo";  // everything goes here
+  std::string layout = "vocaset";    // the corpus's layout: vocaset or biwi
   int subjects = 3;                  // synthetic subjects, >= 2 (sim-style borrows the next one's style)
   int sentences = 4;                 // sentences per subject, >= 1
   std::uint64_t seed = 0;            // corpus seed (and bootstrap seed)
@@ -56,8 +57,9 @@ struct DemoResult {
   double total_s = 0.0;
 };
 
-// The simulations, in the order they are scored: label and description.
-const std::vector<std::pair<std::string, std::string>>& demo_simulations();
+// The simulations, in the order they are scored: label and description (the
+// lag in ms at `fps`, the corpus's frame rate).
+std::vector<std::pair<std::string, std::string>> demo_simulations(double fps = 30.0);
 
 DemoResult demo_run(const DemoOptions& options);
 

@@ -7,7 +7,9 @@
 #   4. the golden image: the fixed synthetic scene at 400 px against
 #      tests/golden/heatmap_front_400.png (mean |diff| <= 2.0 of 255, at most
 #      2 % of pixels off by more than 24);
-#   5. report.html in headless Chromium: a screenshot showing text and heatmaps.
+#   5. report.html in headless Chromium: a screenshot showing text and heatmaps;
+#   6. the same pipeline on the BIWI layout (talkbench demo --layout biwi
+#      --render): its heatmaps pass check 3 on the 23370-vertex topology.
 # Outputs stay in BUILD_DIR/ci_render for people to look at.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -60,4 +62,13 @@ timeout 120 "$chrome" --headless --no-sandbox --disable-gpu --disable-quic --no-
   > "$out/chromium.log" 2>&1 || { cat "$out/chromium.log"; rm -rf "$profile"; exit 1; }
 rm -rf "$profile"
 "$check" screenshot "$out/report.png"
+
+# 6. The BIWI layout end to end: score, renders, report.
+biwi="$out/biwi"
+xvfb "$tb" demo --layout biwi --subjects 2 --sentences 2 --out "$biwi" --render > "$out/biwi.log" 2>&1 \
+  || { cat "$out/biwi.log"; exit 1; }
+grep -q '"layout": "biwi"' "$biwi/maps/meta.json" || { echo "ci_render_check: $biwi is not a biwi run"; exit 1; }
+"$check" heatmaps "$biwi/renders" 800
+grep -q 'renders/error_' "$biwi/report.html" || { echo "ci_render_check: the biwi report.html shows no renders"; exit 1; }
+echo "ok   biwi layout: scored, rendered and reported ($(tail -n 3 "$out/biwi.log" | head -n 1))"
 echo "ci_render_check: all checks passed (outputs in $out)"

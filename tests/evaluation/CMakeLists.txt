@@ -1,4 +1,5 @@
 tb_add_test(evaluation_tests
   SRCS
     run_dir_test.cpp
-  DEPS tb_evaluation)
+    layouts_test.cpp  # every synth layout through score and the report
+  DEPS tb_evaluation tb_reports tb_synth)
