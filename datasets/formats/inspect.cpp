@@ -12,6 +12,7 @@
 #include "core/strings.h"
 #include "datasets/formats/npy.h"
 #include "datasets/formats/pickle.h"
+#include "datasets/formats/text_encoding.h"
 
 namespace tb {
 
@@ -28,13 +29,15 @@ std::string first_bytes(const std::filesystem::path& path, std::size_t n) {
 
 bool starts_with(std::string_view s, std::string_view prefix) { return s.substr(0, prefix.size()) == prefix; }
 
-// Strips a UTF-8 BOM, or turns UTF-16 (with a BOM) ASCII into 8-bit text, for sniffing.
+// Strips a UTF-8 BOM, or turns UTF-16 ASCII (with a BOM or without one, see
+// sniff_text_encoding) into 8-bit text, for sniffing.
 std::string sniff_text(std::string_view head) {
-  if (starts_with(head, "\xEF\xBB\xBF")) return std::string(head.substr(3));
-  const bool le = starts_with(head, "\xFF\xFE"), be = starts_with(head, "\xFE\xFF");
-  if (!le && !be) return std::string(head);
+  const SniffedEncoding enc = sniff_text_encoding(head);
+  head.remove_prefix(enc.bom_bytes);
+  if (enc.encoding == TextEncoding::kUtf8) return std::string(head);
+  const bool le = enc.encoding == TextEncoding::kUtf16Le;
   std::string out;
-  for (std::size_t i = 2; i + 1 < head.size(); i += 2) out += le ? head[i] : head[i + 1];
+  for (std::size_t i = 0; i + 1 < head.size(); i += 2) out += le ? head[i] : head[i + 1];
   return out;
 }
 

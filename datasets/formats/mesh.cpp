@@ -179,17 +179,17 @@ bool parse_u64(std::string_view s, std::uint64_t& v) {
   return r.ec == std::errc() && r.ptr == s.data() + s.size();
 }
 
-void add_polygon(const std::vector<std::int64_t>& corners, std::int64_t num_vertices, std::vector<Topology::Face>& faces,
-                 const std::string& name, const std::string& where) {
+// Fan-triangulates a polygon of 0-based `corners`, all in range (the caller
+// checks). `written`: the same corners as the file writes them (PLY: the same
+// 0-based ids; OBJ: 1-based or negative), which is what messages show.
+void add_polygon(const std::vector<std::int64_t>& corners, const std::vector<std::int64_t>& written,
+                 std::vector<Topology::Face>& faces, const std::string& name, const std::string& where) {
   if (corners.size() < 3) throw format_error(name, where, fmt::format("a face with {} corners (expected 3 or more)", corners.size()));
-  for (std::int64_t c : corners) {
-    if (c < 0 || c >= num_vertices) throw format_error(name, where, fmt::format("face names vertex {}, outside [0, {})", c, num_vertices));
-  }
   for (std::size_t k = 1; k + 1 < corners.size(); ++k) {
     Topology::Face f{static_cast<std::int32_t>(corners[0]), static_cast<std::int32_t>(corners[k]),
                      static_cast<std::int32_t>(corners[k + 1])};
     if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) {
-      throw format_error(name, where, fmt::format("face repeats a vertex ({}, {}, {})", f[0], f[1], f[2]));
+      throw format_error(name, where, fmt::format("face repeats a vertex ({}, {}, {})", written[0], written[k], written[k + 1]));
     }
     faces.push_back(f);
   }
@@ -337,7 +337,15 @@ Mesh parse_ply(std::string_view bytes, const std::string& name) {
             const double v = body.read(p.type);
             if (wanted) corners.push_back(static_cast<std::int64_t>(v));
           }
-          if (wanted) add_polygon(corners, num_vertices, faces, name, fmt::format("face {} (byte {})", r, body.pos()));
+          if (wanted) {
+            const std::string where = fmt::format("face {} (byte {})", r, body.pos());
+            for (const std::int64_t c : corners) {
+              if (c < 0 || c >= num_vertices) {
+                throw format_error(name, where, fmt::format("face names vertex {}, outside [0, {}) (PLY indices are 0-based)", c, num_vertices));
+              }
+            }
+            add_polygon(corners, corners, faces, name, where);
+          }
         } else {
           const double v = body.read(p.type);
           if (is_vertex && !(std::fabs(v) <= std::numeric_limits<float>::max())) {
@@ -360,11 +368,13 @@ Mesh parse_ply(std::string_view bytes, const std::string& name) {
 Mesh parse_obj(std::string_view bytes, const std::string& name) {
   Mesh mesh;
   std::vector<Topology::Face> faces;
-  // Corners as 0-based ids, resolved as they are read; checked at the end
-  // against the final vertex count (a face may precede later vertices).
-  std::vector<std::int64_t> corners;
+  // Corners as 0-based ids, resolved as they are read (a negative one
+  // against the vertices before it, checked there); positive ones are checked
+  // at the end against the final vertex count (a face may precede later
+  // vertices). `all_written` keeps each index as the file writes it, for messages.
+  std::vector<std::int64_t> corners, written;
   std::vector<std::pair<std::size_t, std::size_t>> face_spans;  // (first corner, line)
-  std::vector<std::int64_t> all_corners;
+  std::vector<std::int64_t> all_corners, all_written;
   std::vector<std::size_t> face_sizes;
   std::size_t pos = 0;
   std::size_t line_no = 0;
@@ -407,7 +417,12 @@ Mesh parse_obj(std::string_view bytes, const std::string& name) {
         if (w.empty() || r.ec != std::errc() || r.ptr != w.data() + w.size() || id == 0) {
           throw format_error(name, where(), fmt::format("expected a vertex index (1-based or negative), got '{}'", std::string(words[k].substr(0, 32))));
         }
+        if (id < 0 && count + id < 0) {
+          throw format_error(name, where(), fmt::format("face names vertex {} (counted back from the last vertex), but only {} vertices come before this line",
+                                                        id, count));
+        }
         all_corners.push_back(id > 0 ? id - 1 : count + id);
+        all_written.push_back(id);
       }
       face_sizes.push_back(words.size() - 1);
       face_spans.push_back({all_corners.size() - (words.size() - 1), line_no});
@@ -416,9 +431,18 @@ Mesh parse_obj(std::string_view bytes, const std::string& name) {
   }
   const auto num_vertices = static_cast<std::int64_t>(mesh.positions.size() / 3);
   for (std::size_t f = 0; f < face_sizes.size(); ++f) {
-    corners.assign(all_corners.begin() + static_cast<std::ptrdiff_t>(face_spans[f].first),
-                   all_corners.begin() + static_cast<std::ptrdiff_t>(face_spans[f].first + face_sizes[f]));
-    add_polygon(corners, num_vertices, faces, name, fmt::format("line {}", face_spans[f].second));
+    const auto first = static_cast<std::ptrdiff_t>(face_spans[f].first);
+    const auto last = first + static_cast<std::ptrdiff_t>(face_sizes[f]);
+    corners.assign(all_corners.begin() + first, all_corners.begin() + last);
+    written.assign(all_written.begin() + first, all_written.begin() + last);
+    const std::string where = fmt::format("line {}", face_spans[f].second);
+    for (std::size_t k = 0; k < corners.size(); ++k) {
+      if (corners[k] >= num_vertices) {
+        throw format_error(name, where, fmt::format("face names vertex {}, but the file has {} vertices (OBJ indices are 1-based)",
+                                                    written[k], num_vertices));
+      }
+    }
+    add_polygon(corners, written, faces, name, where);
   }
   mesh.topology = Topology(num_vertices, std::move(faces));
   return mesh;

@@ -24,7 +24,12 @@ struct Mesh {
 };
 
 // Dispatches on the extension (.ply, .obj; case-insensitive). Throws
-// FormatError naming the file and what was wrong.
+// FormatError naming the file and what was wrong. Vertex indices in messages
+// are as the file writes them: OBJ 1-based (or negative) with the line,
+// "m.obj: line 7: face names vertex 5024, but the file has 5023 vertices
+// (OBJ indices are 1-based)"; PLY 0-based with the face row and byte,
+// "m.ply: face 3 (byte 812): face names vertex 5023, outside [0, 5023) (PLY
+// indices are 0-based)".
 Mesh read_mesh(const std::filesystem::path& path);
 Mesh read_ply(const std::filesystem::path& path);
 Mesh read_obj(const std::filesystem::path& path);

@@ -272,9 +272,13 @@ NdArray array_from(const NpyHeader& h, std::shared_ptr<const void> owner, const 
   return a;
 }
 
+// An object array read as numbers: the payload goes through the safe pickle
+// reader first, so a refused global inside it is what the user is told.
 [[noreturn]] void refuse_object(const std::string& name, std::string_view payload, std::size_t offset) {
   parse_pickle(payload, fmt::format("{} (object payload at byte {})", name, offset));
-  throw format_error(name, "", "holds Python objects (dtype '|O'), not numbers: read it with read_npy_object");
+  throw format_error(name, fmt::format("byte {}", offset),
+                     "holds Python objects (dtype '|O'), not a numeric array; talkbench reads numeric arrays only: "
+                     "save it with numpy as a float array (np.save(path, np.asarray(x, dtype=np.float32)))");
 }
 
 std::string header_text(const NdArray& a, int* major) {
@@ -349,7 +353,12 @@ NdArray read_npy(const std::filesystem::path& path) {
 Pickle read_npy_object(const std::filesystem::path& path) {
   const std::string name = path.string();
   const NpyHeader h = read_npy_header(path);
-  if (h.dtype != "|O") throw format_error(name, "", fmt::format("holds numbers (dtype '{}'), not Python objects: use read_npy", h.dtype));
+  if (h.dtype != "|O") {
+    throw format_error(name, fmt::format("byte {}", h.data_offset),
+                       fmt::format("holds a numeric array (dtype '{}', shape ({})), not the pickled Python objects "
+                                   "(dtype '|O', as np.save writes a dict) expected here",
+                                   h.dtype, fmt::join(h.shape, ", ")));
+  }
   const std::string bytes = read_file(path);
   return parse_pickle(std::string_view(bytes).substr(h.data_offset),
                       fmt::format("{} (object payload at byte {})", name, h.data_offset));
@@ -358,7 +367,10 @@ Pickle read_npy_object(const std::filesystem::path& path) {
 NdArray map_npy(const std::filesystem::path& path) {
   const std::string name = path.string();
   const NpyHeader h = read_npy_header(path);
-  if (h.dtype == "|O") throw format_error(name, "", "holds Python objects (dtype '|O'): cannot map it; use read_npy_object");
+  if (h.dtype == "|O") {
+    const std::string bytes = read_file(path);
+    refuse_object(name, std::string_view(bytes).substr(std::min(bytes.size(), h.data_offset)), h.data_offset);
+  }
   std::uint64_t size = 0;
   Fd fd{open_read(path, &size)};
   TB_CHECK(size >= h.data_offset, FormatError, "{}: the file shrank", name);

@@ -38,17 +38,21 @@ NpyHeader read_npy_header(const std::filesystem::path& path);
 // Reads the whole file into memory. An object array (dtype '|O', a pickle
 // after the header, as numpy writes dicts) is handed to the safe pickle
 // reader, so a refused global is named (torch._utils._rebuild_tensor_v2);
-// when it parses, read_npy still throws FormatError pointing to
-// read_npy_object, since an NdArray holds numbers only.
+// when it parses, read_npy still throws FormatError, since an NdArray holds
+// numbers only: "a.npy: byte 128: holds Python objects (dtype '|O'), not a
+// numeric array; talkbench reads numeric arrays only: save it with numpy as a
+// float array (...)".
 NdArray read_npy(const std::filesystem::path& path);
 // The same from bytes in memory (`name` stands for the file in messages).
 NdArray parse_npy(std::string_view bytes, const std::string& name);
 // The pickled payload of an object array (dtype '|O'), read by the safe
 // pickle reader: a 0-d array gives its element, an n-d one a flat list in the
-// file's order. Throws FormatError for a numeric array.
+// file's order. Throws FormatError for a numeric array ("holds a numeric
+// array (dtype '<f4', shape (2, 3)), not the pickled Python objects ...").
 Pickle read_npy_object(const std::filesystem::path& path);
 // Memory-maps the file read-only; pages are read on demand, so an 8 GB file
-// costs no resident memory until it is touched.
+// costs no resident memory until it is touched. An object array is refused
+// as read_npy refuses it (its payload is read to name a refused global).
 NdArray map_npy(const std::filesystem::path& path);
 
 // Writes an array atomically, format 1.0 (2.0 when the header needs it),

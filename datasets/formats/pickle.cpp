@@ -462,7 +462,10 @@ class Unpickler {
     }
     std::vector<std::int64_t> shape;
     for (Node* d : n->items) {
-      if (d->type != NodeType::kInt || d->i < 0) fail(op_at_, fmt::format("{}: a shape holds a non-integer or negative dimension", what));
+      if (d->type != NodeType::kInt) {
+        fail(op_at_, fmt::format("{}: dimension {} of the shape is a {}, not an integer", what, shape.size() + 1, node_type_name(d->type)));
+      }
+      if (d->i < 0) fail(op_at_, fmt::format("{}: dimension {} of the shape is negative ({})", what, shape.size() + 1, d->i));
       shape.push_back(d->i);
     }
     return shape;
@@ -497,12 +500,14 @@ class Unpickler {
     try {
       count = a.element_count();
     } catch (const FormatError&) {
-      fail(op_at_, fmt::format("{}: the array shape overflows", what));
+      fail(op_at_, fmt::format("{}: the shape ({}) holds more than 2^63 - 1 elements, beyond the limit of an array", what,
+                               fmt::join(a.shape, ", ")));
     }
     const std::size_t item = a.item_size();
     if (static_cast<std::uint64_t>(count) > bytes.size() / item || static_cast<std::size_t>(count) * item != bytes.size()) {
-      fail(op_at_, fmt::format("{}: shape ({}) of '{}' needs {} elements, the data holds {} bytes", what,
-                               fmt::join(a.shape, ", "), descr, count, bytes.size()));
+      const bool fewer = static_cast<std::uint64_t>(count) > bytes.size() / item;
+      fail(op_at_, fmt::format("{}: the shape ({}) holds {} elements of '{}' ({} bytes each), but the payload holds {}{} bytes", what,
+                               fmt::join(a.shape, ", "), count, descr, item, fewer ? "only " : "", bytes.size()));
     }
     a.data = reinterpret_cast<const std::byte*>(bytes.data());
     a.nbytes = bytes.size();
@@ -631,7 +636,8 @@ class Unpickler {
         try {
           count = probe.element_count();
         } catch (const FormatError&) {
-          fail(op_at_, "object ndarray: the shape overflows");
+          fail(op_at_, fmt::format("object ndarray: the shape ({}) holds more than 2^63 - 1 elements, beyond the limit of an array",
+                                   fmt::join(shape, ", ")));
         }
         if (static_cast<std::uint64_t>(count) != payload->items.size()) {
           fail(op_at_, fmt::format("object ndarray: shape holds {} elements, the list {}", count, payload->items.size()));

@@ -112,4 +112,17 @@ Utf16Text utf16_to_utf8(std::string_view bytes, bool big_endian) {
   return r;
 }
 
+SniffedEncoding sniff_text_encoding(std::string_view head) {
+  const auto byte = [&](std::size_t i) { return static_cast<unsigned char>(head[i]); };
+  if (head.size() >= 3 && byte(0) == 0xEF && byte(1) == 0xBB && byte(2) == 0xBF) return {TextEncoding::kUtf8, 3};
+  if (head.size() >= 2 && byte(0) == 0xFF && byte(1) == 0xFE) return {TextEncoding::kUtf16Le, 2};
+  if (head.size() >= 2 && byte(0) == 0xFE && byte(1) == 0xFF) return {TextEncoding::kUtf16Be, 2};
+  if (head.size() >= 4) {
+    const auto ascii = [](unsigned char c) { return c >= 0x01 && c <= 0x7F; };
+    if (ascii(byte(0)) && byte(1) == 0 && ascii(byte(2)) && byte(3) == 0) return {TextEncoding::kUtf16Le, 0};
+    if (byte(0) == 0 && ascii(byte(1)) && byte(2) == 0 && ascii(byte(3))) return {TextEncoding::kUtf16Be, 0};
+  }
+  return {TextEncoding::kUtf8, 0};
+}
+
 }  // namespace tb

@@ -69,4 +69,19 @@ struct Utf16Text {
 // LE "\x41\x00\x3D\xD8" stops with kUnpairedHigh at byte 2, utf8 "A".
 Utf16Text utf16_to_utf8(std::string_view bytes, bool big_endian);
 
+// The encoding of a text file, told from its first bytes.
+enum class TextEncoding { kUtf8, kUtf16Le, kUtf16Be };
+struct SniffedEncoding {
+  TextEncoding encoding = TextEncoding::kUtf8;
+  std::size_t bom_bytes = 0;  // bytes to skip before the text: 3, 2 or 0
+};
+
+// A BOM decides: EF BB BF is UTF-8, FF FE UTF-16 LE, FE FF UTF-16 BE. Without
+// one, text whose first two characters are ASCII (U+0001..U+007F) in UTF-16
+// is UTF-16: a NUL in every other byte of the first four, "F\0i\0" LE,
+// "\0F\0i" BE (UTF-8 text holds no NUL there). Anything else is UTF-8, BOM 0.
+// Example: "\xFF\xFEF\0" gives {kUtf16Le, 2}; "F\0i\0l\0" gives {kUtf16Le, 0};
+// "\0F\0i" gives {kUtf16Be, 0}; "File" and "F\0" give {kUtf8, 0}.
+SniffedEncoding sniff_text_encoding(std::string_view head);
+
 }  // namespace tb

@@ -4,6 +4,7 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
 #include <string>
 #include <string_view>
 
@@ -24,13 +25,13 @@ std::size_t count_lines(std::string_view text, std::size_t upto) {
   return 1 + static_cast<std::size_t>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(upto), '\n'));
 }
 
-// UTF-16 text after its 2-byte BOM to UTF-8; a problem is named by its line
-// (odd length: by its byte offset in the file, BOM included).
-std::string textgrid_utf16(std::string_view bytes, bool big_endian, const std::string& name) {
-  constexpr std::size_t kBomBytes = 2;
+// UTF-16 text after its BOM (`bom_bytes`: 2, or 0 without one) to UTF-8; a
+// problem is named by its line (odd length: by its byte offset in the file,
+// BOM included).
+std::string textgrid_utf16(std::string_view bytes, bool big_endian, std::size_t bom_bytes, const std::string& name) {
   Utf16Text t = utf16_to_utf8(bytes, big_endian);
   if (t.problem == Utf16Problem::kOddLength) {
-    throw format_error(name, fmt::format("byte {}", kBomBytes + t.problem_byte),
+    throw format_error(name, fmt::format("byte {}", bom_bytes + t.problem_byte),
                        "UTF-16 text with an odd number of bytes");
   }
   if (!t.ok()) throw format_error(name, fmt::format("line {}", count_lines(t.utf8, t.utf8.size())), "an unpaired UTF-16 surrogate");
@@ -91,12 +92,16 @@ std::vector<Token> tokenize(std::string_view text, const std::string& name) {
     const std::string_view word = text.substr(i, j - i);
     if (word.size() >= 2 && word.front() == '<' && word.back() == '>') {
       out.push_back(Token{Token::kFlag, std::string(word), 0.0, line});
-    } else if (!word.empty() && (std::isdigit(static_cast<unsigned char>(word[0])) || word[0] == '-' || word[0] == '+' || word[0] == '.')) {
+    } else if (!word.empty()) {
+      // A number, or a word that reads as one but is not finite (nan, inf,
+      // -inf, 1e999): kept as a number token so that the reader of the field
+      // names it. Other words are keys and are skipped.
       double v = 0.0;
       const char* first = word.data() + (word[0] == '+' ? 1 : 0);
       auto r = std::from_chars(first, word.data() + word.size(), v);
-      if (r.ec == std::errc() && r.ptr == word.data() + word.size()) {
-        if (!std::isfinite(v)) throw format_error(name, fmt::format("line {}", line), fmt::format("a number that is not finite: {}", word));
+      if (r.ptr == word.data() + word.size() && (r.ec == std::errc() || r.ec == std::errc::result_out_of_range)) {
+        // Out of range: strtod rounds it (to +-inf, or to 0 for 1e-400).
+        if (r.ec != std::errc()) v = std::strtod(std::string(word).c_str(), nullptr);
         out.push_back(Token{Token::kNumber, std::string(word), v, line});
       }
     }
@@ -121,7 +126,13 @@ class TokenReader {
     ++pos_;
     return t;
   }
-  double number(const char* what) { return next(Token::kNumber, what).number; }
+  double number(const char* what) {
+    const Token& t = next(Token::kNumber, what);
+    if (!std::isfinite(t.number)) {
+      throw format_error(name_, fmt::format("line {}", t.line), fmt::format("{} '{}' is not a finite number", what, t.text.substr(0, 40)));
+    }
+    return t.number;
+  }
   std::string string(const char* what) {
     const Token& t = next(Token::kString, what);
     if (invalid_utf8_at(t.text) != std::string_view::npos) {
@@ -131,7 +142,7 @@ class TokenReader {
   }
   std::size_t count(const char* what) {
     const Token& t = next(Token::kNumber, what);
-    if (t.number < 0 || t.number != std::floor(t.number)) {
+    if (!std::isfinite(t.number) || t.number < 0 || t.number != std::floor(t.number)) {
       throw format_error(name_, fmt::format("line {}", t.line), fmt::format("{} must be a whole number, got {}", what, t.text));
     }
     // Each item takes at least one more token: a count beyond them is a lie.
@@ -184,13 +195,12 @@ const TextGridTier* TextGrid::find_tier(const std::string& name) const {
 
 TextGrid parse_textgrid(std::string_view bytes, const std::string& name) {
   std::string text;
-  if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xFE) {
-    text = textgrid_utf16(bytes.substr(2), false, name);
-  } else if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0xFE && static_cast<unsigned char>(bytes[1]) == 0xFF) {
-    text = textgrid_utf16(bytes.substr(2), true, name);
-  } else {
-    if (bytes.size() >= 3 && bytes.substr(0, 3) == "\xEF\xBB\xBF") bytes.remove_prefix(3);
+  const SniffedEncoding enc = sniff_text_encoding(bytes);
+  bytes.remove_prefix(enc.bom_bytes);
+  if (enc.encoding == TextEncoding::kUtf8) {
     text = std::string(bytes);
+  } else {
+    text = textgrid_utf16(bytes, enc.encoding == TextEncoding::kUtf16Be, enc.bom_bytes, name);
   }
   if (const std::size_t bad = invalid_utf8_at(text); bad != std::string_view::npos) {
     throw format_error(name, fmt::format("line {}", count_lines(text, bad)), fmt::format("invalid UTF-8 at byte {}", bad));

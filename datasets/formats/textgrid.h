@@ -1,6 +1,7 @@
 #pragma once
 // Praat TextGrid files: the long ("ooTextFile" with keys) and short formats,
-// UTF-8 or UTF-16 (LE/BE with a BOM), interval and point tiers, "" escapes
+// UTF-8 or UTF-16 (LE/BE, with a BOM or without one: sniff_text_encoding in
+// text_encoding.h), interval and point tiers, "" escapes
 // inside labels, labels spanning lines. A writer for the long format.
 //
 // MFA conventions for to_alignment(): the word tier is "words" or
@@ -39,7 +40,8 @@ struct TextGrid {
 // Throws FormatError naming the file and line: a file that is not a TextGrid,
 // invalid UTF-8 or UTF-16, a count beyond what the file holds, intervals or
 // points out of order or outside their tier's [xmin, xmax] (1e-6 s slack), a
-// tier outside the grid's span.
+// tier outside the grid's span, a time that is not a finite number
+// ("a.TextGrid: line 16: an interval's xmax 'nan' is not a finite number").
 TextGrid read_textgrid(const std::filesystem::path& path);
 TextGrid parse_textgrid(std::string_view bytes, const std::string& name);
 // Long format, UTF-8, atomic. Times print as the shortest text that reads

@@ -145,17 +145,39 @@ TEST(Mesh, HostilePly) {
   const std::string verts(36, '\0');
   expect_format_error(head + "3" + props + faces + verts + std::string("\xff\x00\x00\x00\x00", 5), "runs past");
   std::string f = std::string("\x03", 1) + std::string("\x00\x00\x00\x00\x01\x00\x00\x00\x09\x00\x00\x00", 12);
-  expect_format_error(head + "3" + props + faces + verts + f, "outside [0, 3)");
+  // PLY indices are 0-based, and so are the messages (face row 0, vertex 9 of 0..2).
+  expect_format_error(head + "3" + props + faces + verts + f, "face 0 (byte ");
+  expect_format_error(head + "3" + props + faces + verts + f, "face names vertex 9, outside [0, 3) (PLY indices are 0-based)");
   f = std::string("\x03", 1) + std::string("\x00\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00\x00", 12);
-  expect_format_error(head + "3" + props + faces + verts + f, "repeats");
+  expect_format_error(head + "3" + props + faces + verts + f, "face repeats a vertex (0, 1, 1)");
   expect_format_error("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 zz\n",
                       "expected a number");
   expect_format_error("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 1e300\n",
                       "finite");
   expect_format_error("ply\nformat ascii 1.0\nelement vertex 1\nproperty fancy x\nend_header\n", "unknown property type");
-  expect_format_error("v 0 0 0\nv 1 0 0\nf 1 2 3\n", "outside [0, 2)", true);
+  expect_format_error("v 0 0 0\nv 1 0 0\nf 1 2 3\n", "line 3: face names vertex 3, but the file has 2 vertices", true);
   expect_format_error("v 0 0 0\nf 1 0 1\n", "expected a vertex index", true);
   expect_format_error("v 0 0\n", "expected 'v x y z'", true);
+}
+
+// OBJ indices are 1-based (or negative, counted back from the last vertex
+// read): messages show them as the file writes them, with the line.
+TEST(Mesh, ObjIndicesInMessagesAreAsWritten) {
+  const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  expect_format_error(tri + "f 1 2 3\nf 1 2 4\n", "line 5: face names vertex 4, but the file has 3 vertices (OBJ indices are 1-based)", true);
+  expect_format_error(tri + "f 1/1/1 2/1/1 7/1/1\n", "line 4: face names vertex 7, but the file has 3 vertices", true);
+  expect_format_error(tri + "f -1 -2 -4\n",
+                      "line 4: face names vertex -4 (counted back from the last vertex), but only 3 vertices come before this line", true);
+  // -4 is fine once a fourth vertex precedes it; 3 vertices after the face still count.
+  EXPECT_EQ(parse_obj(tri + "v 1 1 0\nf -1 -2 -4\n", "ok.obj").topology.faces()[0], (Topology::Face{3, 2, 0}));
+  EXPECT_EQ(parse_obj("f 1 2 3\n" + tri, "ok.obj").topology.faces()[0], (Topology::Face{0, 1, 2}));
+  expect_format_error(tri + "f 1 2 1\n", "line 4: face repeats a vertex (1, 2, 1)", true);
+  expect_format_error(tri + "f -1 -2 -1\n", "line 4: face repeats a vertex (-1, -2, -1)", true);
+  expect_format_error(tri + "v 1 1 0\nf 1 2 3 3\n", "line 5: face repeats a vertex (1, 3, 3)", true);  // fan's 2nd triangle
+  // The FLAME size: line 5024 names vertex 5024 of 5023.
+  std::string flame;
+  for (int k = 0; k < 5023; ++k) flame += "v 0 0 0\n";
+  expect_format_error(flame + "f 5021 5022 5024\n", "line 5024: face names vertex 5024, but the file has 5023 vertices", true);
 }
 
 // Files written by Python's struct (tests/fixtures/make_format_seeds.py).

@@ -279,13 +279,44 @@ TEST(Npy, VertexSequenceConvertsOtherArrays) {
 }
 
 TEST(Npy, ObjectArraysGoThroughTheSafePickleReader) {
-  const std::string message = format_error_of([] { read_npy(fixture("npy/object_dict.npy")); });
-  EXPECT_NE(message.find("read_npy_object"), std::string::npos) << message;
   const Pickle p = read_npy_object(fixture("npy/object_dict.npy"));
   EXPECT_EQ(p.value.at("name").str(), "lips");
   EXPECT_EQ(p.value.at("ids").array().to_vector<std::int64_t>(), (std::vector<std::int64_t>{5, 6, 7}));
-  EXPECT_THROW(read_npy_object(fixture("npy/f4_c.npy")), FormatError);
-  EXPECT_THROW(map_npy(fixture("npy/object_dict.npy")), FormatError);
+}
+
+// What a user is told: what the file holds and what talkbench reads, in their
+// terms (no function names), with the file and the payload's byte offset.
+TEST(Npy, ObjectArraysReadAsNumbersSayWhatTheFileHolds) {
+  const std::string path = fixture("npy/object_dict.npy").string();
+  const std::size_t offset = read_npy_header(path).data_offset;
+  const std::string want = fmt::format("object_dict.npy: byte {}: holds Python objects (dtype '|O'), not a numeric array; "
+                                       "talkbench reads numeric arrays only: save it with numpy as a float array",
+                                       offset);
+  for (const std::string& message : {format_error_of([&] { read_npy(path); }), format_error_of([&] { map_npy(path); }),
+                                     format_error_of([&] { parse_npy(read_file(path), path); })}) {
+    EXPECT_NE(message.find(want), std::string::npos) << message;
+    EXPECT_EQ(message.find("read_npy"), std::string::npos) << message;
+  }
+  // The other way round: a numeric array where the pickled objects are expected.
+  const std::string numeric = format_error_of([] { read_npy_object(fixture("npy/f4_c.npy")); });
+  EXPECT_NE(numeric.find("f4_c.npy: byte 128: holds a numeric array (dtype '<f4', shape (2, 3, 4)), not the pickled "
+                         "Python objects (dtype '|O'"),
+            std::string::npos)
+      << numeric;
+  EXPECT_EQ(numeric.find("read_npy"), std::string::npos) << numeric;
+}
+
+// A refused global in the payload is what read_npy and map_npy name.
+TEST(Npy, ObjectArrayWithARefusedGlobalNamesIt) {
+  TempDir dir;
+  const std::string dict = "{'descr': '|O', 'fortran_order': False, 'shape': (), }" + std::string(10, ' ') + "\n";
+  write_bytes(dir / "hostile.npy", npy_bytes(1, dict, "cos\nsystem\n(S'echo owned'\ntR."));
+  for (const std::string& message : {format_error_of([&] { read_npy(dir / "hostile.npy"); }),
+                                     format_error_of([&] { map_npy(dir / "hostile.npy"); }),
+                                     format_error_of([&] { read_npy_object(dir / "hostile.npy"); })}) {
+    EXPECT_NE(message.find(fmt::format("hostile.npy (object payload at byte {})", 10 + dict.size())), std::string::npos) << message;
+    EXPECT_NE(message.find("refused global 'os.system'"), std::string::npos) << message;
+  }
 }
 
 TEST(Npy, LandmarkEmbeddingNamesTheTorchGlobal) {

@@ -226,7 +226,7 @@ TEST(Pickle, MalformedPicklesAreFormatErrors) {
       {"bad_proto.pkl", "protocol 9"},
       {"oob_next_buffer_p5.pkl", "NEXT_BUFFER: protocol 5 out-of-band buffers are not supported"},
       {"oob_readonly_p5.pkl", "out-of-band"},
-      {"array_size_mismatch_p2.pkl", "needs 27 elements, the data holds 24 bytes"},
+      {"array_size_mismatch_p2.pkl", "the shape (9, 3) holds 27 elements of '<f4' (4 bytes each), but the payload holds only 24 bytes"},
   };
   for (const auto& [file, expect] : cases) {
     SCOPED_TRACE(file);
@@ -234,6 +234,42 @@ TEST(Pickle, MalformedPicklesAreFormatErrors) {
     EXPECT_NE(message.find(expect), std::string::npos) << message;
     EXPECT_NE(message.find("byte "), std::string::npos) << message;
   }
+}
+
+// A shape that claims far more than the payload: the message gives the shape,
+// its element count and the payload's size (or says it exceeds the limit),
+// with the file and the byte offset, however the dimensions are written.
+TEST(Pickle, ArrayShapeBeyondItsPayloadSaysBoth) {
+  const std::string p2 = read_file(fixture("pickle/array_size_mismatch_p2.pkl"));
+  const std::string shape_9_3("K\x09K\x03\x86", 5);
+  ASSERT_NE(p2.find(shape_9_3), std::string::npos);
+  const auto with_shape = [&](const std::string& ops) {
+    std::string out = p2;
+    out.replace(out.find(shape_9_3), shape_9_3.size(), ops);
+    return out;
+  };
+  const std::string many = "holds 1000000000000 elements of '<f4' (4 bytes each), but the payload holds only 24 bytes";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      // (10^6, 10^6) as BININT, (10^12,) as LONG1 (Python's protocol 2), as LONG (protocol 1) and INT (protocol 0).
+      {std::string("J\x40\x42\x0f\x00J\x40\x42\x0f\x00\x86", 11), "the shape (1000000, 1000000) " + many},
+      {std::string("\x8a\x06\x00\x10\xa5\xd4\xe8\x00\x85", 9), "the shape (1000000000000) " + many},
+      {"L1000000000000L\n\x85", "the shape (1000000000000) " + many},
+      {"I1000000000000\n\x85", "the shape (1000000000000) " + many},
+      // 2^62 x 2^62 does not fit in 64 bits.
+      {std::string("\x8a\x08\x00\x00\x00\x00\x00\x00\x00\x40\x8a\x08\x00\x00\x00\x00\x00\x00\x00\x40\x86", 21),
+       "the shape (4611686018427387904, 4611686018427387904) holds more than 2^63 - 1 elements, beyond the limit"},
+      // 10^12 in five bytes lacks its sign byte: Python reads -99511627776 too.
+      {std::string("\x8a\x05\x00\x10\xa5\xd4\xe8\x85", 8), "ndarray state: dimension 1 of the shape is negative (-99511627776)"},
+      {std::string("K\x02G\x40\x08\x00\x00\x00\x00\x00\x00\x86", 12), "ndarray state: dimension 2 of the shape is a float, not an integer"},
+  };
+  for (const auto& [ops, want] : cases) {
+    const std::string message = format_error_of([&] { parse_pickle(with_shape(ops), "huge.pkl"); });
+    EXPECT_NE(message.find("huge.pkl: byte "), std::string::npos) << message;
+    EXPECT_NE(message.find(want), std::string::npos) << want << "\n" << message;
+  }
+  // A payload larger than the shape is not called "only".
+  const std::string more = format_error_of([&] { parse_pickle(with_shape(std::string("K\x02K\x02\x86", 5)), "more.pkl"); });
+  EXPECT_NE(more.find("the shape (2, 2) holds 4 elements of '<f4' (4 bytes each), but the payload holds 24 bytes"), std::string::npos) << more;
 }
 
 TEST(Pickle, EveryTruncationIsAFormatError) {

@@ -131,6 +131,28 @@ TEST(TextEncoding, Utf8ToLatin1RefusesWhatLatin1CannotHold) {
   EXPECT_FALSE(utf8_to_latin1("\xA9", &out));              // a stray continuation byte
 }
 
+// sniff_text_encoding's header examples, and what does not count as UTF-16.
+TEST(TextEncoding, SniffsBomsAndUtf16WithoutABom) {
+  const auto is = [](const std::string& head, TextEncoding e, std::size_t bom) {
+    const SniffedEncoding got = sniff_text_encoding(head);
+    EXPECT_EQ(got.encoding, e) << head.size() << "-byte head";
+    EXPECT_EQ(got.bom_bytes, bom) << head.size() << "-byte head";
+  };
+  is(bytes("\xEF\xBB\xBF" "File"), TextEncoding::kUtf8, 3);
+  is(bytes("\xFF\xFE" "F\0"), TextEncoding::kUtf16Le, 2);
+  is(bytes("\xFE\xFF\0F"), TextEncoding::kUtf16Be, 2);
+  is(bytes("F\0i\0l\0e\0"), TextEncoding::kUtf16Le, 0);
+  is(bytes("\0F\0i\0l\0e"), TextEncoding::kUtf16Be, 0);
+  is(bytes("F\0i\0"), TextEncoding::kUtf16Le, 0);
+  is("File type", TextEncoding::kUtf8, 0);
+  is("", TextEncoding::kUtf8, 0);
+  is(bytes("F\0"), TextEncoding::kUtf8, 0);               // too short to tell
+  is(bytes("F\0\xE9\0"), TextEncoding::kUtf8, 0);        // a non-ASCII character first
+  is(bytes("\0\0\0\0"), TextEncoding::kUtf8, 0);        // NULs are not characters
+  is(bytes("Fi\0\0"), TextEncoding::kUtf8, 0);
+  is("caf\xC3\xA9", TextEncoding::kUtf8, 0);
+}
+
 TEST(TextEncoding, Utf16HeaderExample) {
   const Utf16Text t = utf16_to_utf8(bytes("\x41\x00\x3D\xD8\x00\xDE"), false);
   EXPECT_TRUE(t.ok());

@@ -7,11 +7,13 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "datasets/formats/inspect.h"
+#include "tests/formats/format_error_of.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
 namespace {
 
+using ::tb::testing::format_error_of;
 using ::tb::testing::TempDir;
 using ::tb::testing::write_bytes;
 
@@ -127,6 +129,36 @@ TEST(TextGrid, Utf16WithBomBothEndiannesses) {
   }
 }
 
+// Without a BOM, ASCII text in UTF-16 has a NUL in every other byte; it is
+// decoded as UTF-16 (LE "F\0i\0l\0e\0", BE "\0F\0i\0l\0e"), not cut at the first NUL.
+TEST(TextGrid, Utf16WithoutBomBothEndiannesses) {
+  std::string text = kLong;
+  text.replace(text.find("click"), 5, "\xC9\x99 \xF0\x9F\x98\x80");
+  const TextGrid want = parse_textgrid(text, "u8.TextGrid");
+  for (bool be : {false, true}) {
+    SCOPED_TRACE(be ? "BE" : "LE");
+    const std::string bytes = to_utf16(text, be).substr(2);  // drop the BOM
+    ASSERT_EQ(bytes.substr(0, 4), be ? std::string("\0F\0i", 4) : std::string("F\0i\0", 4));
+    TempDir dir;
+    write_bytes(dir / "u16.TextGrid", bytes);
+    const TextGrid g = read_textgrid(dir / "u16.TextGrid");
+    ASSERT_EQ(g.tiers.size(), 2u);
+    EXPECT_EQ(g.tiers[0].name, "spk1 - words");
+    ASSERT_EQ(g.tiers[0].intervals.size(), 2u);
+    EXPECT_EQ(g.tiers[0].intervals[0].label, "say \"hi\"");
+    EXPECT_EQ(g.tiers[0].intervals[1].end_s, 2.5);
+    ASSERT_EQ(g.tiers[1].points.size(), 1u);
+    EXPECT_EQ(g.tiers[1].points[0].mark, "\xC9\x99 \xF0\x9F\x98\x80");
+    EXPECT_EQ(textgrid_text(g), textgrid_text(want));
+    // inspect finds it by content too (no extension).
+    write_bytes(dir / "grid", bytes);
+    EXPECT_EQ(inspect_file(dir / "grid")["format"], "textgrid");
+  }
+  // An odd byte count: no BOM, so the offset of the last byte is the file's own.
+  const std::string odd = format_error_of([] { parse_textgrid(std::string("F\0i\0l", 5), "odd.TextGrid"); });
+  EXPECT_NE(odd.find("odd.TextGrid: byte 4: UTF-16 text with an odd number of bytes"), std::string::npos) << odd;
+}
+
 TEST(TextGrid, WriteThenReadRoundTrips) {
   TempDir dir;
   TextGrid g = parse_textgrid(kLong, "long.TextGrid");
@@ -210,6 +242,69 @@ TEST(TextGrid, HostileInput) {
   expect_error(replaced("\"TextTier\"", "\"WeirdTier\""), "WeirdTier");
   expect_error(replaced("\"click\"", "\"click"), "never closed");
   expect_error(replaced("xmin = 0 \nxmax = 2.5 \ntiers", "xmin = 0 \nxmax = 2 \ntiers"), "outside the grid");
+}
+
+// `text` with the value of line `line` (after "= " in the long format, the
+// whole line in the short one) replaced by `value`.
+std::string with_value(const std::string& text, std::size_t line, const std::string& value) {
+  std::size_t begin = 0;
+  for (std::size_t k = 1; k < line; ++k) begin = text.find('\n', begin) + 1;
+  const std::size_t end = text.find('\n', begin);
+  const std::size_t eq = text.find("= ", begin);
+  const std::size_t from = eq != std::string::npos && eq < end ? eq + 2 : begin;
+  std::string out = text;
+  out.replace(from, end - from, value);
+  return out;
+}
+
+// A short-format grid with an interval tier and a point tier, one value a line.
+const char* kShort =
+    "File type = \"ooTextFile\"\nObject class = \"TextGrid\"\n\n0\n1\n<exists>\n2\n"
+    "\"IntervalTier\"\n\"words\"\n0\n1\n1\n0\n1\n\"hi\"\n"
+    "\"TextTier\"\n\"events\"\n0\n1\n1\n0.5\n\"click\"\n";
+
+TEST(TextGrid, NonFiniteTimesAreNamedWithTheirFieldAndLine) {
+  ASSERT_EQ(parse_textgrid(kShort, "short.TextGrid").tiers.size(), 2u);
+  struct Case {
+    const char* text;
+    std::size_t line;
+    const char* field;
+  };
+  const std::vector<Case> cases = {
+      {kLong, 4, "xmin"},
+      {kLong, 5, "xmax"},
+      {kLong, 12, "the tier's xmin"},
+      {kLong, 13, "the tier's xmax"},
+      {kLong, 16, "an interval's xmin"},
+      {kLong, 17, "an interval's xmax"},
+      {kLong, 30, "a point's time"},
+      {kShort, 4, "xmin"},
+      {kShort, 5, "xmax"},
+      {kShort, 10, "the tier's xmin"},
+      {kShort, 11, "the tier's xmax"},
+      {kShort, 13, "an interval's xmin"},
+      {kShort, 14, "an interval's xmax"},
+      {kShort, 18, "the tier's xmin"},
+      {kShort, 19, "the tier's xmax"},
+      {kShort, 21, "a point's time"},
+  };
+  for (const Case& c : cases) {
+    for (const char* bad : {"nan", "inf", "-inf", "+inf", "NaN", "1e999", "-1e999"}) {
+      const std::string text = with_value(c.text, c.line, bad);
+      const std::string message = format_error_of([&] { parse_textgrid(text, "bad.TextGrid"); });
+      const std::string want = fmt::format("line {}: {} '{}' is not a finite number", c.line, c.field, bad);
+      EXPECT_NE(message.find("bad.TextGrid: "), std::string::npos) << message;
+      EXPECT_NE(message.find(want), std::string::npos) << want << "\n" << message;
+    }
+  }
+  // The line helper changes what it is told to: 0.5 -> 0.75 reads back.
+  EXPECT_EQ(parse_textgrid(with_value(kLong, 30, "0.75 "), "p.TextGrid").tiers[1].points[0].time_s, 0.75);
+  EXPECT_EQ(parse_textgrid(with_value(kShort, 21, "0.75"), "p.TextGrid").tiers[1].points[0].time_s, 0.75);
+  // A count that is not finite is not a whole number.
+  const std::string count = format_error_of([] { parse_textgrid(with_value(kLong, 14, "inf "), "bad.TextGrid"); });
+  EXPECT_NE(count.find("line 14: the interval count must be a whole number, got inf"), std::string::npos) << count;
+  // Below the smallest double is 0, a finite number.
+  EXPECT_EQ(parse_textgrid(with_value(kLong, 16, "1e-400 "), "tiny.TextGrid").tiers[0].intervals[0].start_s, 0.0);
 }
 
 // UTF-16 files written by Python's codecs (tests/fixtures/make_format_seeds.py).
