@@ -84,7 +84,7 @@ class BiwiRaw final : public DatasetBase {
              template_path(info.subject).string(), t.num_vertices(), kBiwiVertices);
     s.template_v3 = t.positions;
     if (options_.load_audio) s.audio = read_wav(entry.wav);
-    s.alignment = read_alignment(info.id);
+    s.alignment = read_alignment(info.id, &s.alignment_error);
     return s;
   }
 
@@ -102,21 +102,21 @@ class BiwiRaw final : public DatasetBase {
     const auto number = biwi_sequence_number(seq);
     if (!number) return skip(item, "sequence folder name is not NN or eNN");
     const std::string id = biwi_sequence_id(subject, *number);
-    if (!has_template) return skip(id, fmt::format("missing template {}", template_path(subject).string()));
+    if (!has_template) return skip(id, fmt::format("missing template {}", template_path(subject).string()), id);
     std::vector<std::pair<int, fs::path>> frames;
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(seq_dir, ec)) {
       if (e.path().extension() != ".vl") continue;
       const auto k = trailing_number(e.path().stem().string());
-      if (!k) return skip(id, fmt::format("{}: frame file name has no number", e.path().string()));
+      if (!k) return skip(id, fmt::format("{}: frame file name has no number", e.path().string()), id);
       frames.emplace_back(*k, e.path());
     }
-    if (frames.empty()) return skip(id, fmt::format("no .vl frames in {}", item));
+    if (frames.empty()) return skip(id, fmt::format("no .vl frames in {}", item), id);
     std::sort(frames.begin(), frames.end());
     for (std::size_t i = 1; i < frames.size(); ++i) {
       if (frames[i].first == frames[i - 1].first)
         return skip(id, fmt::format("frame number {} appears twice ({} and {})", frames[i].first,
-                                    frames[i - 1].second.filename().string(), frames[i].second.filename().string()));
+                                    frames[i - 1].second.filename().string(), frames[i].second.filename().string()), id);
     }
     fs::path wav;
     for (const fs::path& c : {root_ / "audio" / (subject + "_" + seq + ".wav"), root_ / "audio" / subject / (seq + ".wav"),
@@ -126,17 +126,11 @@ class BiwiRaw final : public DatasetBase {
         break;
       }
     }
-    if (wav.empty())
-      return skip(id, fmt::format("missing wav (looked for audio/{}_{}.wav, audio/{}/{}.wav, audio/{}.wav)", subject, seq,
-                                  subject, seq, id));
-    WavInfo w;
-    try {
-      w = read_wav_info(wav);
-    } catch (const Error& e) {
-      return skip(id, fmt::format("unreadable wav: {}", e.what()));
-    }
     const auto t = static_cast<std::int64_t>(frames.size());
-    if (length_mismatch(id, static_cast<double>(t) / kBiwiFps, w.duration_s())) return;
+    const std::string audio =
+        wav_problem(wav, fmt::format("(looked for audio/{}_{}.wav, audio/{}/{}.wav, audio/{}.wav)", subject, seq, subject, seq, id),
+                    static_cast<double>(t) / kBiwiFps);
+    if (!keep_despite_audio(id, id, audio, wav.empty())) return;
     Entry entry;
     for (auto& [_, p] : frames) entry.frames.push_back(std::move(p));
     entry.wav = wav;

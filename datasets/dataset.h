@@ -39,13 +39,16 @@
 // datasets/split.h.
 //
 // What a loader skips (list() leaves it out, skipped() says why): a file whose
-// name does not parse, an unreadable npy header or wav header, a shape that is
-// not (T, 3V), a missing wav or template, vertex and audio durations more than
-// DatasetOptions::max_length_mismatch_s apart, frame indices outside
-// data_verts.npy, malformed txt/csv lines ("file:line"). load() checks what
-// headers cannot (vertex counts of .vl files, the data itself) and throws.
-// Every layout reads <root>/alignments/<id>.TextGrid (or
-// DatasetOptions::alignments_dir) when present.
+// name does not parse, an unreadable or truncated npy, a shape that is not
+// (T, 3V), a missing template, frame indices outside data_verts.npy,
+// malformed txt/csv lines ("file:line"); and, when audio is loaded, a missing
+// or unreadable wav and vertex and audio durations more than
+// DatasetOptions::max_length_mismatch_s apart (without audio these are
+// notes). load() checks what headers cannot (vertex counts of .vl files, the
+// data itself) and throws. Every layout reads <root>/alignments/<id>.TextGrid
+// (or DatasetOptions::alignments_dir) when present; a malformed one is not
+// fatal: load() leaves the alignment out and says why in
+// Sample::alignment_error.
 
 #include <cstdint>
 #include <filesystem>
@@ -63,6 +66,7 @@ namespace tb {
 struct SkippedItem {
   std::string item;
   std::string reason;
+  std::string sequence;  // the sample id the item would have been, when its name says ("" otherwise)
 };
 
 // Enough to name and find a sample without reading its data.
@@ -86,11 +90,17 @@ struct Sample {
   VertexSequence vertices;              // ground truth; empty for audio-only layouts
   std::vector<float> template_v3;       // the subject's neutral mesh (V x 3), empty if none
   std::string normalisation;            // "raw", "codetalker", ... (BIWI); "" otherwise
+  // Why alignments/<id>.TextGrid was not used although it exists (a
+  // malformed file: the reader's one-line error); "" when it was read or is absent.
+  std::string alignment_error;
 };
 
 struct DatasetOptions {
   double fps = 0.0;            // target frame rate; 0 keeps the layout's default (vocaset 30, biwi 25)
-  bool load_audio = true;      // false skips reading wav files
+  // false: audio is neither read nor required (scoring needs vertices and
+  // templates only). A missing wav then keeps its item; an unreadable one, or
+  // one whose duration disagrees with the vertices, keeps it too, with a note.
+  bool load_audio = true;
   std::filesystem::path alignments_dir;  // default: <root>/alignments
   // Processed BIWI only: the normalisation its npy files are in, recorded in
   // every Sample (raw .vl data is always "raw"). "codetalker" by default.

@@ -75,7 +75,7 @@ class Esd final : public DatasetBase {
     s.info = info;
     s.transcript = entry.text;
     if (options_.load_audio) s.audio = read_wav(entry.wav);
-    s.alignment = read_alignment(info.id);
+    s.alignment = read_alignment(info.id, &s.alignment_error);
     return s;
   }
 

@@ -24,8 +24,9 @@ fs::path audio_path(const Dataset& ds, const SampleInfo& info) {
 
 nlohmann::json inspect_dataset(const fs::path& root) {
   const std::string layout = detect_layout(root);
+  // Audio is required, so the report lists what a full load would skip;
+  // list() reads headers only, never the samples.
   DatasetOptions options;
-  options.load_audio = false;
   const std::unique_ptr<Dataset> ds = open_dataset(layout, root, options);
   std::set<std::string> subjects;
   std::int64_t frames = 0;

@@ -62,7 +62,7 @@ class LjSpeech final : public DatasetBase {
     s.info = info;
     s.transcript = transcripts_.at(info.id);
     if (options_.load_audio) s.audio = read_wav(root_ / "wavs" / (info.id + ".wav"));
-    s.alignment = read_alignment(info.id);
+    s.alignment = read_alignment(info.id, &s.alignment_error);
     return s;
   }
 

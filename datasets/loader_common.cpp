@@ -213,19 +213,45 @@ void DatasetBase::finish_list() {
   for (std::size_t i = 0; i < list_.size(); ++i) index_[list_[i].id] = i;
 }
 
-bool DatasetBase::length_mismatch(const std::string& item, double vertices_s, double audio_s) {
-  if (options_.max_length_mismatch_s < 0) return false;
-  if (std::abs(vertices_s - audio_s) <= options_.max_length_mismatch_s) return false;
-  skip(item, fmt::format("length mismatch: vertices {:.3f} s, audio {:.3f} s (tolerance {} s)", vertices_s, audio_s,
-                         options_.max_length_mismatch_s));
+std::string DatasetBase::duration_problem(double vertices_s, double audio_s) const {
+  if (options_.max_length_mismatch_s < 0) return "";
+  if (std::abs(vertices_s - audio_s) <= options_.max_length_mismatch_s) return "";
+  return fmt::format("length mismatch: vertices {:.3f} s, audio {:.3f} s (tolerance {} s)", vertices_s, audio_s,
+                     options_.max_length_mismatch_s);
+}
+
+std::string DatasetBase::wav_problem(const fs::path& wav, const std::string& looked_for, double vertices_s) const {
+  if (wav.empty() || !is_file(wav)) return fmt::format("missing wav {}", wav.empty() ? looked_for : wav.string());
+  WavInfo w;
+  try {
+    w = read_wav_info(wav);
+  } catch (const Error& e) {
+    return fmt::format("unreadable wav: {}", e.what());
+  }
+  return duration_problem(vertices_s, w.duration_s());
+}
+
+bool DatasetBase::keep_despite_audio(const std::string& id, const std::string& item, const std::string& problem,
+                                     bool wav_missing) {
+  if (problem.empty()) return true;
+  if (options_.load_audio) {
+    skip(item, problem, id);
+    return false;
+  }
+  if (!wav_missing) note(item, problem + " (kept: the audio is not read)");
   return true;
 }
 
-std::optional<Alignment> DatasetBase::read_alignment(const std::string& id) const {
+std::optional<Alignment> DatasetBase::read_alignment(const std::string& id, std::string* error) const {
   const fs::path p = options_.alignments_dir / (id + ".TextGrid");
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) return std::nullopt;
-  return to_alignment(read_textgrid(p), p.string());
+  try {
+    return to_alignment(read_textgrid(p), p.string());
+  } catch (const Error& e) {
+    if (error) *error = e.what();
+    return std::nullopt;
+  }
 }
 
 void DatasetBase::check_listed(const SampleInfo& info) const {

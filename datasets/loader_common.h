@@ -72,16 +72,28 @@ class DatasetBase : public Dataset {
   // Sets fps_ and step_ from options.fps (0: default_fps) and the rate on
   // disk; throws ConfigError when the rate is not native_fps / a whole number.
   void set_rates(double native_fps, double default_fps);
-  void skip(std::string item, std::string reason) { skipped_.push_back({std::move(item), std::move(reason)}); }
+  // `sequence`: the sample id the item would have been, when its name parses.
+  void skip(std::string item, std::string reason, std::string sequence = "") {
+    skipped_.push_back({std::move(item), std::move(reason), std::move(sequence)});
+  }
   void note(std::string item, std::string reason) { notes_.push_back({std::move(item), std::move(reason)}); }
   // Sorts list_ by (subject, sentence) and checks ids are unique.
   void finish_list();
   // Frames kept at fps_ out of `native_frames` frames on disk: ceil(n / step).
   std::int64_t frames_at_fps(std::int64_t native_frames) const { return (native_frames + step_ - 1) / step_; }
-  // True (and records the skip) when vertex and audio durations disagree.
-  bool length_mismatch(const std::string& item, double vertices_s, double audio_s);
-  // The alignment of a sample when <alignments_dir>/<id>.TextGrid exists.
-  std::optional<Alignment> read_alignment(const std::string& id) const;
+  // What is wrong with an item's audio, "" when nothing: a missing or
+  // unreadable wav (`wav` empty: none was found; `looked_for` says where),
+  // vertex and audio durations more than max_length_mismatch_s apart.
+  std::string wav_problem(const std::filesystem::path& wav, const std::string& looked_for, double vertices_s) const;
+  std::string duration_problem(double vertices_s, double audio_s) const;
+  // Whether an item with this audio `problem` is kept: always when there is
+  // none; when audio is loaded, never (the skip is recorded); else yes, with
+  // a note, except for a missing wav, which scoring does not miss.
+  bool keep_despite_audio(const std::string& id, const std::string& item, const std::string& problem,
+                          bool wav_missing);
+  // The alignment of a sample when <alignments_dir>/<id>.TextGrid exists;
+  // a malformed file gives nullopt and its error in `error`.
+  std::optional<Alignment> read_alignment(const std::string& id, std::string* error) const;
   // Checks `info` came from this dataset; throws DatasetError otherwise.
   void check_listed(const SampleInfo& info) const;
 

@@ -51,7 +51,7 @@ class ProcessedDataset final : public DatasetBase {
     s.vertices = step_ > 1 ? v.every_nth(step_) : std::move(v);
     if (options_.load_audio) s.audio = read_wav(root_ / "wav" / (info.id + ".wav"));
     s.template_v3 = templates_.at(info.subject);
-    s.alignment = read_alignment(info.id);
+    s.alignment = read_alignment(info.id, &s.alignment_error);
     return s;
   }
 
@@ -65,24 +65,17 @@ class ProcessedDataset final : public DatasetBase {
     try {
       h = read_npy_header(f);
     } catch (const Error& e) {
-      return skip(item, fmt::format("unreadable npy: {}", e.what()));
+      return skip(item, fmt::format("unreadable npy: {}", e.what()), stem);
     }
     if (h.shape.empty() || vertices_of_shape(h.shape) != layout_info_.vertices)
       return skip(item, fmt::format("shape is not (T, {}) or (T, {}, 3)", layout_info_.vertices * 3,
-                                    layout_info_.vertices));
+                                    layout_info_.vertices), stem);
     if (!templates_.count(name->subject))
-      return skip(item, fmt::format("no template for {} in templates.pkl", name->subject));
-    const fs::path wav = root_ / "wav" / (stem + ".wav");
-    std::error_code ec;
-    if (!fs::is_regular_file(wav, ec)) return skip(item, fmt::format("missing wav {}", wav.string()));
-    WavInfo w;
-    try {
-      w = read_wav_info(wav);
-    } catch (const Error& e) {
-      return skip(item, fmt::format("unreadable wav: {}", e.what()));
-    }
+      return skip(item, fmt::format("no template for {} in templates.pkl", name->subject), stem);
     const std::int64_t t = h.shape[0];
-    if (length_mismatch(item, static_cast<double>(t) / layout_info_.native_fps, w.duration_s())) return;
+    const fs::path wav = root_ / "wav" / (stem + ".wav");
+    const std::string audio = wav_problem(wav, "", static_cast<double>(t) / layout_info_.native_fps);
+    if (!keep_despite_audio(stem, item, audio, !is_file(wav))) return;
     SampleInfo info;
     info.id = stem;
     info.subject = name->subject;

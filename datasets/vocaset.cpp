@@ -101,7 +101,7 @@ class VocasetOriginal final : public DatasetBase {
         for (const auto& [qkey, _] : sentences.dict()) {
           const std::string id = subject + "_" + qkey.key_string();
           if (!indices_.count(id) && !seen_.count(id))
-            skip(id, fmt::format("audio in {} but no frames in subj_seq_to_idx.pkl", audio_name));
+            skip(id, fmt::format("audio in {} but no frames in subj_seq_to_idx.pkl", audio_name), id);
         }
       }
     }
@@ -136,7 +136,7 @@ class VocasetOriginal final : public DatasetBase {
                                  info.id);
     }
     s.template_v3 = templates_.at(info.subject);
-    s.alignment = read_alignment(info.id);
+    s.alignment = read_alignment(info.id, &s.alignment_error);
     return s;
   }
 
@@ -153,38 +153,42 @@ class VocasetOriginal final : public DatasetBase {
   void add(const std::string& subject, const std::string& sentence, const PyValue& frames) {
     const std::string id = subject + "_" + sentence;
     seen_[id] = true;
-    if (!frames.is_dict()) return skip(id, fmt::format("subj_seq_to_idx.pkl: expected a dict of frames, got a {}", frames.type_name()));
+    if (!frames.is_dict()) return skip(id, fmt::format("subj_seq_to_idx.pkl: expected a dict of frames, got a {}", frames.type_name()), id);
     std::vector<std::pair<std::int64_t, std::int64_t>> pairs;
     try {
       for (const auto& [f, i] : frames.dict()) pairs.emplace_back(f.integer(), i.integer());
     } catch (const Error& e) {
-      return skip(id, fmt::format("subj_seq_to_idx.pkl: {}", e.what()));
+      return skip(id, fmt::format("subj_seq_to_idx.pkl: {}", e.what()), id);
     }
-    if (pairs.empty()) return skip(id, "subj_seq_to_idx.pkl: no frames");
+    if (pairs.empty()) return skip(id, "subj_seq_to_idx.pkl: no frames", id);
     std::sort(pairs.begin(), pairs.end());
     std::vector<std::int64_t> idx;
     idx.reserve(pairs.size());
     for (std::size_t k = 0; k < pairs.size(); ++k) {
-      if (k > 0 && pairs[k].first == pairs[k - 1].first) return skip(id, fmt::format("frame {} listed twice", pairs[k].first));
+      if (k > 0 && pairs[k].first == pairs[k - 1].first) return skip(id, fmt::format("frame {} listed twice", pairs[k].first), id);
       if (pairs[k].second < 0 || pairs[k].second >= total_frames_)
         return skip(id, fmt::format("frame {} maps to index {}, outside data_verts.npy's {} frames", pairs[k].first,
-                                    pairs[k].second, total_frames_));
+                                    pairs[k].second, total_frames_), id);
       idx.push_back(pairs[k].second);
     }
-    if (!templates_.count(subject)) return skip(id, fmt::format("no template for {} in templates.pkl", subject));
-    double audio_s = 0.0;
+    if (!templates_.count(subject)) return skip(id, fmt::format("no template for {} in templates.pkl", subject), id);
+    const auto t = static_cast<std::int64_t>(idx.size());
+    std::string audio;
     try {
       const PyValue& entry = audio_entry(subject, sentence);
       const NdArray& a = entry.at("audio").array();
       const std::int64_t rate = entry.at("sample_rate").integer();
-      if (rate <= 0) return skip(id, fmt::format("raw_audio_fixed.pkl: sample_rate {}", rate));
-      const std::int64_t channels = a.shape.size() == 2 ? std::max<std::int64_t>(a.shape[1], 1) : 1;
-      audio_s = static_cast<double>(a.element_count() / channels) / static_cast<double>(rate);
+      if (rate <= 0) {
+        audio = fmt::format("raw_audio_fixed.pkl: sample_rate {}", rate);
+      } else {
+        const std::int64_t channels = a.shape.size() == 2 ? std::max<std::int64_t>(a.shape[1], 1) : 1;
+        audio = duration_problem(static_cast<double>(t) / kVocasetFps,
+                                 static_cast<double>(a.element_count() / channels) / static_cast<double>(rate));
+      }
     } catch (const Error& e) {
-      return skip(id, fmt::format("no usable audio: {}", e.what()));
+      audio = fmt::format("no usable audio: {}", e.what());
     }
-    const auto t = static_cast<std::int64_t>(idx.size());
-    if (length_mismatch(id, static_cast<double>(t) / kVocasetFps, audio_s)) return;
+    if (!keep_despite_audio(id, id, audio, false)) return;
     SampleInfo info;
     info.id = id;
     info.subject = subject;
