@@ -50,6 +50,13 @@ std::vector<float> mean_map(const std::vector<const std::vector<float>*>& maps) 
   return mean;
 }
 
+// "A, B" of the keys' conditions ("none" for a key without one).
+std::string conditions_of(const std::vector<PredictionKey>& keys) {
+  std::vector<std::string> names;
+  for (const auto& k : keys) names.push_back(k.condition.empty() ? "none" : k.condition);
+  return fmt::format("{}", fmt::join(names, ", "));
+}
+
 }  // namespace
 
 ScoreResult score_run(const ScoreOptions& options) {
@@ -195,7 +202,8 @@ ScoreResult score_run(const ScoreOptions& options) {
           const std::string reason =
               kit == keys_of.end()
                   ? fmt::format("no prediction in {} (expected {})", spec.dir.string(), adapter.pattern())
-                  : fmt::format("no prediction conditioned on {} in {}", identity.subject, spec.dir.string());
+                  : fmt::format("no prediction conditioned on {} in {} (its conditions for this sequence: {})",
+                                identity.subject, spec.dir.string(), conditions_of(kit->second));
           skipped.push_back({info.id, reason});
           progress.tick();
           continue;
@@ -312,6 +320,9 @@ ScoreResult score_run(const ScoreOptions& options) {
   // 3. The common sequences and the aggregates.
   const std::vector<std::string> common = common_sequences(rr, samples);
   result.sequences = static_cast<std::int64_t>(common.size());
+  // Tables over no sequence would show values that no computation gave.
+  TB_CHECK(!common.empty(), DatasetError, "score: no sequence of the {} in the split is scored by every method: {}",
+           samples.size(), why_nothing_common(rr, samples));
   if (common.size() < samples.size())
     notes.push_back(fmt::format("{} of {} sequences are scored by every method; the tables use those {} (the others are "
                                 "listed under skipped)",

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "metrics/registry.h"
 
@@ -36,6 +37,24 @@ std::vector<std::string> common_sequences(const RunResults& rr, const std::vecto
   return common;
 }
 
+std::string why_nothing_common(const RunResults& rr, const std::vector<SampleInfo>& samples) {
+  std::vector<std::string> parts;
+  for (const auto& e : rr.entries) {
+    std::int64_t scored = 0;
+    if (auto it = rr.results.find(e.label); it != rr.results.end())
+      for (const auto& [id, r] : it->second) scored += r.scored ? 1 : 0;
+    std::string part = fmt::format("{}: {} of {} scored", e.label, scored, samples.size());
+    const auto sk = rr.skipped.find(e.label);
+    if (sk != rr.skipped.end() && !sk->second.empty()) {
+      const SkippedItem& first = sk->second.front();
+      part += fmt::format(" ({}: {}{})", first.item, first.reason,
+                          sk->second.size() > 1 ? fmt::format("; and {} more skipped", sk->second.size() - 1) : "");
+    }
+    parts.push_back(part);
+  }
+  return fmt::format("{}", fmt::join(parts, "; "));
+}
+
 json methods_json(const RunResults& rr, const std::vector<std::string>& common, const std::vector<PredSpec>& preds,
                   bool greedy, const SummaryOptions& options) {
   json methods = json::object();
@@ -51,10 +70,12 @@ json methods_json(const RunResults& rr, const std::vector<std::string>& common, 
       std::vector<SequenceValue> vals;
       for (const auto& id : common) vals.push_back(results.at(id).values.at(options.metrics[k]));
       const Aggregate g = aggregate(vals, d.poolable, options_for(d, options));
-      metrics[options.metrics[k]] = {{"mean", g.mean},
-                                     {"std", g.std},
-                                     {"median", g.median},
-                                     {"ci95", {g.ci_low, g.ci_high}},
+      // An aggregate over no sequence has no value: null, never 0.
+      const json none;
+      metrics[options.metrics[k]] = {{"mean", g.n > 0 ? json(g.mean) : none},
+                                     {"std", g.n > 0 ? json(g.std) : none},
+                                     {"median", g.n > 0 ? json(g.median) : none},
+                                     {"ci95", g.n > 0 ? json({g.ci_low, g.ci_high}) : json({none, none})},
                                      {"n", g.n},
                                      {"unit", options.units[k]},
                                      {"direction", std::string(direction_name(d.direction))},
@@ -105,14 +126,16 @@ json comparisons_json(const RunResults& rr, const std::vector<std::string>& comm
           vb.push_back(rr.results.at(entries[j].label).at(id).values.at(m));
         }
         const PairedComparison c = compare_paired(va, vb, d.poolable, options_for(d, options));
+        const bool any = c.n > 0;  // no sequence defined in both: no value
+        const json none;
         comparisons.push_back({{"a", entries[i].label},
                                {"b", entries[j].label},
                                {"metric", m},
-                               {"diff_mean", c.difference},
-                               {"ci95", {c.ci_low, c.ci_high}},
+                               {"diff_mean", any ? json(c.difference) : none},
+                               {"ci95", any ? json({c.ci_low, c.ci_high}) : json({none, none})},
                                {"n", c.n},
-                               {"p_two_sided", c.p_two_sided},
-                               {"within_noise", c.ci_low <= 0.0 && c.ci_high >= 0.0}});
+                               {"p_two_sided", any ? json(c.p_two_sided) : none},
+                               {"within_noise", any ? json(c.ci_low <= 0.0 && c.ci_high >= 0.0) : none}});
       }
     }
   }

@@ -34,6 +34,12 @@ struct RunResults {
 // The sequences of `samples` (in their order) that every entry scored.
 std::vector<std::string> common_sequences(const RunResults& rr, const std::vector<SampleInfo>& samples);
 
+// Why no sequence is scored by every entry, one clause per entry: how many
+// it scored and its first skipped item, e.g.
+// "NAN: 0 of 12 scored (FaceTalk_..._sentence01: ...npy: 15069 non-finite
+// coordinate(s) ...; and 11 more skipped); SHIFT: 12 of 12 scored".
+std::string why_nothing_common(const RunResults& rr, const std::vector<SampleInfo>& samples);
+
 // What aggregation needs besides the results.
 struct SummaryOptions {
   std::vector<std::string> metrics;  // in table order

@@ -88,6 +88,7 @@ td.best { font-weight: 700; background: #eaf5ea; }
 .ci { display: block; color: #777; font-size: 11px; white-space: nowrap; }
 .unit { display: block; color: #666; font-weight: 400; font-size: 11px; }
 td.noise { color: #999; }
+td.none { color: #999; font-style: italic; }
 td.sig { color: #222; }
 .muted { color: #777; }
 .note { background: #fff8e1; border-left: 4px solid #f0b400; padding: 6px 10px; margin: 6px 0; font-size: 14px; }
@@ -190,7 +191,8 @@ std::string report_html(const json& summary, const json& paper, const std::strin
           ci = fmt::format("<span class=\"ci\">[{}, {}]</span>", format_value(e.at("ci95")[0].get<double>()),
                            format_value(e.at("ci95")[1].get<double>()));
         const double mean = e.at("mean").is_number() ? e.at("mean").get<double>() : std::nan("");
-        h += fmt::format("<td{}>{}{}</td>", is_best ? " class=\"best\"" : "", format_value(mean), ci);
+        h += fmt::format("<td{}>{}{}</td>", is_best ? " class=\"best\"" : (std::isfinite(mean) ? "" : " class=\"none\""),
+                         format_value(mean), ci);
       }
       h += "</tr>\n";
     }
@@ -227,6 +229,10 @@ std::string report_html(const json& summary, const json& paper, const std::strin
           if (c.contains("ci95") && c.at("ci95").size() == 2 && c.at("ci95")[0].is_number())
             ci = fmt::format("<span class=\"ci\">[{}, {}]</span>", format_value(c.at("ci95")[0].get<double>()),
                              format_value(c.at("ci95")[1].get<double>()));
+          if (!std::isfinite(d)) {
+            h += fmt::format("<td class=\"none\">{}</td>", kNoValue);
+            continue;
+          }
           h += fmt::format("<td class=\"{}\">{}{}{}</td>", noise ? "noise" : "sig", noise ? "&asymp; " : "", format_value(d), ci);
         }
         h += "</tr>\n";

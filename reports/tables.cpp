@@ -150,7 +150,7 @@ std::string metric_direction(const json& summary, const std::string& metric) {
 }
 
 std::string format_value(double value) {
-  if (!std::isfinite(value)) return "-";
+  if (!std::isfinite(value)) return std::string(kNoValue);
   if (value == 0.0) return "0";
   const double a = std::fabs(value);
   if (a < 1e-3 || a >= 1e6) return fmt::format("{:.3e}", value);
@@ -376,9 +376,9 @@ std::string csv_table(const json& summary) {
 namespace tb {
 
 bool within_noise(const nlohmann::json& c) {
-  if (!c.contains("ci95") || !c.at("ci95").is_array() || c.at("ci95").size() != 2) return true;
+  if (!c.contains("ci95") || !c.at("ci95").is_array() || c.at("ci95").size() != 2) return false;
   const auto& ci = c.at("ci95");
-  if (!ci[0].is_number() || !ci[1].is_number()) return true;
+  if (!ci[0].is_number() || !ci[1].is_number()) return false;  // no value: nothing to call noise
   return ci[0].get<double>() <= 0.0 && ci[1].get<double>() >= 0.0;
 }
 
@@ -414,7 +414,7 @@ std::string comparisons_markdown(const nlohmann::json& summary) {
         const nlohmann::json& c = *it->second;
         const double d = c.contains("diff_mean") && c.at("diff_mean").is_number() ? c.at("diff_mean").get<double>() : std::nan("");
         std::string cell = format_value(d);
-        if (c.contains("ci95") && c.at("ci95").size() == 2 && c.at("ci95")[0].is_number())
+        if (std::isfinite(d) && c.contains("ci95") && c.at("ci95").size() == 2 && c.at("ci95")[0].is_number())
           cell += fmt::format(" [{}, {}]", format_value(c.at("ci95")[0].get<double>()),
                               format_value(c.at("ci95")[1].get<double>()));
         if (within_noise(c)) cell += " (noise)";

@@ -27,6 +27,7 @@
 // Throws FormatError naming `what` when the summary is not the shape above.
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -50,7 +51,9 @@ std::string metric_direction(const nlohmann::json& summary, const std::string& m
 std::vector<std::string> best_methods(const nlohmann::json& summary, const std::string& metric);
 
 // A number as the tables print it: 4 significant digits ("1.235", "0.0123",
-// "1.235e-05" below 1e-3), "-" for a non-number.
+// "1.235e-05" below 1e-3), kNoValue for a non-number (an aggregate over no
+// sequence: summary.json holds null; never 0, never bold, never best).
+inline constexpr std::string_view kNoValue = "no value";
 std::string format_value(double value);
 // The display name in LaTeX math ("$d_{\mathrm{ver}}$") and plain text ("d_ver").
 std::string latex_metric_name(const std::string& metric);
@@ -66,7 +69,8 @@ std::string csv_table(const nlohmann::json& summary);
 // column group: a row per pair "A - B", a cell per metric "diff [lo, hi]",
 // marked "(noise)" when the CI contains 0. "" when there are none.
 std::string comparisons_markdown(const nlohmann::json& summary);
-// True when a comparison's CI contains 0 (the difference is within noise).
+// True when a comparison's CI contains 0 (the difference is within noise);
+// false when it has no CI (no sequence defined in both: no value).
 bool within_noise(const nlohmann::json& comparison);
 
 // Checks the shape above; throws FormatError naming `what`.
