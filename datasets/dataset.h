@@ -64,6 +64,9 @@
 namespace tb {
 
 struct SkippedItem {
+  SkippedItem() = default;
+  SkippedItem(std::string item_, std::string reason_, std::string sequence_ = "")
+      : item(std::move(item_)), reason(std::move(reason_)), sequence(std::move(sequence_)) {}
   std::string item;
   std::string reason;
   std::string sequence;  // the sample id the item would have been, when its name says ("" otherwise)

@@ -277,6 +277,13 @@ std::vector<SampleInfo> select(const Dataset& ds, const Split& split, SplitPart 
   return out;
 }
 
+bool part_may_hold(const Split& split, SplitPart part, const SampleInfo& info) {
+  if (split.all || !split.ratio.empty()) return true;
+  const std::vector<SplitRule>& rules =
+      part == SplitPart::kTrain ? split.train : (part == SplitPart::kVal ? split.val : split.test);
+  return std::any_of(rules.begin(), rules.end(), [&](const SplitRule& r) { return r.matches(info); });
+}
+
 std::vector<std::string> condition_subjects(const Dataset& ds, const Split& split) {
   if (!split.conditions.empty()) return split.conditions;
   std::vector<std::string> out;

@@ -87,6 +87,10 @@ Split parse_split_json(const std::string& text, const std::string& what);
 
 // The samples of one part, in ds.list() order.
 std::vector<SampleInfo> select(const Dataset& ds, const Split& split, SplitPart part);
+// Whether `info` (a sample the loader skipped, say) would belong to the part:
+// "all" and seeded splits (whose parts depend on every listed sample) always
+// say true; rule splits say whether a rule matches.
+bool part_may_hold(const Split& split, SplitPart part, const SampleInfo& info);
 // Subjects in one-hot condition order: split.conditions, else the subjects of
 // the train rules in order, else (seeded splits, "all") the subjects of the
 // train part in list() order.

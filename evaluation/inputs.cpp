@@ -101,15 +101,40 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   const Split split = load_split(options.split);
   const SplitPart part = options.split == "all" ? SplitPart::kTest : parse_split_part(options.part);
   in->samples = select(ds, split, part);
+  for (const SkippedItem& s : ds.skipped()) {
+    if (s.sequence.empty()) continue;
+    const DatasetFamily* f = family_of_layout(in->layout);
+    const std::optional<SequenceName> name =
+        f && f->name == "biwi" ? parse_biwi_id(s.sequence) : parse_vocaset_id(s.sequence);
+    SampleInfo info;
+    info.id = s.sequence;
+    if (name) {
+      info.subject = name->subject;
+      info.sentence = name->sentence;
+      info.sentence_number = name->number;
+    }
+    if (part_may_hold(split, part, info)) in->dataset_skipped.push_back(s);
+  }
   if (in->samples.empty()) {
     std::set<std::string> subjects;
     for (const auto& s : ds.list()) subjects.insert(s.subject);
+    std::string skipped;
+    if (!ds.skipped().empty()) {
+      std::vector<std::string> first;
+      for (std::size_t i = 0; i < ds.skipped().size() && i < 2; ++i)
+        first.push_back(fmt::format("{}: {}", ds.skipped()[i].item, ds.skipped()[i].reason));
+      skipped = fmt::format("; the loader skipped {} item(s), first: {}", ds.skipped().size(), fmt::join(first, "; "));
+    }
+    if (options.split == "all")
+      throw DatasetError(fmt::format("{}: the {} folder lists no sequence{}", options.dataset_dir.string(), in->layout,
+                                     skipped.empty() ? " (it holds none of the layout's files)" : skipped));
     throw DatasetError(fmt::format(
-        "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}); try --split all or "
+        "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}){}; try --split all or "
         "--split ratio:80-10-10",
-        options.dataset_dir.string(), options.split, options.split == "all" ? "all" : options.part, subjects.size(),
+        options.dataset_dir.string(), options.split, options.part, subjects.size(),
         subjects.size() <= 4 ? fmt::format("{}", fmt::join(subjects, ", "))
-                             : fmt::format("{}, ...", fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", "))));
+                             : fmt::format("{}, ...", fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", ")),
+        skipped));
   }
   in->conditions = condition_subjects(ds, split);
   in->root = options.dataset_dir;

@@ -78,6 +78,9 @@ struct ScoreInputs {
   std::filesystem::path root;                  // the dataset folder
   std::unique_ptr<Dataset> dataset;
   std::vector<SampleInfo> samples;             // the split's sequences, in dataset order
+  // Items of the split that the loader skipped (a truncated npy, ...), with
+  // the reason; every method lists them as skipped.
+  std::vector<SkippedItem> dataset_skipped;
   std::vector<std::string> conditions;         // the split's condition (train) subjects
   bool synthetic = false;                      // the dataset is the synthetic corpus
   std::optional<VertexSet> lips, upper_face;

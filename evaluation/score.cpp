@@ -50,6 +50,16 @@ std::vector<float> mean_map(const std::vector<const std::vector<float>*>& maps) 
   return mean;
 }
 
+json skipped_json(const std::vector<SkippedItem>& items) {
+  json out = json::array();
+  for (const auto& s : items) {
+    json j = {{"item", s.item}, {"reason", s.reason}};
+    if (!s.sequence.empty()) j["sequence"] = s.sequence;
+    out.push_back(j);
+  }
+  return out;
+}
+
 // "A, B" of the keys' conditions ("none" for a key without one).
 std::string conditions_of(const std::vector<PredictionKey>& keys) {
   std::vector<std::string> names;
@@ -139,6 +149,7 @@ ScoreResult score_run(const ScoreOptions& options) {
   std::int64_t alignment_events = 0, geometry_events = 0;
   std::int64_t frames_dropped_total = 0;
   std::vector<float> template_positions;
+  std::map<std::string, std::string> alignment_errors;  // sequence -> why its TextGrid was not used
   const RunDir run(options.out);
   fs::create_directories(options.out);
 
@@ -162,6 +173,12 @@ ScoreResult score_run(const ScoreOptions& options) {
     method_fp["pred_dir"] = fs::absolute(spec.dir).lexically_normal().string();
     const std::string fingerprint = fingerprint_of(method_fp);
 
+    // Sequences of the split that the loader skipped are skipped by every method.
+    for (const SkippedItem& sk : in.dataset_skipped)
+      rr.skipped[spec.label].push_back(
+          {sk.sequence, sk.reason.find(sk.item) != std::string::npos ? fmt::format("dataset: {}", sk.reason)
+                                                                    : fmt::format("dataset: {}: {}", sk.item, sk.reason)});
+
     // The entries of this method.
     const std::vector<std::string> method_conditions = entry_conditions(identity, keys_of);
     std::vector<std::string> entry_labels;
@@ -179,14 +196,21 @@ ScoreResult score_run(const ScoreOptions& options) {
     for (const SampleInfo& info : samples) {
       const auto kit = keys_of.find(info.id);
       std::optional<Sample> sample;  // loaded on demand, once per sequence
-      auto load_gt = [&]() -> const Sample& {
-        if (!sample) {
+      std::string load_error;        // why it could not be loaded
+      auto load_gt = [&]() -> const Sample* {
+        if (!sample && load_error.empty()) {
           const auto t0 = Clock::now();
-          sample = ds.load(info);
+          try {
+            sample = ds.load(info);
+          } catch (const Error& e) {
+            load_error = fmt::format("dataset: {}", e.what());
+          }
           result.read_s += seconds_since(t0);
-          if (template_positions.empty() && !sample->template_v3.empty()) template_positions = sample->template_v3;
+          if (sample && template_positions.empty() && !sample->template_v3.empty())
+            template_positions = sample->template_v3;
+          if (sample && !sample->alignment_error.empty()) alignment_errors[info.id] = sample->alignment_error;
         }
-        return *sample;
+        return sample ? &*sample : nullptr;
       };
       for (std::size_t ci = 0; ci < method_conditions.size(); ++ci) {
         const std::string& entry = entry_labels[ci];
@@ -242,7 +266,13 @@ ScoreResult score_run(const ScoreOptions& options) {
         }
 
         // Score now.
-        const Sample& gt_sample = load_gt();
+        const Sample* loaded = load_gt();
+        if (loaded == nullptr) {  // a damaged dataset file: this sequence is skipped, the run goes on
+          skipped.push_back({info.id, load_error});
+          progress.tick();
+          continue;
+        }
+        const Sample& gt_sample = *loaded;
         const VertexSequence& gt = gt_sample.vertices;
         SeqResult r;
         r.inputs = input_stamps;
@@ -339,10 +369,17 @@ ScoreResult score_run(const ScoreOptions& options) {
                                      [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
   if (has_close && geometry_events > 0) {
     notes.push_back(fmt::format(
-        "closure events of {} of {} scored sequences come from the ground-truth geometry (no alignment TextGrid found "
+        "closure events of {} of {} scored sequences come from the ground-truth geometry (no usable alignment TextGrid "
         "in {}): d_close_k is then measured at the local minima of the ground truth's mouth opening",
         geometry_events / std::max<std::int64_t>(1, static_cast<std::int64_t>(rr.entries.size())), common.size(),
         alignments));
+  }
+  if (has_close && !alignment_errors.empty()) {
+    std::vector<std::string> which;
+    for (const auto& [id, why] : alignment_errors) which.push_back(fmt::format("{} ({})", id, why));
+    notes.push_back(fmt::format("the alignment of {} sequence(s) could not be read, so their closure events come from "
+                                "the ground-truth geometry: {}",
+                                alignment_errors.size(), fmt::join(which, "; ")));
   }
   if (frames_dropped_total > 0)
     notes.push_back(fmt::format("{} frame(s) dropped to align prediction and ground-truth lengths (--length {}); per "
@@ -433,6 +470,7 @@ ScoreResult score_run(const ScoreOptions& options) {
                    {"split", options.split},
                    {"part", options.split == "all" ? "all" : options.part},
                    {"n_split", samples.size()},
+                   {"n_split_skipped_by_loader", in.dataset_skipped.size()},
                    {"n_sequences", common.size()},
                    {"sequences", common},
                    {"identity", options.identity},
@@ -443,6 +481,8 @@ ScoreResult score_run(const ScoreOptions& options) {
                                          unit_label(find_metric("d_ver"), ctx), unit_label(find_metric("lip_max_mm"), ctx),
                                          unit_label(find_metric("mve"), ctx), unit_label(find_metric("lve_sq"), ctx))},
                    {"conditions", conditions},
+                   {"dataset_skipped", skipped_json(ds.skipped())},
+                   {"dataset_notes", skipped_json(ds.notes())},
                    {"metric_order", metric_list},
                    {"notes", notes},
                    {"timing_s", {{"read", result.read_s}, {"score", result.score_s}, {"write_results", result.write_s},

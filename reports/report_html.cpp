@@ -48,12 +48,25 @@ std::vector<std::pair<std::string, std::string>> run_facts(const json& summary) 
     out.emplace_back("split", str(run, "split") == "all" ? std::string("all (every sequence of the dataset)")
                                                          : fmt::format("{} ({})", str(run, "split"), str(run, "part")));
   if (run.contains("n_sequences"))
-    out.emplace_back("sequences", fmt::format("{} scored by every method (of {} in the split)",
-                                              str(run, "n_sequences"), str(run, "n_split")));
+    out.emplace_back("sequences", fmt::format("{} scored by every method (of {} in the split{})",
+                                              str(run, "n_sequences"), str(run, "n_split"),
+                                              str(run, "n_split_skipped_by_loader").empty() ||
+                                                      str(run, "n_split_skipped_by_loader") == "0"
+                                                  ? std::string()
+                                                  : fmt::format("; {} more skipped by the dataset loader",
+                                                                str(run, "n_split_skipped_by_loader"))));
   for (const char* key : {"identity", "pooling", "length", "units"}) {
     if (run.contains(key)) out.emplace_back(key, str(run, key));
   }
   return out;
+}
+
+// run.dataset_skipped / run.dataset_notes: [{"item", "reason"}], or an empty list.
+const json& dataset_items(const json& summary, const char* key) {
+  static const json kNone = json::array();
+  const json& run = run_of(summary);
+  auto it = run.find(key);
+  return it != run.end() && it->is_array() ? *it : kNone;
 }
 
 std::vector<std::string> run_notes(const json& summary) {
@@ -61,6 +74,18 @@ std::vector<std::string> run_notes(const json& summary) {
   const json& run = run_of(summary);
   if (run.contains("notes") && run.at("notes").is_array())
     for (const auto& n : run.at("notes")) out.push_back(n.is_string() ? n.get<std::string>() : n.dump());
+  // What the loader left out or found odd, never silent (every item in the "Dataset" table).
+  for (const auto& [key, what] : {std::pair<const char*, const char*>{"dataset_skipped", "skipped"},
+                                  std::pair<const char*, const char*>{"dataset_notes", "noted"}}) {
+    const json& items = dataset_items(summary, key);
+    if (items.empty()) continue;
+    std::vector<std::string> first;
+    for (std::size_t i = 0; i < items.size() && i < 3; ++i)
+      first.push_back(fmt::format("{}: {}", str(items[i], "item"), str(items[i], "reason")));
+    out.push_back(fmt::format("the dataset loader {} {} item(s): {}{}", what, items.size(), fmt::join(first, "; "),
+                              items.size() > 3 ? fmt::format("; and {} more (summary.json run.{})", items.size() - 3, key)
+                                               : std::string()));
+  }
   return out;
 }
 
@@ -255,6 +280,17 @@ std::string report_html(const json& summary, const json& paper, const std::strin
   }
   sk += "</table>\n";
   h += any_skipped ? sk : "<h2>Skipped items</h2>\n<p>None: every method was scored on every sequence of the split.</p>\n";
+  const json& ds_skipped = dataset_items(summary, "dataset_skipped");
+  const json& ds_notes = dataset_items(summary, "dataset_notes");
+  if (!ds_skipped.empty() || !ds_notes.empty()) {
+    h += "<h3>Dataset</h3>\n<table>\n<tr><th>loader</th><th>item</th><th style=\"text-align:left\">reason</th></tr>\n";
+    for (const auto& [items, what] : {std::pair<const json*, const char*>{&ds_skipped, "skipped"},
+                                      std::pair<const json*, const char*>{&ds_notes, "kept, noted"}})
+      for (const auto& s : *items)
+        h += fmt::format("<tr><td>{}</td><td>{}</td><td style=\"text-align:left\">{}</td></tr>\n", what,
+                         html_escape(str(s, "item")), html_escape(str(s, "reason")));
+    h += "</table>\n";
+  }
 
   h += paper_html(paper, summary);
   if (!gallery_fragment.empty()) {

@@ -154,11 +154,14 @@ std::string format_value(double value) {
   if (value == 0.0) return "0";
   const double a = std::fabs(value);
   if (a < 1e-3 || a >= 1e6) return fmt::format("{:.3e}", value);
-  // 4 significant digits, no trailing exponent.
-  const int digits_before = a >= 1.0 ? static_cast<int>(std::floor(std::log10(a))) + 1 : 0;
-  int decimals = std::max(0, 4 - digits_before);
-  if (a < 1.0) decimals = 3 - static_cast<int>(std::floor(std::log10(a)));
-  return fmt::format("{:.{}f}", value, decimals);
+  // 4 significant digits, no trailing exponent. Rounding can carry into a
+  // new leading digit (0.099996 -> "0.1000", not "0.10000"): count again.
+  const int exponent = static_cast<int>(std::floor(std::log10(a)));
+  int decimals = std::max(0, 3 - exponent);
+  std::string text = fmt::format("{:.{}f}", value, decimals);
+  if (decimals > 0 && std::fabs(std::stod(text)) >= std::pow(10.0, exponent + 1))
+    text = fmt::format("{:.{}f}", value, decimals - 1);
+  return text;
 }
 
 std::vector<std::string> best_methods(const json& summary, const std::string& metric) {
@@ -293,6 +296,7 @@ std::string latex_unit(const std::string& unit) {
 }
 // "9.758e-05" -> "$9.758 \times 10^{-5}$"; other values as printed.
 std::string latex_value(double value) {
+  if (!std::isfinite(value)) return "--";  // no value
   const std::string v = format_value(value);
   const auto e = v.find('e');
   if (e == std::string::npos) return v;

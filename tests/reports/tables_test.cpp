@@ -53,7 +53,10 @@ TEST(Tables, FormatValueFourSignificantDigits) {
   EXPECT_EQ(format_value(1234.5), "1234");  // round-half-even of the binary value
   EXPECT_EQ(format_value(2.5e-5), "2.500e-05");
   EXPECT_EQ(format_value(0.0), "0");
-  EXPECT_EQ(format_value(std::nan("")), "no value");  // an aggregate over nothing, never "0"
+  EXPECT_EQ(format_value(std::nan("")), "no value");
+  EXPECT_EQ(format_value(0.09999999), "0.1000");  // the carry does not add a fifth digit
+  EXPECT_EQ(format_value(9.99996), "10.00");
+  EXPECT_EQ(format_value(-0.0999996), "-0.1000");  // an aggregate over nothing, never "0"
 }
 
 TEST(Tables, BestRespectsDirections) {

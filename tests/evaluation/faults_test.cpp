@@ -1,0 +1,251 @@
+// Bad inputs and faults through score_run, each a row of docs/faults.md:
+// what the user sees (one line, an exit code, a listed skip, a note), never a
+// number that no computation gave.
+
+#include <filesystem>
+#include <string>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "core/alignment.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "datasets/dataset.h"
+#include "datasets/formats/npy.h"
+#include "datasets/formats/textgrid.h"
+#include "datasets/synth/synth.h"
+#include "evaluation/run_dir.h"
+#include "evaluation/score.h"
+#include "reports/report_html.h"
+#include "tests/support/test_support.h"
+
+namespace tb {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// One tiny synthetic VOCAset corpus (2 subjects x 2 sentences), copied per
+// test when a test damages it.
+class Faults : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir();
+    SynthOptions o;
+    o.layout = "vocaset";
+    o.subjects = 2;
+    o.sentences = 2;
+    o.seed = 5;
+    o.progress = false;
+    write_synthetic_corpus(o, pristine());
+    DatasetOptions d;
+    d.load_audio = false;
+    const auto ds = open_dataset("vocaset", pristine(), d);
+    for (const auto& info : ds->list()) {
+      infos_->push_back(info);
+      gts_->push_back(ds->load(info).vertices.copy());
+    }
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static fs::path pristine() { return dir_->path() / "corpus"; }
+  // A fresh copy of the corpus for a test that damages it.
+  fs::path corpus_copy(const std::string& name) const {
+    const fs::path to = dir_->path() / name;
+    fs::copy(pristine(), to, fs::copy_options::recursive);
+    return to;
+  }
+  // FaceFormer files of every sequence: the ground truth shifted by dx in x, or all NaN.
+  static fs::path predictions(const std::string& name, float dx, bool nan = false) {
+    const fs::path dir = dir_->path() / name;
+    fs::create_directories(dir);
+    for (std::size_t i = 0; i < infos_->size(); ++i) {
+      VertexSequence p = (*gts_)[i].copy();
+      float* d = p.mutable_data();
+      for (std::size_t k = 0; k < p.size(); ++k) d[k] = nan ? std::nanf("") : d[k] + (k % 3 == 0 ? dx : 0.0f);
+      write_npy(dir / fmt::format("{}_condition_{}.npy", (*infos_)[i].id, (*infos_)[i].subject), p.data(),
+                {p.frames(), p.vertices() * 3});
+    }
+    return dir;
+  }
+  static ScoreOptions options(const fs::path& corpus, const std::string& out) {
+    ScoreOptions o;
+    o.layout = "vocaset";
+    o.dataset_dir = corpus;
+    o.out = dir_->path() / out;
+    o.bootstrap_resamples = 100;
+    o.quiet = true;
+    return o;
+  }
+  static PredSpec pred(const fs::path& dir, const std::string& label) {
+    return parse_pred_spec(fmt::format("faceformer:{}={}", dir.string(), label));
+  }
+  static std::string error_of(const ScoreOptions& o) {
+    try {
+      score_run(o);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  }
+
+  static testing::TempDir* dir_;
+  static std::vector<SampleInfo>* infos_;
+  static std::vector<VertexSequence>* gts_;
+};
+testing::TempDir* Faults::dir_ = nullptr;
+std::vector<SampleInfo>* Faults::infos_ = new std::vector<SampleInfo>();
+std::vector<VertexSequence>* Faults::gts_ = new std::vector<VertexSequence>();
+
+TEST_F(Faults, AllNanPredictionsAreNoScoreNotAPerfectOne) {
+  ScoreOptions o = options(pristine(), "run_all_nan");
+  o.preds = {pred(predictions("p_nan", 0, true), "NAN"), pred(predictions("p_ok", 0.001f), "OK")};
+  const std::string e = error_of(o);
+  EXPECT_NE(e.find("no sequence of the 4 in the split is scored by every method"), std::string::npos) << e;
+  EXPECT_NE(e.find("NAN: 0 of 4 scored"), std::string::npos) << e;
+  EXPECT_NE(e.find("non-finite"), std::string::npos) << e;
+  EXPECT_NE(e.find("OK: 4 of 4 scored"), std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos);  // one line
+  EXPECT_FALSE(fs::exists(RunDir(o.out).summary_json()));
+}
+
+TEST_F(Faults, FixedIdentityThatMatchesNothingNamesTheConditionsThere) {
+  ScoreOptions o = options(pristine(), "run_nobody");
+  o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
+  o.identity = "fixed:NOBODY";
+  const std::string e = error_of(o);
+  EXPECT_NE(e.find("OK: 0 of 4 scored"), std::string::npos) << e;
+  EXPECT_NE(e.find("no prediction conditioned on NOBODY"), std::string::npos) << e;
+  EXPECT_NE(e.find((*infos_)[0].subject), std::string::npos) << e;  // the condition that is there
+}
+
+TEST_F(Faults, FileNamesThatMatchNoSequenceFailNamingThePattern) {
+  const fs::path p = dir_->path() / "p_other_names";
+  fs::create_directories(p);
+  const VertexSequence& g = (*gts_)[0];
+  write_npy(p / "Someone_else_sentence07_condition_X.npy", g.data(), {g.frames(), g.vertices() * 3});
+  ScoreOptions o = options(pristine(), "run_other_names");
+  o.preds = {pred(p, "M")};
+  const std::string e = error_of(o);
+  EXPECT_NE(e.find("M: 0 of 4 scored"), std::string::npos) << e;
+  EXPECT_NE(e.find("no prediction in"), std::string::npos) << e;
+}
+
+TEST_F(Faults, AMetricWithoutAnyEventHasNoValueAndIsNeverBest) {
+  // Alignments without a single B, P or M: d_close_k has no event anywhere.
+  const fs::path align = dir_->path() / "align_no_bpm";
+  for (const auto& info : *infos_) {
+    Alignment a;
+    a.words = {{0.0, 0.5, "ah"}};
+    a.phones = {{0.0, 0.5, "AA1"}};
+    write_textgrid(align / (info.id + ".TextGrid"), from_alignment(a, 0.5));
+  }
+  ScoreOptions o = options(pristine(), "run_no_events");
+  o.alignments_dir = align;
+  o.metrics = "d_ver,d_close_2";
+  o.preds = {pred(predictions("p_ok", 0.001f), "A"), pred(predictions("p_ok2", 0.002f), "B")};
+  const ScoreResult r = score_run(o);
+  const json& c = r.summary.at("methods").at("A").at("metrics").at("d_close_2");
+  EXPECT_EQ(c.at("n"), 0);
+  EXPECT_EQ(c.at("n_undefined"), 4);
+  EXPECT_TRUE(c.at("mean").is_null());
+  EXPECT_TRUE(c.at("ci95")[0].is_null());
+  for (const auto& cmp : r.summary.at("comparisons"))
+    if (cmp.at("metric") == "d_close_2") EXPECT_TRUE(cmp.at("diff_mean").is_null()) << cmp.dump();
+  write_run_reports(o.out, r.summary);
+  EXPECT_NE(read_file(RunDir(o.out).tables_tex()).find("& --"), std::string::npos);
+  const std::string md = read_file(RunDir(o.out).tables_md());
+  EXPECT_NE(md.find("| A | **0.1000**"), std::string::npos) << md;  // d_ver is there and best
+  EXPECT_NE(md.find("| no value |"), std::string::npos) << md;
+  EXPECT_EQ(md.find("**no value**"), std::string::npos) << md;
+  EXPECT_EQ(md.find("| **0** [0, 0]"), std::string::npos) << md;
+}
+
+TEST_F(Faults, ACorruptGroundTruthFileIsListedNotDropped) {
+  const fs::path corpus = corpus_copy("c_trunc_npy");
+  const std::string bad = (*infos_)[1].id;
+  fs::resize_file(corpus / "vertices_npy" / (bad + ".npy"), 5000);
+  ScoreOptions o = options(corpus, "run_trunc_npy");
+  o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
+  const ScoreResult r = score_run(o);
+  write_run_reports(o.out, r.summary);
+  EXPECT_EQ(r.sequences, 3);
+  const json& sk = r.summary.at("methods").at("OK").at("skipped");
+  ASSERT_EQ(sk.size(), 1u) << sk.dump();
+  EXPECT_EQ(sk[0].at("item"), bad);
+  EXPECT_NE(sk[0].at("reason").get<std::string>().find("dataset: "), std::string::npos);
+  EXPECT_NE(sk[0].at("reason").get<std::string>().find("needs"), std::string::npos) << sk[0].dump();
+  ASSERT_EQ(r.summary.at("run").at("dataset_skipped").size(), 1u);
+  EXPECT_EQ(r.summary.at("run").at("dataset_skipped")[0].at("sequence"), bad);
+  EXPECT_EQ(r.summary.at("run").at("n_split_skipped_by_loader"), 1);
+  const std::string html = read_file(RunDir(o.out).report_html());
+  EXPECT_NE(html.find(bad), std::string::npos);
+  EXPECT_NE(html.find("1 more skipped by the dataset loader"), std::string::npos);
+}
+
+TEST_F(Faults, ATruncatedWavIsNotedAndTheVerticesAreStillScored) {
+  const fs::path corpus = corpus_copy("c_trunc_wav");
+  const std::string id = (*infos_)[2].id;
+  fs::resize_file(corpus / "wav" / (id + ".wav"), 2000);
+  ScoreOptions o = options(corpus, "run_trunc_wav");
+  o.metrics = "d_ver";
+  o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
+  const ScoreResult r = score_run(o);
+  EXPECT_EQ(r.sequences, 4);
+  const json& notes = r.summary.at("run").at("dataset_notes");
+  ASSERT_EQ(notes.size(), 1u) << notes.dump();
+  EXPECT_NE(notes[0].at("item").get<std::string>().find(id), std::string::npos);
+  EXPECT_NE(notes[0].at("reason").get<std::string>().find("length mismatch"), std::string::npos) << notes.dump();
+  write_run_reports(o.out, r.summary);
+  EXPECT_NE(read_file(RunDir(o.out).tables_md()).find("the dataset loader noted 1 item(s)"), std::string::npos);
+  EXPECT_NE(read_file(RunDir(o.out).report_html()).find("kept, noted"), std::string::npos);
+}
+
+TEST_F(Faults, AProcessedFolderWithoutWavScores) {
+  const fs::path corpus = corpus_copy("c_no_wav");
+  fs::remove_all(corpus / "wav");
+  ScoreOptions o = options(corpus, "run_no_wav");
+  o.metrics = "d_ver";
+  o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
+  const ScoreResult r = score_run(o);
+  EXPECT_EQ(r.sequences, 4);
+  EXPECT_NEAR(r.summary.at("methods").at("OK").at("metrics").at("d_ver").at("mean").get<double>(), 0.1, 1e-4);
+  EXPECT_TRUE(r.summary.at("run").at("dataset_skipped").empty());
+}
+
+TEST_F(Faults, AnEmptySelectionSaysWhatTheLoaderSkipped) {
+  const fs::path corpus = corpus_copy("c_all_trunc");
+  for (const auto& info : *infos_) fs::resize_file(corpus / "vertices_npy" / (info.id + ".npy"), 100);
+  ScoreOptions o = options(corpus, "run_all_trunc");
+  o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
+  const std::string e = error_of(o);
+  EXPECT_NE(e.find("lists no sequence; the loader skipped 4 item(s), first: "), std::string::npos) << e;
+  EXPECT_NE(e.find("truncated"), std::string::npos) << e;
+  EXPECT_EQ(e.find("try --split all"), std::string::npos) << e;  // --split all was given
+}
+
+TEST_F(Faults, AMalformedTextGridFallsBackToGeometryForThatSequenceOnly) {
+  const fs::path corpus = corpus_copy("c_bad_textgrid");
+  const std::string id = (*infos_)[0].id;
+  testing::write_bytes(corpus / "alignments" / (id + ".TextGrid"),
+                       "File type = \"ooTextFile\"\nObject class = \"TextGrid\"\nxmin = 0\nxmax = nan\n");
+  ScoreOptions o = options(corpus, "run_bad_textgrid");
+  o.metrics = "d_ver,d_close_0";
+  o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
+  const ScoreResult r = score_run(o);
+  EXPECT_EQ(r.sequences, 4);
+  const std::string notes = r.summary.at("run").at("notes").dump();
+  EXPECT_NE(notes.find("the alignment of 1 sequence(s) could not be read"), std::string::npos) << notes;
+  EXPECT_NE(notes.find("'nan' is not a finite number"), std::string::npos) << notes;
+  EXPECT_NE(notes.find("closure events of 1 of 4"), std::string::npos) << notes;
+  const json mouth = json::parse(read_file(RunDir(o.out).mouth_json(id)));
+  EXPECT_EQ(mouth.at("events_source"), "geometry");
+  const json other = json::parse(read_file(RunDir(o.out).mouth_json((*infos_)[1].id)));
+  EXPECT_EQ(other.at("events_source"), "alignment");
+}
+
+}  // namespace
+}  // namespace tb
