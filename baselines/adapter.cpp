@@ -131,15 +131,24 @@ std::vector<fs::path> frame_files(const fs::path& dir, const std::vector<std::st
   return out;
 }
 
+// Every `step`-th of `files`: the frames read_mesh_frames reads.
+std::vector<fs::path> every_nth_file(const std::vector<fs::path>& files, std::int64_t step) {
+  std::vector<fs::path> out;
+  for (std::size_t i = 0; i < files.size(); i += static_cast<std::size_t>(step)) out.push_back(files[i]);
+  return out;
+}
+
 // Every `step`-th frame of `files` as one owned sequence.
 VertexSequence read_mesh_frames(const std::vector<fs::path>& files, std::int64_t step, double fps,
-                                const std::string& units) {
+                                const std::string& units, FileDigests* digests) {
   const std::int64_t frames = (static_cast<std::int64_t>(files.size()) + step - 1) / step;
   VertexSequence out;
   std::int64_t vertices = -1;
   std::int64_t t = 0;
   for (std::size_t i = 0; i < files.size(); i += static_cast<std::size_t>(step), ++t) {
-    const Mesh mesh = read_mesh(files[i]);
+    FileDigest d;
+    const Mesh mesh = read_mesh(files[i], &d);
+    if (digests) digests->push_back(d);
     if (vertices < 0) {
       vertices = mesh.num_vertices();
       if (vertices < 1) throw format_error(files[i].string(), "", "expected a mesh with vertices, got none");
@@ -217,8 +226,10 @@ class AdapterBase : public Adapter {
   double fps() const override { return fps_; }
   std::string units() const override { return units_; }
 
-  VertexSequence load(const PredictionKey& key) const override {
-    VertexSequence s = read(key);
+  std::vector<fs::path> files_of(const PredictionKey& key) const override { return {key.path}; }
+
+  VertexSequence load(const PredictionKey& key, FileDigests* digests) const override {
+    VertexSequence s = read(key, digests);
     if (name_ == "imitator") {
       TB_CHECK(s.vertices() == kFlameVertices, ShapeError,
                "{}: imitator predicts FLAME meshes of {} vertices, got {}", key.path.string(),
@@ -274,7 +285,8 @@ class AdapterBase : public Adapter {
   virtual void scan(const fs::directory_entry& entry) = 0;
   // The sequence of a key at fps_ (frames already stepped by step_), before
   // the vertex-count checks and templates.
-  virtual VertexSequence read(const PredictionKey& key) const = 0;
+  // Appends the digest of every file read to `digests` when it is not null.
+  virtual VertexSequence read(const PredictionKey& key, FileDigests* digests) const = 0;
 
   void add(std::string sequence, std::string condition, int sample, fs::path path) {
     keys_.push_back(PredictionKey{std::move(sequence), std::move(condition), sample, std::move(path)});
@@ -301,8 +313,10 @@ class AdapterBase : public Adapter {
   }
 
   // An npy file of (T, 3V) or (T, V, 3), stepped to the output rate.
-  VertexSequence read_npy_sequence(const fs::path& file, const std::string& expected) const {
-    const NdArray array = map_npy(file);
+  VertexSequence read_npy_sequence(const fs::path& file, const std::string& expected, FileDigests* digests) const {
+    FileDigest d;
+    const NdArray array = read_npy(file, &d);
+    if (digests) digests->push_back(d);
     return decimate(array_to_sequence(array, file, source_fps_, units_, expected), step_);
   }
 
@@ -370,8 +384,8 @@ class ConditionNpyAdapter : public AdapterBase {
     if (!split_condition_or_skip(e, "<seq>_condition_<subject>", &seq, &cond)) return;
     add(seq, cond, 0, e.path());
   }
-  VertexSequence read(const PredictionKey& key) const override {
-    return read_npy_sequence(key.path, "T x 3V (or T x V x 3)");
+  VertexSequence read(const PredictionKey& key, FileDigests* digests) const override {
+    return read_npy_sequence(key.path, "T x 3V (or T x V x 3)", digests);
   }
 };
 
@@ -429,8 +443,8 @@ class PlainNpyAdapter : public AdapterBase {
     }
     add(stem, "", 0, e.path());
   }
-  VertexSequence read(const PredictionKey& key) const override {
-    return read_npy_sequence(key.path, expected_);
+  VertexSequence read(const PredictionKey& key, FileDigests* digests) const override {
+    return read_npy_sequence(key.path, expected_, digests);
   }
 
   std::string expected_;
@@ -463,9 +477,11 @@ class DiffSpeakerAdapter : public AdapterBase {
     }
   }
 
-  VertexSequence read(const PredictionKey& key) const override {
+  VertexSequence read(const PredictionKey& key, FileDigests* digests) const override {
     const std::string f = key.path.string();
-    const Pickle pickle = read_pickle(key.path);
+    FileDigest d;
+    const Pickle pickle = read_pickle(key.path, &d);
+    if (digests) digests->push_back(d);
     if (!pickle.value.is_dict()) {
       throw format_error(f, "", fmt::format("expected a dict with 'prediction', got a {}",
                                             pickle.value.type_name()));
@@ -501,8 +517,11 @@ class VocaAdapter : public AdapterBase {
     }
     add_maybe_conditioned(e.path().filename().string(), e.path());
   }
-  VertexSequence read(const PredictionKey& key) const override {
-    return read_mesh_frames(frame_files(key.path / "meshes", {".obj"}, true), step_, fps_, units_);
+  VertexSequence read(const PredictionKey& key, FileDigests* digests) const override {
+    return read_mesh_frames(frame_files(key.path / "meshes", {".obj"}, true), step_, fps_, units_, digests);
+  }
+  std::vector<fs::path> files_of(const PredictionKey& key) const override {
+    return every_nth_file(frame_files(key.path / "meshes", {".obj"}, true), step_);
   }
 };
 
@@ -533,9 +552,11 @@ class EmoTalkAdapter : public PlainNpyAdapter {
   }
 
  protected:
-  VertexSequence read(const PredictionKey& key) const override {
+  VertexSequence read(const PredictionKey& key, FileDigests* digests) const override {
     const std::string f = key.path.string();
-    const NdArray array = read_npy(key.path);
+    FileDigest d;
+    const NdArray array = read_npy(key.path, &d);
+    if (digests) digests->push_back(d);
     const auto& s = array.shape;
     if ((array.dtype != "<f4" && array.dtype != "<f8") || s.size() != 2 || s[1] != kArkitBlendshapes ||
         s[0] < 1) {
@@ -599,12 +620,17 @@ class GenericAdapter : public AdapterBase {
     add_maybe_conditioned(e.path().stem().string(), e.path());
   }
 
-  VertexSequence read(const PredictionKey& key) const override {
+  VertexSequence read(const PredictionKey& key, FileDigests* digests) const override {
     std::error_code ec;
     if (fs::is_directory(key.path, ec)) {
-      return read_mesh_frames(frame_files(key.path, {".ply", ".obj"}, false), step_, fps_, units_);
+      return read_mesh_frames(frame_files(key.path, {".ply", ".obj"}, false), step_, fps_, units_, digests);
     }
-    return read_npy_sequence(key.path, "T x 3V or T x V x 3");
+    return read_npy_sequence(key.path, "T x 3V or T x V x 3", digests);
+  }
+  std::vector<fs::path> files_of(const PredictionKey& key) const override {
+    std::error_code ec;
+    if (fs::is_directory(key.path, ec)) return every_nth_file(frame_files(key.path, {".ply", ".obj"}, false), step_);
+    return {key.path};
   }
 
  private:

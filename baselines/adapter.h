@@ -165,9 +165,16 @@ class Adapter {
   virtual const std::vector<PredictionKey>& list() const = 0;
   // Entries of the folder that matched no pattern (or duplicated a key), and why.
   virtual const std::vector<SkippedItem>& skipped() const = 0;
-  // The sequence of one key, absolute positions, at fps() in units().
+  // The sequence of one key, absolute positions, at fps() in units(). With
+  // `digests`, the digest (core/digest.h) of every file read is appended, in
+  // the order read. Files are read into memory, never mapped: a file that
+  // shrinks while it is read is a FormatError, not a signal.
   // Throws FormatError / ShapeError / DatasetError naming the file.
-  virtual VertexSequence load(const PredictionKey& key) const = 0;
+  virtual VertexSequence load(const PredictionKey& key, FileDigests* digests = nullptr) const = 0;
+  // The files load(key) reads, in that order (one file, or a frame folder's
+  // frames), so a cached result can be checked against their digests
+  // without decoding them. Throws DatasetError like load().
+  virtual std::vector<std::filesystem::path> files_of(const PredictionKey& key) const = 0;
   // Frame rate and units of what load() returns.
   virtual double fps() const = 0;
   virtual std::string units() const = 0;

@@ -17,6 +17,7 @@
 #include <random>
 #include <thread>
 
+#include "core/digest.h"
 #include "metrics/registry.h"
 
 namespace {
@@ -131,6 +132,19 @@ void run_read(benchmark::State& state, const Data* d, int threads) {
   state.SetBytesProcessed(state.iterations() * d->bytes);
 }
 
+// xxh3 of the same bytes: what the resume fingerprints (core/digest.h) add to
+// each read, in units of one read.
+void run_hash(benchmark::State& state, const Data* d) {
+  for (auto _ : state) {
+    std::uint64_t h = 0;
+    for (std::size_t s = 0; s < d->pred.size(); ++s)
+      h ^= xxh3_64(d->pred[s].data(), d->pred[s].size() * sizeof(float)) ^
+           xxh3_64(d->gt[s].data(), d->gt[s].size() * sizeof(float));
+    benchmark::DoNotOptimize(h);
+  }
+  state.SetBytesProcessed(state.iterations() * d->bytes);
+}
+
 void run_metrics(benchmark::State& state, const Data* d, std::vector<std::string> names, bool maps, int threads) {
   EvaluateOptions o;
   o.vertex_error_map = maps;
@@ -159,6 +173,7 @@ void register_all() {
     const Data* d = get();
     const std::string l = label;
     benchmark::RegisterBenchmark(("read/" + l).c_str(), run_read, d, 1)->Unit(benchmark::kMillisecond)->UseRealTime();
+    benchmark::RegisterBenchmark(("xxh3/" + l).c_str(), run_hash, d)->Unit(benchmark::kMillisecond)->UseRealTime();
     for (const std::string& m : metric_names()) {
       benchmark::RegisterBenchmark(("metric/" + l + "/" + m).c_str(), run_metrics, d, std::vector<std::string>{m},
                                    false, 1)

@@ -2,6 +2,7 @@ tb_add_library(tb_core
   SRCS
     alignment.cpp
     atomic_file.cpp
+    digest.cpp
     error.cpp
     landmarks.cpp
     progress.cpp
@@ -10,7 +11,7 @@ tb_add_library(tb_core
     topology.cpp
     vertex_sequence.cpp
     vertex_set.cpp
-  DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)
+  DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json PkgConfig::XXHASH)
 add_dependencies(tb_core tb_git_hash)
 target_include_directories(tb_core PUBLIC ${PROJECT_BINARY_DIR})
 target_compile_definitions(tb_core PRIVATE TB_VERSION_STRING="${PROJECT_VERSION}")

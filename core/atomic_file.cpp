@@ -1,6 +1,7 @@
 #include "core/atomic_file.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -8,6 +9,7 @@
 #include <cstring>
 #include <sstream>
 
+#include "core/digest.h"
 #include "core/error.h"
 
 namespace tb {
@@ -65,13 +67,35 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
   write_file_atomic(path, contents.data(), contents.size());
 }
 
-std::string read_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(fmt::format("{}: cannot open for reading", path.string()));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw IoError(fmt::format("{}: read failed", path.string()));
-  return std::move(ss).str();
+std::string read_file(const std::filesystem::path& path, FileDigest* digest) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(fmt::format("{}: cannot open for reading: {}", path.string(), std::strerror(errno)));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || S_ISDIR(st.st_mode)) {
+    ::close(fd);
+    throw IoError(fmt::format("{}: cannot read: {}", path.string(), S_ISDIR(st.st_mode) ? "a folder" : std::strerror(errno)));
+  }
+  std::string out;
+  // Regular files: one allocation of the size fstat gives, then read to the end
+  // (a file that grew is read whole; pipes and /proc files have no size).
+  out.resize(S_ISREG(st.st_mode) ? static_cast<std::size_t>(st.st_size) : 0);
+  std::size_t done = 0;
+  for (;;) {
+    if (done == out.size()) out.resize(std::max<std::size_t>(4096, out.size() * 2));
+    const ssize_t n = ::read(fd, out.data() + done, out.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      ::close(fd);
+      throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(err)));
+    }
+    if (n == 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  out.resize(done);
+  if (digest != nullptr) *digest = FileDigest{path.string(), done, xxh3_64(out.data(), out.size())};
+  return out;
 }
 
 AtomicFile::AtomicFile(std::filesystem::path path, bool binary) : path_(std::move(path)) {

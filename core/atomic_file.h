@@ -19,8 +19,10 @@ namespace tb {
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
 void write_file_atomic(const std::filesystem::path& path, const void* data, std::size_t size);
 
-// Reads a whole file; throws IoError naming it when it cannot be read.
-std::string read_file(const std::filesystem::path& path);
+struct FileDigest;
+// Reads a whole file; throws IoError naming it when it cannot be read. With
+// `digest`, also its byte count and xxh3, hashed as it is read (core/digest.h).
+std::string read_file(const std::filesystem::path& path, FileDigest* digest = nullptr);
 
 class AtomicFile {
  public:

@@ -71,20 +71,27 @@ class BiwiRaw final : public DatasetBase {
                                              static_cast<std::size_t>(step_));
     VertexSequence v(n, kBiwiVertices, fps_, units_);
     float* out = v.mutable_data();
+    Xxh3 frames_hash;  // the .vl files read, hashed in frame order
     for (std::int64_t i = 0; i < n; ++i) {
       const fs::path& f = entry.frames[static_cast<std::size_t>(i * step_)];
-      const std::vector<float> p = read_vl(f);
+      FileDigest d;
+      const std::vector<float> p = read_vl(f, &d);
+      frames_hash.update(&d.xxh3, sizeof d.xxh3);
       TB_CHECK(static_cast<std::int64_t>(p.size()) == kBiwiVertices * 3, DatasetError,
                "{}: {} vertices, expected {} ({})", f.string(), p.size() / 3, kBiwiVertices, info.id);
       std::copy(p.begin(), p.end(), out + i * kBiwiVertices * 3);
     }
     s.vertices = std::move(v);
-    const Mesh t = read_mesh(template_path(info.subject));
+    s.inputs.push_back({fmt::format("{} ({} .vl frames)", entry.frames.front().parent_path().string(), n),
+                        frames_hash.bytes(), frames_hash.value()});
+    FileDigest template_digest;
+    const Mesh t = read_mesh(template_path(info.subject), &template_digest);
+    s.inputs.push_back(template_digest);
     TB_CHECK(t.num_vertices() == kBiwiVertices, DatasetError, "{}: {} vertices, expected {}",
              template_path(info.subject).string(), t.num_vertices(), kBiwiVertices);
     s.template_v3 = t.positions;
     if (options_.load_audio) s.audio = read_wav(entry.wav);
-    s.alignment = read_alignment(info.id, &s.alignment_error);
+    s.alignment = read_alignment(info.id, &s.alignment_error, &s.inputs);
     return s;
   }
 

@@ -58,6 +58,7 @@
 #include <vector>
 
 #include "core/alignment.h"
+#include "core/digest.h"
 #include "core/vertex_sequence.h"
 #include "datasets/formats/wav.h"
 
@@ -93,6 +94,9 @@ struct Sample {
   VertexSequence vertices;              // ground truth; empty for audio-only layouts
   std::vector<float> template_v3;       // the subject's neutral mesh (V x 3), empty if none
   std::string normalisation;            // "raw", "codetalker", ... (BIWI); "" otherwise
+  // Every file (or part of one) load() read, with the digest of its bytes:
+  // what a per-sequence result depends on (core/digest.h).
+  FileDigests inputs;
   // Why alignments/<id>.TextGrid was not used although it exists (a
   // malformed file: the reader's one-line error); "" when it was read or is absent.
   std::string alignment_error;

@@ -11,6 +11,7 @@
 
 #include <fmt/format.h>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/strings.h"
 #include "datasets/loader_common.h"
@@ -75,7 +76,7 @@ class Esd final : public DatasetBase {
     s.info = info;
     s.transcript = entry.text;
     if (options_.load_audio) s.audio = read_wav(entry.wav);
-    s.alignment = read_alignment(info.id, &s.alignment_error);
+    s.alignment = read_alignment(info.id, &s.alignment_error, &s.inputs);
     return s;
   }
 
@@ -101,7 +102,7 @@ class Esd final : public DatasetBase {
     std::string text;
     try {
       std::string encoding;
-      text = decode_text(read_file_bytes(txt), txt.string(), &encoding);
+      text = decode_text(read_file(txt), txt.string(), &encoding);
       encodings_[spk] = encoding;
     } catch (const Error& e) {
       return skip(txt.string(), e.what());

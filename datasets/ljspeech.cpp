@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/strings.h"
 #include "datasets/loader_common.h"
@@ -23,7 +24,7 @@ class LjSpeech final : public DatasetBase {
     const fs::path csv = root_ / "metadata.csv";
     std::error_code ec;
     if (!fs::is_regular_file(csv, ec)) throw DatasetError(fmt::format("{}: missing (an LJSpeech folder holds metadata.csv and wavs/)", csv.string()));
-    const std::string text = decode_text(read_file_bytes(csv), csv.string());
+    const std::string text = decode_text(read_file(csv), csv.string());
     const std::vector<std::string> text_lines = split_fields(text, '\n');
     for (std::size_t k = 0; k < text_lines.size(); ++k) {
       std::string line = text_lines[k];
@@ -62,7 +63,7 @@ class LjSpeech final : public DatasetBase {
     s.info = info;
     s.transcript = transcripts_.at(info.id);
     if (options_.load_audio) s.audio = read_wav(root_ / "wavs" / (info.id + ".wav"));
-    s.alignment = read_alignment(info.id, &s.alignment_error);
+    s.alignment = read_alignment(info.id, &s.alignment_error, &s.inputs);
     return s;
   }
 

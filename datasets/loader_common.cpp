@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "datasets/formats/pickle.h"
 #include "datasets/formats/textgrid.h"
@@ -16,14 +17,6 @@
 namespace tb {
 
 namespace fs = std::filesystem;
-
-std::string read_file_bytes(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(fmt::format("{}: cannot open for reading", path.string()));
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw IoError(fmt::format("{}: read failed", path.string()));
-  return bytes;
-}
 
 bool is_dir(const fs::path& p) {
   std::error_code ec;
@@ -148,10 +141,10 @@ std::int64_t vertices_of_shape(const std::vector<std::int64_t>& shape) {
 // templates.pkl: {subject: (V, 3) array}; subjects whose entry is not a
 // (V, 3) array are recorded as skipped.
 std::map<std::string, std::vector<float>> read_templates(const fs::path& path, std::int64_t vertices,
-                                                         std::vector<SkippedItem>& skipped) {
+                                                         std::vector<SkippedItem>& skipped, FileDigest* digest) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw DatasetError(fmt::format("{}: missing (the subjects' templates)", path.string()));
-  const Pickle p = read_pickle(path);
+  const Pickle p = read_pickle(path, digest);
   std::map<std::string, std::vector<float>> out;
   for (const auto& [key, value] : p.value.dict()) {
     const std::string subject = key.key_string();
@@ -242,12 +235,16 @@ bool DatasetBase::keep_despite_audio(const std::string& id, const std::string& i
   return true;
 }
 
-std::optional<Alignment> DatasetBase::read_alignment(const std::string& id, std::string* error) const {
+std::optional<Alignment> DatasetBase::read_alignment(const std::string& id, std::string* error,
+                                                    FileDigests* inputs) const {
   const fs::path p = options_.alignments_dir / (id + ".TextGrid");
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) return std::nullopt;
   try {
-    return to_alignment(read_textgrid(p), p.string());
+    FileDigest d;
+    const std::string bytes = read_file(p, &d);
+    if (inputs) inputs->push_back(d);
+    return to_alignment(parse_textgrid(bytes, p.string()), p.string());
   } catch (const Error& e) {
     if (error) *error = e.what();
     return std::nullopt;

@@ -38,8 +38,6 @@ WavInfo read_wav_info(const std::filesystem::path& path);
 // `encoding` (optional) receives "utf-16le", "utf-16be", "utf-8" or "latin-1".
 // Throws FormatError on odd-length or badly paired UTF-16.
 std::string decode_text(std::string_view bytes, const std::string& name, std::string* encoding = nullptr);
-// Whole file; throws IoError.
-std::string read_file_bytes(const std::filesystem::path& path);
 // Whether `p` is a folder / a regular file (links followed); false, not a
 // throw, when it cannot be looked at. Example: is_dir(root / "missing") is false.
 bool is_dir(const std::filesystem::path& p);
@@ -54,7 +52,8 @@ std::int64_t vertices_of_shape(const std::vector<std::int64_t>& shape);
 // templates.pkl: {subject: (V, 3) array} as float; entries of another size or
 // type are recorded in `skipped`. Throws DatasetError when the file is absent.
 std::map<std::string, std::vector<float>> read_templates(const std::filesystem::path& path, std::int64_t vertices,
-                                                         std::vector<SkippedItem>& skipped);
+                                                         std::vector<SkippedItem>& skipped,
+                                                         FileDigest* digest = nullptr);
 
 class DatasetBase : public Dataset {
  public:
@@ -93,7 +92,8 @@ class DatasetBase : public Dataset {
                           bool wav_missing);
   // The alignment of a sample when <alignments_dir>/<id>.TextGrid exists;
   // a malformed file gives nullopt and its error in `error`.
-  std::optional<Alignment> read_alignment(const std::string& id, std::string* error) const;
+  // A read file's digest is appended to `inputs`.
+  std::optional<Alignment> read_alignment(const std::string& id, std::string* error, FileDigests* inputs) const;
   // Checks `info` came from this dataset; throws DatasetError otherwise.
   void check_listed(const SampleInfo& info) const;
 

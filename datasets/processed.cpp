@@ -28,7 +28,7 @@ class ProcessedDataset final : public DatasetBase {
     if (!fs::is_directory(npy_dir, ec))
       throw DatasetError(fmt::format("{}: missing (a {} folder holds vertices_npy/, wav/, templates.pkl)",
                                      npy_dir.string(), layout_));
-    templates_ = read_templates(root_ / "templates.pkl", layout_info_.vertices, skipped_);
+    templates_ = read_templates(root_ / "templates.pkl", layout_info_.vertices, skipped_, &templates_digest_);
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(npy_dir, ec)) {
       if (e.path().extension() == ".npy") files.push_back(e.path());
@@ -44,14 +44,17 @@ class ProcessedDataset final : public DatasetBase {
     s.info = info;
     s.normalisation = layout_info_.normalisation;
     const fs::path npy = root_ / "vertices_npy" / (info.id + ".npy");
-    const NdArray a = read_npy(npy);
+    FileDigest npy_digest;
+    const NdArray a = read_npy(npy, &npy_digest);
+    s.inputs.push_back(npy_digest);
+    s.inputs.push_back(templates_digest_);
     VertexSequence v = to_vertex_sequence(a, layout_info_.native_fps, units_, npy.string());
     TB_CHECK(v.vertices() == layout_info_.vertices, DatasetError, "{}: {} vertices per frame, expected {}",
              npy.string(), v.vertices(), layout_info_.vertices);
     s.vertices = step_ > 1 ? v.every_nth(step_) : std::move(v);
     if (options_.load_audio) s.audio = read_wav(root_ / "wav" / (info.id + ".wav"));
     s.template_v3 = templates_.at(info.subject);
-    s.alignment = read_alignment(info.id, &s.alignment_error);
+    s.alignment = read_alignment(info.id, &s.alignment_error, &s.inputs);
     return s;
   }
 
@@ -88,6 +91,7 @@ class ProcessedDataset final : public DatasetBase {
 
   ProcessedLayout layout_info_;
   std::map<std::string, std::vector<float>> templates_;
+  FileDigest templates_digest_;
 };
 
 }  // namespace

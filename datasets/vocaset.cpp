@@ -73,16 +73,18 @@ class VocasetOriginal final : public DatasetBase {
                                        (root_ / name).string()));
     }
     const fs::path verts_path = root_ / "data_verts.npy";
-    verts_ = map_npy(verts_path);
-    TB_CHECK(verts_.dtype == "<f4" && !verts_.fortran_order, DatasetError,
-             "{}: expected C-order float32 ('<f4'), got '{}'{}", verts_path.string(), verts_.dtype,
-             verts_.fortran_order ? " in Fortran order" : "");
-    TB_CHECK(vertices_of_shape(verts_.shape) == kVocasetVertices, DatasetError,
+    // Header only: frames are read by rows at load() (an 8 GB file costs the rows read).
+    const NpyHeader vh = read_npy_header(verts_path);
+    TB_CHECK(vh.dtype == "<f4" && !vh.fortran_order, DatasetError,
+             "{}: expected C-order float32 ('<f4'), got '{}'{}", verts_path.string(), vh.dtype,
+             vh.fortran_order ? " in Fortran order" : "");
+    TB_CHECK(vertices_of_shape(vh.shape) == kVocasetVertices, DatasetError,
              "{}: expected shape (N, 5023, 3) or (N, 15069)", verts_path.string());
-    total_frames_ = verts_.shape[0];
-    templates_ = read_templates(root_ / "templates.pkl", kVocasetVertices, skipped_);
+    verts_ = std::make_shared<NpyRowReader>(verts_path);
+    total_frames_ = verts_->rows();
+    templates_ = read_templates(root_ / "templates.pkl", kVocasetVertices, skipped_, &templates_digest_);
     audio_ = std::make_shared<Pickle>(read_pickle(root_ / "raw_audio_fixed.pkl"));
-    const Pickle index = read_pickle(root_ / "subj_seq_to_idx.pkl");
+    const Pickle index = read_pickle(root_ / "subj_seq_to_idx.pkl", &index_digest_);
     const std::string index_name = (root_ / "subj_seq_to_idx.pkl").string();
     for (const auto& [skey, sentences] : index.value.dict()) {
       const std::string subject = skey.key_string();
@@ -116,27 +118,29 @@ class VocasetOriginal final : public DatasetBase {
     const std::vector<std::int64_t>& idx = indices_.at(info.id);
     std::vector<std::int64_t> keep;
     for (std::size_t i = 0; i < idx.size(); i += static_cast<std::size_t>(step_)) keep.push_back(idx[i]);
-    const float* base = reinterpret_cast<const float*>(verts_.data);
     const std::int64_t stride = kVocasetVertices * 3;
-    bool contiguous = true;
-    for (std::size_t i = 1; i < keep.size(); ++i) contiguous = contiguous && keep[i] == keep[i - 1] + 1;
     const auto n = static_cast<std::int64_t>(keep.size());
-    if (contiguous && n > 0) {
-      s.vertices = VertexSequence::view(base + keep[0] * stride, n, kVocasetVertices, fps_, units_, verts_.owner);
-    } else {
-      VertexSequence v(n, kVocasetVertices, fps_, units_);
-      float* out = v.mutable_data();
-      for (std::int64_t i = 0; i < n; ++i)
-        std::memcpy(out + i * stride, base + keep[static_cast<std::size_t>(i)] * stride, sizeof(float) * stride);
-      s.vertices = std::move(v);
+    VertexSequence v(n, kVocasetVertices, fps_, units_);
+    float* out = v.mutable_data();
+    // Runs of consecutive rows are one read each; the rows read are hashed in order.
+    Xxh3 hash;
+    for (std::int64_t i = 0; i < n;) {
+      std::int64_t j = i + 1;
+      while (j < n && keep[static_cast<std::size_t>(j)] == keep[static_cast<std::size_t>(j - 1)] + 1) ++j;
+      verts_->read_rows(keep[static_cast<std::size_t>(i)], j - i, reinterpret_cast<std::byte*>(out + i * stride), &hash);
+      i = j;
     }
+    s.vertices = std::move(v);
+    s.inputs.push_back({fmt::format("{}[rows of {}]", verts_->path().string(), info.id), hash.bytes(), hash.value()});
+    s.inputs.push_back(index_digest_);
+    s.inputs.push_back(templates_digest_);
     if (options_.load_audio) {
       const PyValue& entry = audio_entry(info.subject, info.sentence);
       s.audio = audio_from_array(entry.at("audio").array(), static_cast<int>(entry.at("sample_rate").integer()),
                                  info.id);
     }
     s.template_v3 = templates_.at(info.subject);
-    s.alignment = read_alignment(info.id, &s.alignment_error);
+    s.alignment = read_alignment(info.id, &s.alignment_error, &s.inputs);
     return s;
   }
 
@@ -200,8 +204,9 @@ class VocasetOriginal final : public DatasetBase {
     indices_[id] = std::move(idx);
   }
 
-  NdArray verts_;
+  std::shared_ptr<const NpyRowReader> verts_;
   std::int64_t total_frames_ = 0;
+  FileDigest templates_digest_, index_digest_;
   std::map<std::string, std::vector<float>> templates_;
   std::shared_ptr<const Pickle> audio_;
   std::unordered_map<std::string, std::vector<std::int64_t>> indices_;

@@ -110,9 +110,11 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
                          const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver) {
   Choice c;
   double best = std::numeric_limits<double>::infinity();
+  std::size_t loaded = 0;
   for (const auto& key : cands) {
     const auto t0 = Clock::now();
-    VertexSequence pred = adapter.load(key);
+    VertexSequence pred = adapter.load(key, &c.digests);
+    ++loaded;
     c.read_s += seconds_since(t0);
     TB_CHECK(pred.vertices() == gt.vertices(), ShapeError, "{}: {} vertices per frame, the dataset's {} has {}",
              key.path.string(), pred.vertices(), sequence, gt.vertices());
@@ -153,6 +155,10 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
       c.condition = key.condition;
     }
   }
+  // Candidates after the chosen one were not read; their digests still
+  // belong to what the result depends on.
+  for (std::size_t i = loaded; i < cands.size(); ++i)
+    for (const auto& f : adapter.files_of(cands[i])) c.digests.push_back(digest_file(f));
   return c;
 }
 

@@ -96,14 +96,13 @@ std::optional<SeqResult> seq_result_from(const json& j, const std::string& finge
 
 }  // namespace
 
-json file_stamp(const fs::path& p) {
-  std::error_code ec;
-  json j = {{"path", p.string()}};
-  const auto size = fs::file_size(p, ec);
-  if (!ec) j["size"] = size;
-  const auto t = fs::last_write_time(p, ec);
-  if (!ec) j["mtime"] = static_cast<std::int64_t>(t.time_since_epoch().count());
-  return j;
+json result_inputs(const FileDigests& predictions, const FileDigests& dataset) {
+  auto list = [](const FileDigests& ds) {
+    json out = json::array();
+    for (const auto& d : ds) out.push_back({d.path, d.bytes, d.hex()});
+    return out;
+  };
+  return {{"predictions", list(predictions)}, {"dataset", list(dataset)}};
 }
 
 std::string fingerprint_of(const json& value) { return fmt::format("{:016x}", fnv1a(value.dump())); }

@@ -35,14 +35,18 @@ struct SeqResult {
   std::string events_source;
   std::vector<double> mouth_pred, mouth_gt;  // dataset units
   nlohmann::json candidates = nlohmann::json::array();
-  nlohmann::json inputs = nlohmann::json::array();  // the prediction files read (file_stamp)
+  // Every file the result was computed from and its digest:
+  // {"predictions": [...], "dataset": [...]} (result_inputs).
+  nlohmann::json inputs = nlohmann::json::object();
   std::int64_t non_finite = 0;                      // candidate predictions with NaN or Inf
   std::vector<SkippedItem> rejected;                // greedy: conditions left out of the choice, and why
   std::vector<float> vertex_error_scaled;           // V; not in the JSON: maps/<entry>/<seq>.npy
 };
 
-// Size and modification time of a file: {"path", "size", "mtime"}.
-nlohmann::json file_stamp(const std::filesystem::path& p);
+// {"predictions": [[path, bytes, xxh3 hex]...], "dataset": [...]}: what a
+// per-sequence result depends on; equal only while every file holds the
+// same bytes (core/digest.h).
+nlohmann::json result_inputs(const FileDigests& predictions, const FileDigests& dataset);
 
 // A stable 16-hex-digit hash of a JSON value's text (FNV-1a, 64 bits).
 std::string fingerprint_of(const nlohmann::json& value);

@@ -60,6 +60,20 @@ json skipped_json(const std::vector<SkippedItem>& items) {
   return out;
 }
 
+// The digests of the prediction files `cands` would read, in the order
+// choose_prediction reads them; a file that cannot be read is left out (the
+// cached result then differs and the sequence is scored, which reports it).
+FileDigests current_digests(const Adapter& adapter, const std::vector<PredictionKey>& cands) {
+  FileDigests out;
+  for (const auto& k : cands) {
+    try {
+      for (const auto& f : adapter.files_of(k)) out.push_back(digest_file(f));
+    } catch (const Error&) {
+    }
+  }
+  return out;
+}
+
 // "A, B" of the keys' conditions ("none" for a key without one).
 std::string conditions_of(const std::vector<PredictionKey>& keys) {
   std::vector<std::string> names;
@@ -133,7 +147,10 @@ ScoreResult score_run(const ScoreOptions& options) {
                   {"metrics", metric_list}, {"length", options.length}, {"identity", options.identity},
                   {"scale", ctx.scale}, {"mm_per_unit", ctx.mm_per_unit}, {"alignments", alignments},
                   {"conditions", conditions}};
-  for (const auto& [k, v] : in.input_files.items()) base_fp["inputs"][k] = file_stamp(v.get<std::string>());
+  for (const auto& [k, v] : in.input_files.items()) {
+    const FileDigest d = digest_file(v.get<std::string>());
+    base_fp["inputs"][k] = {d.path, d.bytes, d.hex()};
+  }
 
   stage(fmt::format("score: {} sequences of {} ({}, split {}{}), {} method(s), {} metrics", samples.size(), root.string(),
                     layout, options.split, options.split == "all" ? "" : " " + options.part, options.preds.size(),
@@ -233,14 +250,21 @@ ScoreResult score_run(const ScoreOptions& options) {
           continue;
         }
 
-        // The prediction files this entry reads: a result made from other
-        // bytes (a file rewritten since) is not reused.
-        json input_stamps = json::array();
-        for (const auto& k : cands) input_stamps.push_back(file_stamp(k.path));
+        // The ground truth is read (and its files digested) whether the
+        // sequence is scored now or its result reused: a result is reused only
+        // while every file it read holds the same bytes.
+        const Sample* loaded = load_gt();
+        if (loaded == nullptr) {  // a damaged dataset file: this sequence is skipped, the run goes on
+          skipped.push_back({info.id, load_error});
+          progress.tick();
+          continue;
+        }
 
         // Resume.
         if (std::optional<SeqResult> r = read_result(result_path, fingerprint)) {
-          if (r->inputs != input_stamps) r.reset();
+          const auto t0 = Clock::now();
+          if (r->inputs != result_inputs(current_digests(adapter, cands), loaded->inputs)) r.reset();
+          result.read_s += seconds_since(t0);
           if (r && r->scored) {
             if (fs::exists(map_path)) r->vertex_error_scaled = read_vertex_map(map_path, V);
             if (!rr.gt_variation.count(info.id) && fs::exists(gtvar_path)) {
@@ -266,16 +290,10 @@ ScoreResult score_run(const ScoreOptions& options) {
         }
 
         // Score now.
-        const Sample* loaded = load_gt();
-        if (loaded == nullptr) {  // a damaged dataset file: this sequence is skipped, the run goes on
-          skipped.push_back({info.id, load_error});
-          progress.tick();
-          continue;
-        }
         const Sample& gt_sample = *loaded;
         const VertexSequence& gt = gt_sample.vertices;
         SeqResult r;
-        r.inputs = input_stamps;
+        r.inputs = result_inputs({}, gt_sample.inputs);
         auto skip = [&](const std::string& reason) {
           r.scored = false;
           r.reason = reason;
@@ -289,6 +307,7 @@ ScoreResult score_run(const ScoreOptions& options) {
           Choice choice = choose_prediction(adapter, cands, gt, info.id, eopt.length, greedy, dver_eval);
           result.read_s += choice.read_s;
           result.score_s += choice.score_s;
+          r.inputs = result_inputs(choice.digests, gt_sample.inputs);
           r.non_finite = choice.non_finite;
           r.rejected = choice.rejected;
           r.candidates = choice.candidates;

@@ -11,7 +11,7 @@ packages=(
   cmake ninja-build g++ ccache lld pkg-config git
   # libraries of the layers (DESIGN.md section 1)
   libeigen3-dev libfmt-dev nlohmann-json3-dev libopenmesh-dev
-  libsndfile1-dev libsamplerate0-dev flite1-dev libflite1
+  libsndfile1-dev libsamplerate0-dev flite1-dev libflite1 libxxhash-dev
   libvtk9-dev libtorch-dev libopenblas0-pthread
   libgtest-dev libgmock-dev libbenchmark-dev
   # headless rendering, the report check, fixtures, fuzzing

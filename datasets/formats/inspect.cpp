@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -158,6 +159,51 @@ nlohmann::json value_json(const PyValue& v) {
 
 }  // namespace
 
+namespace {
+// min, max and sum of an npy file's numbers. Files up to 1 GiB are read whole;
+// larger ones (VOCAset's 8 GB data_verts.npy) by 64 MiB of rows at a time,
+// the chunks' results combined (min of mins, max of maxes, sums added; a
+// NaN anywhere makes min and max null, as for one pass).
+nlohmann::json describe_npy(const std::filesystem::path& path, const NpyHeader& h) {
+  constexpr std::uint64_t kWhole = std::uint64_t{1} << 30;
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(path, ec);
+  if (ec || size <= kWhole || h.shape.size() < 1) return describe_array(read_npy(path), true);
+  const NpyRowReader rows(path);
+  const std::int64_t per_chunk = std::max<std::int64_t>(1, static_cast<std::int64_t>((64u << 20) / std::max<std::size_t>(1, rows.row_bytes())));
+  std::shared_ptr<std::byte[]> buffer(new std::byte[static_cast<std::size_t>(per_chunk) * rows.row_bytes()]);
+  nlohmann::json total;
+  bool int_sum = true, nan = false;
+  std::int64_t isum = 0;
+  double dsum = 0.0;
+  for (std::int64_t first = 0; first < rows.rows(); first += per_chunk) {
+    const std::int64_t count = std::min(per_chunk, rows.rows() - first);
+    rows.read_rows(first, count, buffer.get());
+    NdArray chunk;
+    chunk.dtype = h.dtype;
+    chunk.shape = h.shape;
+    chunk.shape[0] = count;
+    chunk.data = buffer.get();
+    chunk.nbytes = static_cast<std::size_t>(count) * rows.row_bytes();
+    const nlohmann::json d = describe_array(chunk, true);
+    if (d["sum"].is_number_integer() && int_sum &&
+        !__builtin_add_overflow(isum, d["sum"].get<std::int64_t>(), &isum)) {
+    } else {
+      int_sum = false;
+    }
+    dsum += d["sum"].is_number() ? d["sum"].get<double>() : std::nan("");
+    if (d["min"].is_null() && count > 0) nan = true;
+    if (!nan) {
+      if (total["min"].is_null() || d["min"].get<double>() < total["min"].get<double>()) total["min"] = d["min"];
+      if (total["max"].is_null() || d["max"].get<double>() > total["max"].get<double>()) total["max"] = d["max"];
+    }
+  }
+  if (nan) total["min"] = total["max"] = nullptr;
+  total["sum"] = int_sum ? nlohmann::json(isum) : nlohmann::json(dsum);
+  return total;
+}
+}  // namespace
+
 nlohmann::json inspect_npy(const std::filesystem::path& path) {
   const NpyHeader h = read_npy_header(path);
   nlohmann::json out;
@@ -169,10 +215,9 @@ nlohmann::json inspect_npy(const std::filesystem::path& path) {
     out["value"] = value_json(read_npy_object(path).value);
     return out;
   }
-  const NdArray a = map_npy(path);
   nlohmann::json d;
   try {
-    d = describe_array(a, true);
+    d = describe_npy(path, h);
   } catch (const FormatError& e) {
     throw format_error(path.string(), "", e.what());
   }

@@ -448,13 +448,13 @@ Mesh parse_obj(std::string_view bytes, const std::string& name) {
   return mesh;
 }
 
-Mesh read_ply(const std::filesystem::path& path) { return parse_ply(read_file(path), path.string()); }
-Mesh read_obj(const std::filesystem::path& path) { return parse_obj(read_file(path), path.string()); }
+Mesh read_ply(const std::filesystem::path& path, FileDigest* digest) { return parse_ply(read_file(path, digest), path.string()); }
+Mesh read_obj(const std::filesystem::path& path, FileDigest* digest) { return parse_obj(read_file(path, digest), path.string()); }
 
-Mesh read_mesh(const std::filesystem::path& path) {
+Mesh read_mesh(const std::filesystem::path& path, FileDigest* digest) {
   const std::string ext = ascii_lower(path.extension().string());
-  if (ext == ".ply") return read_ply(path);
-  if (ext == ".obj") return read_obj(path);
+  if (ext == ".ply") return read_ply(path, digest);
+  if (ext == ".obj") return read_obj(path, digest);
   throw format_error(path.string(), "", fmt::format("unknown mesh extension '{}' (expected .ply or .obj)", ext));
 }
 

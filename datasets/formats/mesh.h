@@ -13,6 +13,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/digest.h"
 #include "core/topology.h"
 
 namespace tb {
@@ -30,9 +31,9 @@ struct Mesh {
 // (OBJ indices are 1-based)"; PLY 0-based with the face row and byte,
 // "m.ply: face 3 (byte 812): face names vertex 5023, outside [0, 5023) (PLY
 // indices are 0-based)".
-Mesh read_mesh(const std::filesystem::path& path);
-Mesh read_ply(const std::filesystem::path& path);
-Mesh read_obj(const std::filesystem::path& path);
+Mesh read_mesh(const std::filesystem::path& path, FileDigest* digest = nullptr);
+Mesh read_ply(const std::filesystem::path& path, FileDigest* digest = nullptr);
+Mesh read_obj(const std::filesystem::path& path, FileDigest* digest = nullptr);
 // The same from bytes in memory; `name` stands for the file in messages.
 // Faces keep the file's order and corner order; vertex counts in a PLY header
 // are checked against the bytes that follow before anything is allocated.

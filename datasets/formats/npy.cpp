@@ -1,7 +1,6 @@
 #include "datasets/formats/npy.h"
 
 #include <fcntl.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -333,20 +332,23 @@ NdArray parse_npy(std::string_view bytes, const std::string& name) {
   return array_from(h, std::move(buffer), p, data.size());
 }
 
-NdArray read_npy(const std::filesystem::path& path) {
+NdArray read_npy(const std::filesystem::path& path, FileDigest* digest) {
   const std::string name = path.string();
-  const NpyHeader h = read_npy_header(path);
   std::uint64_t size = 0;
   Fd fd{open_read(path, &size)};
-  const std::size_t nbytes = static_cast<std::size_t>(size - std::min<std::uint64_t>(size, h.data_offset));
-  std::shared_ptr<std::byte[]> buffer(new std::byte[nbytes ? nbytes : 1]);
-  if (read_at(fd.fd, buffer.get(), nbytes, h.data_offset, name) != nbytes) {
+  // One read of the whole file into a buffer that is not zero-filled; the
+  // header is parsed from it and the array views it.
+  const auto total = static_cast<std::size_t>(size);
+  std::shared_ptr<std::byte[]> buffer(new std::byte[total ? total : 1]);
+  if (read_at(fd.fd, buffer.get(), total, 0, name) != total) {
     throw format_error(name, "", "the file shrank while it was read");
   }
-  if (h.dtype == "|O") {
-    refuse_object(name, std::string_view(reinterpret_cast<const char*>(buffer.get()), nbytes), h.data_offset);
-  }
-  const std::byte* p = buffer.get();
+  if (digest != nullptr) *digest = FileDigest{name, total, xxh3_64(buffer.get(), total)};
+  const NpyHeader h =
+      parse_header(std::string_view(reinterpret_cast<const char*>(buffer.get()), total), size, name);
+  const std::size_t nbytes = total - static_cast<std::size_t>(h.data_offset);
+  const std::byte* p = buffer.get() + h.data_offset;
+  if (h.dtype == "|O") refuse_object(name, std::string_view(reinterpret_cast<const char*>(p), nbytes), h.data_offset);
   return array_from(h, std::move(buffer), p, nbytes);
 }
 
@@ -364,22 +366,40 @@ Pickle read_npy_object(const std::filesystem::path& path) {
                       fmt::format("{} (object payload at byte {})", name, h.data_offset));
 }
 
-NdArray map_npy(const std::filesystem::path& path) {
+NpyRowReader::NpyRowReader(const std::filesystem::path& path) : path_(path) {
   const std::string name = path.string();
-  const NpyHeader h = read_npy_header(path);
-  if (h.dtype == "|O") {
+  header_ = read_npy_header(path);
+  if (header_.dtype == "|O") {
     const std::string bytes = read_file(path);
-    refuse_object(name, std::string_view(bytes).substr(std::min(bytes.size(), h.data_offset)), h.data_offset);
+    refuse_object(name, std::string_view(bytes).substr(std::min(bytes.size(), header_.data_offset)),
+                  header_.data_offset);
   }
+  TB_CHECK(is_supported_dtype(header_.dtype), FormatError, "{}: dtype '{}' is not supported", name, header_.dtype);
+  if (header_.shape.empty()) throw format_error(name, "", "a 0-d array has no rows");
+  if (header_.fortran_order && header_.shape.size() > 1)
+    throw format_error(name, "", "Fortran order: its rows are not contiguous; save it in C order to read it by rows");
+  NdArray probe;
+  probe.dtype = header_.dtype;
+  row_bytes_ = probe.item_size();
+  for (std::size_t k = 1; k < header_.shape.size(); ++k) row_bytes_ *= static_cast<std::size_t>(header_.shape[k]);
   std::uint64_t size = 0;
-  Fd fd{open_read(path, &size)};
-  TB_CHECK(size >= h.data_offset, FormatError, "{}: the file shrank", name);
-  void* base = ::mmap(nullptr, static_cast<std::size_t>(size), PROT_READ, MAP_SHARED, fd.fd, 0);
-  if (base == MAP_FAILED) throw IoError(fmt::format("{}: cannot map: {}", name, std::strerror(errno)));
-  const std::size_t length = static_cast<std::size_t>(size);
-  std::shared_ptr<const void> owner(base, [length](const void* p) { ::munmap(const_cast<void*>(p), length); });
-  const std::byte* data = static_cast<const std::byte*>(base) + h.data_offset;
-  return array_from(h, std::move(owner), data, length - h.data_offset);
+  fd_ = open_read(path, &size);
+}
+
+NpyRowReader::~NpyRowReader() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void NpyRowReader::read_rows(std::int64_t first, std::int64_t count, std::byte* out, Xxh3* hash) const {
+  const std::string name = path_.string();
+  TB_CHECK(first >= 0 && count >= 0 && first + count <= rows(), ShapeError, "{}: rows [{}, {}) outside its {} rows",
+           name, first, first + count, rows());
+  const std::size_t n = static_cast<std::size_t>(count) * row_bytes_;
+  const std::uint64_t at = header_.data_offset + static_cast<std::uint64_t>(first) * row_bytes_;
+  if (read_at(fd_, out, n, at, name) != n)
+    throw format_error(name, fmt::format("byte {}", at), fmt::format("the file shrank while rows {}..{} were read",
+                                                                      first, first + count - 1));
+  if (hash != nullptr) hash->update(out, n);
 }
 
 void write_npy(const std::filesystem::path& path, const NdArray& array) {

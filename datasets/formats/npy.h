@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <string_view>
 
+#include "core/digest.h"
 #include "core/vertex_sequence.h"
 #include "datasets/formats/ndarray.h"
 #include "datasets/formats/pickle.h"
@@ -35,14 +36,16 @@ struct NpyHeader {
 // offset, what was expected) or IoError.
 NpyHeader read_npy_header(const std::filesystem::path& path);
 
-// Reads the whole file into memory. An object array (dtype '|O', a pickle
+// Reads the whole file into memory in one read (never mapped: a file that
+// shrinks meanwhile is a FormatError, not a signal). With `digest`, its byte
+// count and xxh3, hashed as read (core/digest.h). An object array (dtype '|O', a pickle
 // after the header, as numpy writes dicts) is handed to the safe pickle
 // reader, so a refused global is named (torch._utils._rebuild_tensor_v2);
 // when it parses, read_npy still throws FormatError, since an NdArray holds
 // numbers only: "a.npy: byte 128: holds Python objects (dtype '|O'), not a
 // numeric array; talkbench reads numeric arrays only: save it with numpy as a
 // float array (...)".
-NdArray read_npy(const std::filesystem::path& path);
+NdArray read_npy(const std::filesystem::path& path, FileDigest* digest = nullptr);
 // The same from bytes in memory (`name` stands for the file in messages).
 NdArray parse_npy(std::string_view bytes, const std::string& name);
 // The pickled payload of an object array (dtype '|O'), read by the safe
@@ -50,10 +53,41 @@ NdArray parse_npy(std::string_view bytes, const std::string& name);
 // file's order. Throws FormatError for a numeric array ("holds a numeric
 // array (dtype '<f4', shape (2, 3)), not the pickled Python objects ...").
 Pickle read_npy_object(const std::filesystem::path& path);
-// Memory-maps the file read-only; pages are read on demand, so an 8 GB file
-// costs no resident memory until it is touched. An object array is refused
-// as read_npy refuses it (its payload is read to name a refused global).
-NdArray map_npy(const std::filesystem::path& path);
+// Rows of the first axis of a C-order npy file, read on demand with pread
+// into the caller's buffer: an 8 GB file (VOCAset's data_verts.npy) costs
+// only the rows read. Nothing is mapped, so a file that shrinks while it is
+// read is a FormatError naming the rows, never SIGBUS.
+//
+//   NpyRowReader r("data_verts.npy");           // (N, 5023, 3) float32
+//   std::vector<float> frame(r.row_bytes() / 4);
+//   r.read_rows(7, 1, reinterpret_cast<std::byte*>(frame.data()));
+//
+// The constructor validates the header (FormatError as read_npy_header; an
+// object array is refused as read_npy refuses it, naming a refused global;
+// unsupported dtypes, 0-d arrays and Fortran-order arrays of more than one
+// dimension are refused) and keeps the file open.
+class NpyRowReader {
+ public:
+  explicit NpyRowReader(const std::filesystem::path& path);
+  ~NpyRowReader();
+  NpyRowReader(const NpyRowReader&) = delete;
+  NpyRowReader& operator=(const NpyRowReader&) = delete;
+
+  const NpyHeader& header() const { return header_; }
+  const std::filesystem::path& path() const { return path_; }
+  std::int64_t rows() const { return header_.shape.front(); }
+  std::size_t row_bytes() const { return row_bytes_; }
+  // Rows [first, first + count) into `out` (count * row_bytes() bytes), fed to
+  // `hash` when given. Throws ShapeError outside [0, rows()), FormatError when
+  // the file holds fewer bytes than its header promised, IoError.
+  void read_rows(std::int64_t first, std::int64_t count, std::byte* out, Xxh3* hash = nullptr) const;
+
+ private:
+  std::filesystem::path path_;
+  NpyHeader header_;
+  std::size_t row_bytes_ = 0;
+  int fd_ = -1;
+};
 
 // Writes an array atomically, format 1.0 (2.0 when the header needs it),
 // header padded to 64 bytes as numpy does; `fortran_order` is written as

@@ -1123,8 +1123,8 @@ Pickle parse_pickle(std::string_view bytes, const std::string& name) {
   return u.run();
 }
 
-Pickle read_pickle(const std::filesystem::path& path) {
-  const std::string bytes = read_file(path);
+Pickle read_pickle(const std::filesystem::path& path, FileDigest* digest) {
+  const std::string bytes = read_file(path, digest);
   return parse_pickle(bytes, path.string());
 }
 

@@ -34,6 +34,7 @@
 #include <variant>
 #include <vector>
 
+#include "core/digest.h"
 #include "datasets/formats/ndarray.h"
 
 namespace tb {
@@ -101,7 +102,7 @@ struct Pickle {
 };
 
 // Throws FormatError naming the file, the byte offset and what was wrong.
-Pickle read_pickle(const std::filesystem::path& path);
+Pickle read_pickle(const std::filesystem::path& path, FileDigest* digest = nullptr);
 // `name` is used in error messages in place of a file name.
 Pickle parse_pickle(std::string_view bytes, const std::string& name);
 

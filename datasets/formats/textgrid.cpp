@@ -275,7 +275,9 @@ TextGrid parse_textgrid(std::string_view bytes, const std::string& name) {
   return grid;
 }
 
-TextGrid read_textgrid(const std::filesystem::path& path) { return parse_textgrid(read_file(path), path.string()); }
+TextGrid read_textgrid(const std::filesystem::path& path, FileDigest* digest) {
+  return parse_textgrid(read_file(path, digest), path.string());
+}
 
 namespace {
 template <typename... A>

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/alignment.h"
+#include "core/digest.h"
 
 namespace tb {
 
@@ -42,7 +43,7 @@ struct TextGrid {
 // points out of order or outside their tier's [xmin, xmax] (1e-6 s slack), a
 // tier outside the grid's span, a time that is not a finite number
 // ("a.TextGrid: line 16: an interval's xmax 'nan' is not a finite number").
-TextGrid read_textgrid(const std::filesystem::path& path);
+TextGrid read_textgrid(const std::filesystem::path& path, FileDigest* digest = nullptr);
 TextGrid parse_textgrid(std::string_view bytes, const std::string& name);
 // Long format, UTF-8, atomic. Times print as the shortest text that reads
 // back to the same double, so write then read gives the same grid.

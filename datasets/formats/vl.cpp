@@ -65,7 +65,9 @@ std::vector<float> parse_vl(std::string_view bytes, const std::string& name) {
   return out;
 }
 
-std::vector<float> read_vl(const std::filesystem::path& path) { return parse_vl(read_file(path), path.string()); }
+std::vector<float> read_vl(const std::filesystem::path& path, FileDigest* digest) {
+  return parse_vl(read_file(path, digest), path.string());
+}
 
 void write_vl(const std::filesystem::path& path, const std::vector<float>& positions_v3, bool uint64_header) {
   TB_CHECK(positions_v3.size() % 3 == 0, ShapeError, "{}: positions size {} is not a multiple of 3", path.string(),

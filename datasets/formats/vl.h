@@ -8,6 +8,8 @@
 #include <string_view>
 #include <vector>
 
+#include "core/digest.h"
+
 namespace tb {
 
 // V x 3 positions, row-major. Throws FormatError naming the file when the
@@ -15,7 +17,7 @@ namespace tb {
 // A non-finite coordinate is a FormatError too.
 // Example: 4 + 12 bytes with header 1 is one vertex; 8 + 12 bytes with a
 // uint64 header 1 is one vertex; 20 bytes is neither.
-std::vector<float> read_vl(const std::filesystem::path& path);
+std::vector<float> read_vl(const std::filesystem::path& path, FileDigest* digest = nullptr);
 // The same from bytes in memory; `name` stands for the file in messages.
 std::vector<float> parse_vl(std::string_view bytes, const std::string& name);
 // Writes the uint32 header form, or the uint64 one (atomic); used by tests and the synthetic corpus.

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "datasets/dataset.h"
 #include "datasets/loader_common.h"
@@ -143,7 +144,7 @@ TEST(Split, EmbeddedCopiesMatchTheJsonFiles) {
     if (e.path().extension() != ".json") continue;
     ++files;
     const std::string name = e.path().stem().string();
-    const Split disk = parse_split_json(read_file_bytes(e.path()), e.path().string());
+    const Split disk = parse_split_json(read_file(e.path()), e.path().string());
     const Split embedded = load_split(name);
     EXPECT_EQ(disk.name, name);
     EXPECT_EQ(embedded.description, disk.description) << name;

@@ -230,7 +230,7 @@ std::string npy_header(std::int64_t n) {
   return h + dict;
 }
 
-TEST(Vocaset, OriginalDataVertsIsMemoryMapped) {
+TEST(Vocaset, OriginalDataVertsIsReadByTheRowsOfTheSample) {
   TempDir dir;
   const std::int64_t n = 5000;  // 301 MB, sparse
   const std::string header = npy_header(n);
@@ -261,7 +261,14 @@ TEST(Vocaset, OriginalDataVertsIsMemoryMapped) {
   ASSERT_EQ(ds->list().size(), 1u);
   const Sample s = ds->load(ds->list()[0]);
   EXPECT_EQ(s.vertices.frames(), 120);
-  EXPECT_TRUE(s.vertices.is_view());  // contiguous frames: a view of the mapping
+  EXPECT_FALSE(s.vertices.is_view());  // the rows are read into the sequence's own buffer, never mapped
+  // What was read: the sample's rows (120 x 5023 x 3 float32), the index and the templates.
+  ASSERT_EQ(s.inputs.size(), 3u);
+  EXPECT_EQ(s.inputs[0].bytes, 120u * 5023 * 3 * 4);
+  EXPECT_NE(s.inputs[0].path.find("data_verts.npy[rows of "), std::string::npos) << s.inputs[0].path;
+  EXPECT_EQ(s.inputs[0].xxh3, xxh3_64(s.vertices.data(), s.vertices.size() * 4));
+  EXPECT_EQ(s.inputs[1], digest_file(dir / "subj_seq_to_idx.pkl"));
+  EXPECT_EQ(s.inputs[2], digest_file(dir / "templates.pkl"));
   double sum = 0;
   for (std::size_t i = 0; i < s.vertices.size(); ++i) sum += s.vertices.data()[i];
   EXPECT_EQ(sum, 0.0);

@@ -13,6 +13,7 @@
 #include "core/error.h"
 #include "datasets/dataset.h"
 #include "datasets/formats/npy.h"
+#include "datasets/formats/pickle.h"
 #include "datasets/formats/textgrid.h"
 #include "datasets/synth/synth.h"
 #include "evaluation/run_dir.h"
@@ -245,6 +246,79 @@ TEST_F(Faults, AMalformedTextGridFallsBackToGeometryForThatSequenceOnly) {
   EXPECT_EQ(mouth.at("events_source"), "geometry");
   const json other = json::parse(read_file(RunDir(o.out).mouth_json((*infos_)[1].id)));
   EXPECT_EQ(other.at("events_source"), "alignment");
+}
+
+// Rewrites `file` with `bytes`, keeping its modification time (and checking
+// the size is kept too, unless `same_size` is false).
+void rewrite_keeping_size_and_mtime(const fs::path& file, const std::string& bytes, bool same_size = true) {
+  const auto size = fs::file_size(file);
+  const auto mtime = fs::last_write_time(file);
+  if (same_size) ASSERT_EQ(bytes.size(), size);
+  testing::write_bytes(file, bytes);
+  fs::last_write_time(file, mtime);
+}
+
+TEST_F(Faults, ResumeNoticesEveryChangedInputEvenWithTheSameSizeAndTime) {
+  const fs::path corpus = corpus_copy("c_resume_inputs");
+  const fs::path preds = predictions("p_resume_inputs", 0.001f);
+  ScoreOptions o = options(corpus, "run_resume_inputs");
+  o.metrics = "d_ver,d_close_1";
+  o.preds = {pred(preds, "M")};
+  const ScoreResult first = score_run(o);
+  EXPECT_EQ(first.scored, 4);
+  EXPECT_EQ(score_run(o).reused, 4);
+  auto fresh = [&](const std::string& out) {
+    ScoreOptions f = o;
+    f.out = dir_->path() / out;
+    return score_run(f).summary.at("methods").at("M").at("metrics");
+  };
+
+  // 1. A ground-truth file: every vertex moved 1 cm, same size, same mtime.
+  const fs::path gt = corpus / "vertices_npy" / ((*infos_)[0].id + ".npy");
+  {
+    NdArray a = read_npy(gt);
+    std::vector<float> v = a.to_vector<float>();
+    for (float& x : v) x += 0.01f;
+    const fs::path tmp = dir_->path() / "moved.npy";
+    write_npy(tmp, v.data(), a.shape);
+    rewrite_keeping_size_and_mtime(gt, read_file(tmp));
+  }
+  ScoreResult r = score_run(o);
+  EXPECT_EQ(r.reused, 3);
+  EXPECT_EQ(r.scored, 1);
+  EXPECT_EQ(r.summary.at("methods").at("M").at("metrics").at("d_ver").at("mean"), fresh("f1").at("d_ver").at("mean"));
+
+  // 2. An alignment: its phones shifted, a rescore of that sequence only.
+  const fs::path tg = corpus / "alignments" / ((*infos_)[1].id + ".TextGrid");
+  {
+    std::string text = read_file(tg);
+    const auto at = text.find("\"B\"") != std::string::npos ? text.find("\"B\"") : text.find("\"M\"");
+    ASSERT_NE(at, std::string::npos);
+    text[at + 1] = text[at + 1] == 'B' ? 'P' : 'B';  // same size: one phone renamed
+    rewrite_keeping_size_and_mtime(tg, text);
+  }
+  r = score_run(o);
+  EXPECT_EQ(r.reused, 3);
+  EXPECT_EQ(r.scored, 1);
+
+  // 3. templates.pkl, read by every sequence: everything is scored again.
+  {
+    const Pickle p = read_pickle(corpus / "templates.pkl");
+    std::vector<std::pair<std::string, NdArray>> arrays;
+    for (const auto& [k, v] : p.value.dict()) {
+      ASSERT_EQ(v.array().dtype, "<f8");  // as the synthetic corpus writes them
+      std::vector<double> t = v.array().to_vector<double>();
+      t[0] += 1.0;
+      arrays.emplace_back(k.key_string(), NdArray::from_vector<double>(t, v.array().shape));
+    }
+    const fs::path tmp = dir_->path() / "templates_changed.pkl";
+    write_pickle_arrays(tmp, arrays);
+    // (pickled floats are latin-1 text: the size moves with the values)
+    rewrite_keeping_size_and_mtime(corpus / "templates.pkl", read_file(tmp), false);
+  }
+  r = score_run(o);
+  EXPECT_EQ(r.reused, 0);
+  EXPECT_EQ(r.scored, 4);
 }
 
 }  // namespace

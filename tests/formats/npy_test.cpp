@@ -62,8 +62,22 @@ TEST(Npy, ReadsEveryFileNumpyWrote) {
     const NpyHeader h = read_npy_header(fixture("npy/" + name));
     EXPECT_EQ(fmt::format("{}.{}", h.major, h.minor), want["version"].get<std::string>());
     EXPECT_EQ(h.data_offset % 64, 0u);
-    // The mapped file gives the same elements.
-    EXPECT_EQ(map_npy(fixture("npy/" + name)).to_vector<double>(), values);
+    // Read by rows, a C-order file gives the same elements (Fortran order is refused).
+    if (h.fortran_order && h.shape.size() > 1) {
+      EXPECT_THROW(NpyRowReader(fixture("npy/" + name)), FormatError);
+    } else if (!h.shape.empty()) {
+      const NpyRowReader rows(fixture("npy/" + name));
+      std::vector<std::byte> bytes(static_cast<std::size_t>(rows.rows()) * rows.row_bytes() + 1);
+      Xxh3 hash;
+      rows.read_rows(0, rows.rows(), bytes.data(), &hash);
+      NdArray all;
+      all.dtype = h.dtype;
+      all.shape = h.shape;
+      all.data = bytes.data();
+      all.nbytes = bytes.size() - 1;
+      EXPECT_EQ(all.to_vector<double>(), values);
+      EXPECT_EQ(hash.value(), xxh3_64(bytes.data(), all.nbytes));
+    }
     ++checked;
   }
   EXPECT_EQ(checked, 17);
@@ -89,7 +103,7 @@ TEST(Npy, RefusesOtherDtypesNamingThem) {
     const std::string message = format_error_of([&] { read_npy(fixture("npy/" + file)); });
     EXPECT_NE(message.find("unsupported dtype '" + dtype + "'"), std::string::npos) << message;
     EXPECT_NE(message.find(file), std::string::npos) << message;
-    EXPECT_THROW(map_npy(fixture("npy/" + file)), FormatError);
+    EXPECT_THROW(NpyRowReader(fixture("npy/" + file)), FormatError);
   }
 }
 
@@ -201,14 +215,14 @@ TEST(Npy, HostileHeadersAreFormatErrors) {
     const std::string message = format_error_of([&] { read_npy(path); });
     EXPECT_NE(message.find(c.expect), std::string::npos) << message;
     EXPECT_NE(message.find(c.name + ".npy"), std::string::npos) << message;
-    EXPECT_THROW(map_npy(path), FormatError);
+    EXPECT_THROW(NpyRowReader{path}, FormatError);
     EXPECT_THROW(parse_npy(c.bytes, c.name), FormatError);
   }
 }
 
-TEST(Npy, MapsALargeFileWithoutReadingIt) {
-  // 300 MB of float32 (sparse on disk): mapping and touching a few elements
-  // must not make the file resident.
+TEST(Npy, RowReaderReadsOnlyTheRowsAskedOfALargeFile) {
+  // 300 MB of float32 (sparse on disk): reading a few rows must not make the
+  // file resident.
   TempDir dir;
   const auto path = dir / "large.npy";
   const std::int64_t frames = 1000, width = 75000;  // 75e6 floats = 300 MB
@@ -224,17 +238,19 @@ TEST(Npy, MapsALargeFileWithoutReadingIt) {
     f.write(reinterpret_cast<const char*>(&v), 4);
   }
   const std::size_t before = ::tb::testing::resident_bytes();
-  const NdArray a = map_npy(path);
-  ASSERT_EQ(a.nbytes, file_size - 128);
-  const auto* floats = reinterpret_cast<const float*>(a.data);
+  const NpyRowReader rows(path);
+  ASSERT_EQ(rows.rows(), frames);
+  ASSERT_EQ(rows.row_bytes(), static_cast<std::size_t>(width) * 4);
+  std::vector<float> row(static_cast<std::size_t>(width));
   double touched = 0;
-  for (std::int64_t t = 0; t < frames; t += 100) touched += floats[t * width + 5];
+  for (std::int64_t t = 0; t < frames; t += 100) {
+    rows.read_rows(t, 1, reinterpret_cast<std::byte*>(row.data()));
+    touched += row[5];
+  }
   EXPECT_EQ(touched, 0.0);
-  EXPECT_EQ(floats[frames * width - 1], 7.5f);
-  const VertexSequence seq = to_vertex_sequence(a, 60.0, "m", "large.npy");
-  EXPECT_TRUE(seq.is_view());
-  EXPECT_EQ(seq.vertices(), width / 3);
-  EXPECT_EQ(seq.at(frames - 1, width / 3 - 1, 2), 7.5f);
+  rows.read_rows(frames - 1, 1, reinterpret_cast<std::byte*>(row.data()));
+  EXPECT_EQ(row.back(), 7.5f);
+  EXPECT_THROW(rows.read_rows(frames - 1, 2, reinterpret_cast<std::byte*>(row.data())), ShapeError);
   const std::size_t after = ::tb::testing::resident_bytes();
   EXPECT_LT(after, before + (32u << 20)) << "resident grew by " << (after - before) << " bytes for a " << file_size
                                           << "-byte file";
@@ -243,7 +259,7 @@ TEST(Npy, MapsALargeFileWithoutReadingIt) {
 TEST(Npy, VertexSequenceIsAZeroCopyView) {
   for (const char* name : {"seq_t_3v.npy", "seq_t_v_3.npy"}) {
     SCOPED_TRACE(name);
-    const NdArray a = map_npy(fixture(std::string("npy/") + name));
+    const NdArray a = read_npy(fixture(std::string("npy/") + name));
     const VertexSequence s = to_vertex_sequence(a, 30.0, "m", name);
     EXPECT_TRUE(s.is_view());
     EXPECT_EQ(reinterpret_cast<const std::byte*>(s.data()), a.data);
@@ -292,7 +308,7 @@ TEST(Npy, ObjectArraysReadAsNumbersSayWhatTheFileHolds) {
   const std::string want = fmt::format("object_dict.npy: byte {}: holds Python objects (dtype '|O'), not a numeric array; "
                                        "talkbench reads numeric arrays only: save it with numpy as a float array",
                                        offset);
-  for (const std::string& message : {format_error_of([&] { read_npy(path); }), format_error_of([&] { map_npy(path); }),
+  for (const std::string& message : {format_error_of([&] { read_npy(path); }), format_error_of([&] { NpyRowReader{path}; }),
                                      format_error_of([&] { parse_npy(read_file(path), path); })}) {
     EXPECT_NE(message.find(want), std::string::npos) << message;
     EXPECT_EQ(message.find("read_npy"), std::string::npos) << message;
@@ -306,13 +322,13 @@ TEST(Npy, ObjectArraysReadAsNumbersSayWhatTheFileHolds) {
   EXPECT_EQ(numeric.find("read_npy"), std::string::npos) << numeric;
 }
 
-// A refused global in the payload is what read_npy and map_npy name.
+// A refused global in the payload is what read_npy and NpyRowReader name.
 TEST(Npy, ObjectArrayWithARefusedGlobalNamesIt) {
   TempDir dir;
   const std::string dict = "{'descr': '|O', 'fortran_order': False, 'shape': (), }" + std::string(10, ' ') + "\n";
   write_bytes(dir / "hostile.npy", npy_bytes(1, dict, "cos\nsystem\n(S'echo owned'\ntR."));
   for (const std::string& message : {format_error_of([&] { read_npy(dir / "hostile.npy"); }),
-                                     format_error_of([&] { map_npy(dir / "hostile.npy"); }),
+                                     format_error_of([&] { NpyRowReader{dir / "hostile.npy"}; }),
                                      format_error_of([&] { read_npy_object(dir / "hostile.npy"); })}) {
     EXPECT_NE(message.find(fmt::format("hostile.npy (object payload at byte {})", 10 + dict.size())), std::string::npos) << message;
     EXPECT_NE(message.find("refused global 'os.system'"), std::string::npos) << message;
@@ -325,6 +341,36 @@ TEST(Npy, LandmarkEmbeddingNamesTheTorchGlobal) {
   EXPECT_NE(message.find("torch._utils._rebuild_tensor_v2"), std::string::npos) << message;
   EXPECT_NE(message.find("landmark_embedding.npy"), std::string::npos) << message;
   EXPECT_THROW(read_npy_object(path), FormatError);
+}
+
+}  // namespace
+}  // namespace tb
+
+namespace tb {
+namespace {
+
+// A prediction rewritten while it is read (np.save truncates, then writes):
+// the reader sees fewer bytes than the header promised and says so, never SIGBUS.
+TEST(Npy, AFileThatShrinksWhileRowsAreReadIsAFormatErrorNotASignal) {
+  ::tb::testing::TempDir dir;
+  const auto path = dir / "shrinks.npy";
+  std::vector<float> v(100 * 30, 1.0f);
+  write_npy(path, v.data(), {100, 30});
+  const NpyRowReader rows(path);
+  ASSERT_EQ(::truncate(path.c_str(), 128 + 50 * 30 * 4), 0);  // half of it gone after the header was read
+  std::vector<float> out(100 * 30);
+  rows.read_rows(0, 10, reinterpret_cast<std::byte*>(out.data()));  // still there
+  const std::string message = format_error_of([&] { rows.read_rows(40, 20, reinterpret_cast<std::byte*>(out.data())); });
+  EXPECT_NE(message.find("shrinks.npy"), std::string::npos) << message;
+  EXPECT_NE(message.find("the file shrank while rows 40..59 were read"), std::string::npos) << message;
+}
+
+TEST(Npy, ReadNpyDigestsWhatItRead) {
+  FileDigest d;
+  const NdArray a = read_npy(fixture("npy/f4_c.npy"), &d);
+  EXPECT_EQ(d, digest_file(fixture("npy/f4_c.npy")));
+  EXPECT_EQ(d.bytes, std::filesystem::file_size(fixture("npy/f4_c.npy")));
+  EXPECT_EQ(d.path, fixture("npy/f4_c.npy").string());
 }
 
 }  // namespace

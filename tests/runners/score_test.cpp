@@ -1,13 +1,16 @@
 #include "evaluation/score.h"
 
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -307,9 +310,20 @@ TEST_F(ScoreTest, ResumeEndsWithTheSameNumbers) {
   EXPECT_EQ(second.reused, 6);
   EXPECT_EQ(second.scored, 2);
   EXPECT_EQ(numbers(second.summary), numbers(first.summary));
-  // A rewritten prediction file is scored again, the others reused.
-  std::filesystem::last_write_time(a / fmt::format("{}_condition_{}.npy", (*infos_)[0].id, subject(0)),
-                                   std::filesystem::file_time_type::clock::now() + std::chrono::seconds(5));
+  // A touched file holds the same bytes: reused.
+  const fs::path file0 = a / fmt::format("{}_condition_{}.npy", (*infos_)[0].id, subject(0));
+  const auto mtime = std::filesystem::last_write_time(file0);
+  std::filesystem::last_write_time(file0, mtime + std::chrono::seconds(5));
+  const ScoreResult touched = score_and_report(o);
+  EXPECT_EQ(touched.reused, 8);
+  // A prediction rewritten with other values, the same size and the same
+  // modification time is scored again, the others reused.
+  {
+    VertexSequence p = (*gts_)[0].copy();
+    p.mutable_data()[0] += 0.25f;
+    write_npy(file0, p.data(), {p.frames(), p.vertices() * 3});
+    std::filesystem::last_write_time(file0, mtime);
+  }
   const ScoreResult again = score_and_report(o);
   EXPECT_EQ(again.reused, 7);
   EXPECT_EQ(again.scored, 1);
@@ -420,6 +434,57 @@ TEST_F(ScoreTest, WithoutAlignmentsClosuresComeFromGeometryAndTheReportSaysSo) {
   EXPECT_EQ(mouth.at("events_source"), "geometry");
   EXPECT_NE(read_file(o.out / "report.html").find("ground-truth geometry"), std::string::npos);
   EXPECT_EQ(r.summary.at("provenance").at("config").at("alignments"), empty.string());
+}
+
+}  // namespace
+}  // namespace tb
+
+namespace tb {
+namespace {
+
+// np.save rewrites a file in place (truncate, then write): a score run that
+// reads it meanwhile sees it short or half-written. It must never die of a
+// signal (SIGBUS from a mapping): exit 0, or 1 with one line naming the file.
+TEST_F(ScoreTest, APredictionRewrittenWhileItIsReadNeverKillsTheProcess) {
+  const fs::path p = root() / "p_rewritten";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const std::string name = fmt::format("{}_condition_{}.npy", (*infos_)[0].id, subject(0));
+  const std::string bytes = read_file(p / name);
+  std::atomic<bool> stop{false};
+  std::thread writer([&] {
+    // Whole for 2 ms, then truncated and written again: a reader that mapped
+    // the whole file meets the truncation mid-read (14 of 25 runs died of
+    // SIGBUS when predictions were memory-mapped).
+    while (!stop) {
+      const int fd = ::open((p / name).c_str(), O_WRONLY | O_TRUNC);
+      if (fd < 0) continue;
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+      if (::write(fd, bytes.data(), bytes.size()) < 0) stop = true;
+      ::close(fd);
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  });
+  int ok = 0, refused = 0;
+  for (int i = 0; i < 12; ++i) {
+    const auto r = testing::run_command(fmt::format("{} score --dataset vocaset:{} --pred faceformer:{} --metrics d_ver "
+                                                    "--bootstrap 50 --out {}",
+                                                    TB_TALKBENCH_BIN, corpus().string(), p.string(),
+                                                    (root() / fmt::format("run_rewritten_{}", i)).string()));
+    if (r.exit_code == 0) {
+      ++ok;
+    } else {
+      ++refused;
+      ASSERT_EQ(r.exit_code, 1) << "killed or crashed: " << r.out;
+      const std::string last = r.out.substr(r.out.rfind("talkbench: "));
+      EXPECT_NE(last.find(name), std::string::npos) << last;
+      EXPECT_EQ(std::count(last.begin(), last.end(), '\n'), 1) << last;
+    }
+  }
+  stop = true;
+  writer.join();
+  RecordProperty("runs_ok", ok);
+  RecordProperty("runs_refused", refused);
 }
 
 }  // namespace

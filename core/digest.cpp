@@ -1,0 +1,59 @@
+#include "core/digest.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <vector>
+
+#include <fmt/format.h>
+#include <xxhash.h>
+
+#include "core/error.h"
+
+namespace tb {
+
+std::uint64_t xxh3_64(const void* data, std::size_t size) { return XXH3_64bits(data, size); }
+
+struct Xxh3::State {
+  XXH3_state_t* s = XXH3_createState();
+  ~State() { XXH3_freeState(s); }
+};
+
+Xxh3::Xxh3() : state_(std::make_unique<State>()) {
+  if (state_->s == nullptr) throw std::bad_alloc();
+  XXH3_64bits_reset(state_->s);
+}
+Xxh3::~Xxh3() = default;
+
+void Xxh3::update(const void* data, std::size_t size) {
+  XXH3_64bits_update(state_->s, data, size);
+  bytes_ += size;
+}
+
+std::uint64_t Xxh3::value() const { return XXH3_64bits_digest(state_->s); }
+
+std::string FileDigest::hex() const { return fmt::format("{:016x}", xxh3); }
+
+FileDigest digest_file(const std::filesystem::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(fmt::format("{}: cannot open: {}", path.string(), std::strerror(errno)));
+  Xxh3 h;
+  std::vector<char> buffer(std::size_t{1} << 20);
+  for (;;) {
+    const ssize_t n = ::read(fd, buffer.data(), buffer.size());
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      ::close(fd);
+      throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(err)));
+    }
+    if (n == 0) break;
+    h.update(buffer.data(), static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return FileDigest{path.string(), h.bytes(), h.value()};
+}
+
+}  // namespace tb
