@@ -4,7 +4,7 @@
 //
 // One contiguous buffer of T x 3V floats: frame t, vertex v, axis a lives at
 // data()[(t * V + v) * 3 + a]. The buffer is either owned or a read-only view
-// of memory that something else keeps alive (a memory-mapped npy file); a
+// of memory that something else keeps alive (an npy file read into a buffer); a
 // view shares that owner, so the mapping lives as long as any view of it.
 //
 // Example:

@@ -12,7 +12,7 @@
 //   "vocaset" (FaceFormer-processed): vertices_npy/<subject>_sentenceNN.npy
 //       float32 (T60, 15069) or (T60, 5023, 3), wav/<subject>_sentenceNN.wav,
 //       templates.pkl {subject: (5023, 3)}. 60 fps on disk.
-//   "vocaset-original": data_verts.npy (N, 5023, 3) float32, memory-mapped;
+//   "vocaset-original": data_verts.npy (N, 5023, 3) float32, read by rows;
 //       raw_audio_fixed.pkl {subject: {sentence: {'audio': int16 (S,),
 //       'sample_rate': int}}}; templates.pkl; subj_seq_to_idx.pkl
 //       {subject: {sentence: {frame: index into data_verts}}}, frames taken in
