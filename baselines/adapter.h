@@ -38,9 +38,10 @@
 // `train_subjects` is given, a name that is exactly a train subject is never
 // split. Both "<subject>.npy" and "<subject>_0.npy" for one sequence is a
 // duplicate: the second is skipped. The adapter exposes every sample as its
-// own key (sample = k, condition "<subject>"); choosing is the scorer's job:
-// sample 0 alone (comparable with single-sample peers), or each metric
-// averaged over the samples of a (sequence, condition).
+// own key (sample = k, condition "<subject>"); choosing is the scorer's job
+// (evaluation/identity.h, --samples): the first sample present (sample 1 for
+// FaceDiffuser's own _1 ... _N files), a chosen one, or each metric averaged
+// over the samples of a (sequence, condition).
 //
 // diffspeaker: the index is the one-hot position in the train-subject order.
 // With `train_subjects` the condition is that subject's name; without it, the

@@ -106,59 +106,115 @@ std::string frames_text(const std::vector<std::int64_t>& frames) {
                             : fmt::format("frames {}..{}", frames.front(), frames.back());
 }
 
+SampleChoice parse_sample_choice(const std::string& text) {
+  SampleChoice c;
+  if (text == "first") return c;
+  if (text == "all") {
+    c.mode = SampleChoice::Mode::kAll;
+    return c;
+  }
+  const bool digits = !text.empty() && text.size() <= 6 &&
+                      std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+  TB_CHECK(digits, ConfigError, "score: --samples {}: expected first, all or a sample number (0 to 999999)", text);
+  c.mode = SampleChoice::Mode::kIndex;
+  c.index = std::stoi(text);
+  return c;
+}
+
+std::vector<PredictionKey> select_samples(const std::vector<PredictionKey>& keys, const SampleChoice& choice) {
+  std::vector<PredictionKey> out;
+  std::map<std::pair<std::string, std::string>, int> first;  // (sequence, condition) -> lowest sample
+  for (const auto& k : keys) {
+    auto [it, inserted] = first.emplace(std::make_pair(k.sequence, k.condition), k.sample);
+    if (!inserted) it->second = std::min(it->second, k.sample);
+  }
+  for (const auto& k : keys) {
+    const bool keep = choice.mode == SampleChoice::Mode::kAll ||
+                      (choice.mode == SampleChoice::Mode::kIndex && k.sample == choice.index) ||
+                      (choice.mode == SampleChoice::Mode::kFirst && k.sample == first.at({k.sequence, k.condition}));
+    if (keep) out.push_back(k);
+  }
+  return out;
+}
+
 Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey>& cands, const VertexSequence& gt,
                          const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver) {
   Choice c;
+  // The candidates by condition, conditions in the order they come.
+  std::vector<std::pair<std::string, std::vector<const PredictionKey*>>> groups;
+  for (const auto& k : cands) {
+    auto it = std::find_if(groups.begin(), groups.end(), [&](const auto& g) { return g.first == k.condition; });
+    if (it == groups.end()) groups.push_back({k.condition, {&k}});
+    else it->second.push_back(&k);
+  }
+  const bool compare = greedy && groups.size() > 1;
   double best = std::numeric_limits<double>::infinity();
-  std::size_t loaded = 0;
-  for (const auto& key : cands) {
-    const auto t0 = Clock::now();
-    VertexSequence pred = adapter.load(key, &c.digests);
-    ++loaded;
-    c.read_s += seconds_since(t0);
-    TB_CHECK(pred.vertices() == gt.vertices(), ShapeError, "{}: {} vertices per frame, the dataset's {} has {}",
-             key.path.string(), pred.vertices(), sequence, gt.vertices());
-    const NonFinite bad = find_non_finite(pred);
-    if (bad.count > 0) {
-      c.reason = fmt::format("{}: {} non-finite coordinate(s) (NaN or Inf) in {}; excluded",
-                             key.path.filename().string(), bad.count, frames_text(bad.frames));
-      ++c.non_finite;
-      if (cands.size() > 1) c.rejected.push_back({key.id(), c.reason});
-      continue;
+  std::set<const PredictionKey*> read;
+  for (const auto& [condition, keys] : groups) {
+    std::vector<VertexSequence> usable;
+    std::vector<PredictionKey> usable_keys;
+    double d_sum = 0.0;
+    for (const PredictionKey* key : keys) {
+      const auto t0 = Clock::now();
+      VertexSequence pred = adapter.load(*key, &c.digests);
+      read.insert(key);
+      c.read_s += seconds_since(t0);
+      TB_CHECK(pred.vertices() == gt.vertices(), ShapeError, "{}: {} vertices per frame, the dataset's {} has {}",
+               key->path.string(), pred.vertices(), sequence, gt.vertices());
+      const NonFinite bad = find_non_finite(pred);
+      if (bad.count > 0) {
+        c.reason = fmt::format("{}: {} non-finite coordinate(s) (NaN or Inf) in {}; excluded",
+                               key->path.filename().string(), bad.count, frames_text(bad.frames));
+        ++c.non_finite;
+        if (cands.size() > 1) c.rejected.push_back({key->id(), c.reason});
+        continue;
+      }
+      if (length == LengthPolicy::kPredToGt && pred.frames() < gt.frames()) {
+        c.reason = fmt::format(
+            "{}: {} frames, the ground truth has {}: --length pred_to_gt needs at least as many (or use --length min)",
+            key->path.filename().string(), pred.frames(), gt.frames());
+        continue;
+      }
+      if (std::fabs(pred.fps() - gt.fps()) > 1e-6) {
+        c.reason =
+            fmt::format("{}: {} fps, the ground truth {} fps", key->path.filename().string(), pred.fps(), gt.fps());
+        continue;
+      }
+      if (compare) {
+        const auto t1 = Clock::now();
+        SequenceInput in;
+        in.pred = &pred;
+        in.gt = &gt;
+        const SequenceScores s = dver.evaluate(in);
+        c.score_s += seconds_since(t1);
+        d_sum += s.values[0].defined ? s.values[0].value : std::numeric_limits<double>::infinity();
+      }
+      usable.push_back(std::move(pred));
+      usable_keys.push_back(*key);
     }
-    if (length == LengthPolicy::kPredToGt && pred.frames() < gt.frames()) {
-      c.reason = fmt::format(
-          "{}: {} frames, the ground truth has {}: --length pred_to_gt needs at least as many (or use --length min)",
-          key.path.filename().string(), pred.frames(), gt.frames());
-      continue;
-    }
-    if (std::fabs(pred.fps() - gt.fps()) > 1e-6) {
-      c.reason = fmt::format("{}: {} fps, the ground truth {} fps", key.path.filename().string(), pred.fps(), gt.fps());
-      continue;
-    }
-    if (cands.size() == 1 || !greedy) {
-      c.chosen = std::move(pred);
-      c.condition = key.condition;
+    if (usable.empty()) continue;
+    if (!compare) {
+      c.chosen = std::move(usable);
+      c.chosen_keys = std::move(usable_keys);
+      c.condition = condition;
       break;
     }
-    const auto t1 = Clock::now();
-    SequenceInput in;
-    in.pred = &pred;
-    in.gt = &gt;
-    const SequenceScores s = dver.evaluate(in);
-    c.score_s += seconds_since(t1);
-    const double d = s.values[0].defined ? s.values[0].value : std::numeric_limits<double>::infinity();
-    c.candidates.push_back({{"condition", key.condition}, {"d_ver", d}});
+    const double d = d_sum / static_cast<double>(usable.size());
+    nlohmann::json cand = {{"condition", condition}, {"d_ver", d}};
+    if (usable.size() > 1) cand["samples"] = usable.size();
+    c.candidates.push_back(cand);
     if (d < best) {
       best = d;
-      c.chosen = std::move(pred);
-      c.condition = key.condition;
+      c.chosen = std::move(usable);
+      c.chosen_keys = std::move(usable_keys);
+      c.condition = condition;
     }
   }
-  // Candidates after the chosen one were not read; their digests still
+  // Candidates after the chosen condition were not read; their digests still
   // belong to what the result depends on.
-  for (std::size_t i = loaded; i < cands.size(); ++i)
-    for (const auto& f : adapter.files_of(cands[i])) c.digests.push_back(digest_file(f));
+  for (const auto& k : cands)
+    if (!read.count(&k))
+      for (const auto& f : adapter.files_of(k)) c.digests.push_back(digest_file(f));
   return c;
 }
 

@@ -71,9 +71,25 @@ NonFinite find_non_finite(const VertexSequence& s);
 // "frame 3" / "frames 3..9" / "".
 std::string frames_text(const std::vector<std::int64_t>& frames);
 
+// Which samples of a multi-sample method (facediffuser's _<k> files) are
+// scored: "first" the lowest-numbered one present for each (sequence,
+// condition) (sample 1 when the files are _1 ... _N, as FaceDiffuser's
+// main.py writes them); "K" sample K only; "all" every sample, each metric
+// averaged over them (with their spread and diversity).
+struct SampleChoice {
+  enum class Mode { kFirst, kIndex, kAll };
+  Mode mode = Mode::kFirst;
+  int index = 0;  // kIndex
+};
+// "first" | "all" | a sample number >= 0; throws ConfigError otherwise.
+SampleChoice parse_sample_choice(const std::string& text);
+// The keys of one adapter's list that `choice` keeps, in list order.
+std::vector<PredictionKey> select_samples(const std::vector<PredictionKey>& keys, const SampleChoice& choice);
+
 // What choose_prediction found.
 struct Choice {
-  std::optional<VertexSequence> chosen;
+  std::vector<VertexSequence> chosen;    // the chosen condition's samples (one unless --samples all); empty: none
+  std::vector<PredictionKey> chosen_keys;
   std::string condition;                 // of the chosen prediction
   std::string reason;                    // no choice: why the last candidate was refused
   nlohmann::json candidates = nlohmann::json::array();  // greedy: [{"condition", "d_ver"}]
@@ -84,9 +100,11 @@ struct Choice {
 };
 
 // Loads the candidates in order and refuses, with the reason, those with
-// NaN or Inf, too few frames for `length` kPredToGt, or another fps. The
-// first usable one is chosen, unless `greedy` with several candidates: then
-// the one with the smallest d_ver against `gt` (`dver` scores only d_ver).
+// NaN or Inf, too few frames for `length` kPredToGt, or another fps.
+// Candidates of one condition (several samples) are one choice: the first
+// condition with a usable sample is chosen, unless `greedy` with several
+// conditions: then the one whose samples have the smallest mean d_ver
+// against `gt` (`dver` scores only d_ver).
 // Throws ShapeError naming the file when a prediction's vertex count differs
 // from the ground truth's `sequence`.
 Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey>& cands, const VertexSequence& gt,

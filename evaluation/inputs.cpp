@@ -14,6 +14,7 @@
 #include "datasets/family.h"
 #include "datasets/formats/index_list.h"
 #include "datasets/split.h"
+#include "evaluation/identity.h"
 #include "metrics/registry.h"
 
 namespace tb {
@@ -74,6 +75,7 @@ void ScoreOptions::check() const {
   TB_CHECK(std::isfinite(mm_per_unit), ConfigError, "score: --mm-per-unit {}: expected a number", mm_per_unit);
   TB_CHECK(bootstrap_resamples >= 1, ConfigError, "score: bootstrap_resamples {}: expected >= 1", bootstrap_resamples);
   if (split != "all") parse_split_part(part);
+  parse_sample_choice(samples);
 }
 
 std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {

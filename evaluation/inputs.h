@@ -55,6 +55,7 @@ struct ScoreOptions {
   std::string pooling;                   // "sequences" | "frames"; "" = each metric's default
   std::string length = "min";            // "min" | "pred_to_gt"
   std::string identity = "greedy";       // "greedy" | "fixed:SUBJECT" | "all"
+  std::string samples = "first";         // multi-sample methods: "first" | "all" | a sample number (identity.h)
   std::string lips;                      // vertex-set spec (datasets/formats/index_list.h); "" = default
   std::string upper_face;                // vertex-set spec; "" = default
   std::string landmarks;                 // landmark embedding file (core/landmarks.h); "" = default

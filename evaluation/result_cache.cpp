@@ -60,6 +60,11 @@ json seq_result_json(const SeqResult& r, const std::string& fingerprint, const s
   j["mouth_pred"] = r.mouth_pred;
   j["mouth_gt"] = r.mouth_gt;
   j["candidates"] = r.candidates;
+  if (!r.samples.empty()) {
+    j["samples"] = r.samples;
+    j["sample_spread"] = r.sample_spread;
+    j["sample_diversity"] = r.sample_diversity;
+  }
   return j;
 }
 
@@ -88,6 +93,11 @@ std::optional<SeqResult> seq_result_from(const json& j, const std::string& finge
     r.mouth_pred = j.at("mouth_pred").get<std::vector<double>>();
     r.mouth_gt = j.at("mouth_gt").get<std::vector<double>>();
     r.candidates = j.at("candidates");
+    if (j.contains("samples")) {
+      r.samples = j.at("samples").get<std::vector<int>>();
+      r.sample_spread = j.at("sample_spread").get<std::map<std::string, double>>();
+      r.sample_diversity = j.at("sample_diversity").get<double>();
+    }
     return r;
   } catch (const json::exception&) {
     return std::nullopt;  // a damaged result is scored again

@@ -5,8 +5,10 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cmath>
 #include <map>
 #include <optional>
+#include <set>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -21,6 +23,7 @@
 #include "evaluation/result_cache.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/summary.h"
+#include "metrics/aggregate.h"
 #include "metrics/registry.h"
 
 namespace tb {
@@ -72,6 +75,88 @@ FileDigests current_digests(const Adapter& adapter, const std::vector<Prediction
     }
   }
   return out;
+}
+
+// One sequence's scores over several samples of a prediction: poolable
+// metrics pool the samples' items (sums and counts added), per-sequence
+// metrics take the mean of the defined samples; the maps and the mouth series
+// are means over the samples (the first sample's length where they differ).
+// One sample: its scores as they are.
+SequenceScores combine_samples(std::vector<SequenceScores>& per_sample, const MetricEvaluator& evaluator) {
+  if (per_sample.size() == 1) return std::move(per_sample.front());
+  SequenceScores out = per_sample.front();
+  const double n = static_cast<double>(per_sample.size());
+  for (std::size_t k = 0; k < out.values.size(); ++k) {
+    SequenceValue v;
+    const bool poolable = evaluator.metrics()[k]->poolable;
+    std::int64_t defined = 0;
+    for (const auto& s : per_sample) {
+      const SequenceValue& x = s.values[k];
+      if (!x.defined) continue;
+      ++defined;
+      v.sum += x.sum;
+      v.sum_sq += x.sum_sq;
+      v.count += x.count;
+      if (!poolable) v.value += x.value;
+    }
+    v.defined = defined > 0 && (!poolable || v.count > 0);
+    if (v.defined) v.value = poolable ? v.sum / static_cast<double>(v.count) : v.value / static_cast<double>(defined);
+    out.values[k] = v;
+  }
+  auto mean_of = [&](auto member) {
+    auto& first = out.*member;
+    for (std::size_t i = 1; i < per_sample.size(); ++i) {
+      const auto& other = per_sample[i].*member;
+      if (other.size() != first.size()) return;
+      for (std::size_t j = 0; j < first.size(); ++j) first[j] += other[j];
+    }
+    for (auto& x : first) x = static_cast<std::decay_t<decltype(x)>>(x / n);
+  };
+  mean_of(&SequenceScores::vertex_error);
+  mean_of(&SequenceScores::mouth_pred);
+  return out;
+}
+
+// Per metric the sample standard deviation (n - 1) of the samples' values.
+std::map<std::string, double> sample_spread(const std::vector<SequenceScores>& per_sample,
+                                            const std::vector<std::string>& metrics) {
+  std::map<std::string, double> out;
+  for (std::size_t k = 0; k < metrics.size(); ++k) {
+    std::vector<double> v;
+    for (const auto& s : per_sample)
+      if (s.values[k].defined) v.push_back(s.values[k].value);
+    if (v.size() >= 2) out[metrics[k]] = sample_std_of(v);
+  }
+  return out;
+}
+
+// FaceDiffuser's diversity formula (evaluation/compute_objective_metrics.py,
+// there across conditions) across the samples: the mean over sample pairs of
+// the mean over frames and vertices of |P_i - P_j|, dataset units, over the
+// frames both have.
+double sample_diversity(const std::vector<VertexSequence>& samples) {
+  double total = 0.0;
+  std::int64_t pairs = 0;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    for (std::size_t j = i + 1; j < samples.size(); ++j) {
+      const std::int64_t T = std::min(samples[i].frames(), samples[j].frames());
+      const std::int64_t V = samples[i].vertices();
+      double sum = 0.0;
+      for (std::int64_t t = 0; t < T; ++t) {
+        const float* a = samples[i].frame_data(t);
+        const float* b = samples[j].frame_data(t);
+        for (std::int64_t v = 0; v < V; ++v) {
+          const double dx = a[3 * v] - b[3 * v], dy = a[3 * v + 1] - b[3 * v + 1], dz = a[3 * v + 2] - b[3 * v + 2];
+          sum += std::sqrt(dx * dx + dy * dy + dz * dz);
+        }
+      }
+      if (T > 0 && V > 0) {
+        total += sum / static_cast<double>(T * V);
+        ++pairs;
+      }
+    }
+  }
+  return pairs > 0 ? total / static_cast<double>(pairs) : 0.0;
 }
 
 // "A, B" of the keys' conditions ("none" for a key without one).
@@ -158,6 +243,7 @@ ScoreResult score_run(const ScoreOptions& options) {
 
   // 2. Score every method.
   const Identity identity = parse_identity(options.identity);
+  const SampleChoice sample_choice = parse_sample_choice(options.samples);
   const bool greedy = identity.mode == Identity::Mode::kGreedy;
   RunResults rr;
   std::int64_t sequences_done = 0;
@@ -174,18 +260,24 @@ ScoreResult score_run(const ScoreOptions& options) {
     const PredSpec& spec = options.preds[mi];
     const Adapter& adapter = *in.adapters[mi];
     std::map<std::string, std::vector<PredictionKey>> keys_of;
-    std::int64_t extra_samples = 0;
-    for (const auto& k : adapter.list()) {
-      if (k.sample != 0) {
-        ++extra_samples;
-        continue;
+    const std::vector<PredictionKey> kept = select_samples(adapter.list(), sample_choice);
+    for (const auto& k : kept) keys_of[k.sequence].push_back(k);
+    {
+      std::set<int> numbers;
+      for (const auto& k : adapter.list()) numbers.insert(k.sample);
+      if (numbers.size() > 1 || (!numbers.empty() && *numbers.begin() != 0)) {
+        std::set<int> scored;
+        for (const auto& k : kept) scored.insert(k.sample);
+        notes.push_back(fmt::format(
+            "{}: samples {} of each (sequence, condition) found; {} (--samples {})", spec.label, fmt::join(numbers, ", "),
+            sample_choice.mode == SampleChoice::Mode::kAll
+                ? "every sample scored, each metric averaged over them, their spread and diversity under samples"
+                : fmt::format("sample {} scored", fmt::join(scored, ", ")),
+            options.samples));
       }
-      keys_of[k.sequence].push_back(k);
     }
-    if (extra_samples)
-      notes.push_back(fmt::format("{}: {} extra sample(s) (facediffuser _k files) ignored; sample 0 is scored",
-                                  spec.label, extra_samples));
     json method_fp = base_fp;
+    method_fp["samples"] = options.samples;
     method_fp["adapter"] = spec.adapter;
     method_fp["pred_dir"] = fs::absolute(spec.dir).lexically_normal().string();
     const std::string fingerprint = fingerprint_of(method_fp);
@@ -311,23 +403,33 @@ ScoreResult score_run(const ScoreOptions& options) {
           r.non_finite = choice.non_finite;
           r.rejected = choice.rejected;
           r.candidates = choice.candidates;
-          if (!choice.chosen) {
+          if (choice.chosen.empty()) {
             skip(choice.reason.empty() ? "no usable prediction" : choice.reason);
           } else {
             // Conditions left out of the greedy choice (NaN or Inf) are listed, never silent.
             for (const auto& rj : r.rejected) skipped.push_back(rj);
             const auto t1 = Clock::now();
             SequenceInput si;
-            si.pred = &*choice.chosen;
             si.gt = &gt;
             si.template_v3 = gt_sample.template_v3.empty() ? nullptr : gt_sample.template_v3.data();
             si.alignment = gt_sample.alignment ? &*gt_sample.alignment : nullptr;
-            SequenceScores s = evaluator.evaluate(si);
+            // Every sample of the chosen condition (one unless --samples all).
+            std::vector<SequenceScores> per_sample;
+            for (const VertexSequence& p : choice.chosen) {
+              si.pred = &p;
+              per_sample.push_back(evaluator.evaluate(si));
+            }
+            SequenceScores s = combine_samples(per_sample, evaluator);
+            if (per_sample.size() > 1) {
+              for (const auto& k : choice.chosen_keys) r.samples.push_back(k.sample);
+              r.sample_spread = sample_spread(per_sample, metric_list);
+              r.sample_diversity = sample_diversity(choice.chosen) * ctx.scale;
+            }
             result.score_s += seconds_since(t1);
             r.scored = true;
             r.condition = choice.condition;
             r.frames = s.length.frames;
-            r.pred_frames = choice.chosen->frames();
+            r.pred_frames = choice.chosen.front().frames();
             r.gt_frames = gt.frames();
             r.pred_dropped = s.length.pred_dropped;
             r.gt_dropped = s.length.gt_dropped;

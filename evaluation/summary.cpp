@@ -102,6 +102,29 @@ json methods_json(const RunResults& rr, const std::vector<std::string>& common, 
     mj["label"] = spec.label;
     if (!e.condition.empty()) mj["condition"] = e.condition;
     if (!spec.simulation.empty()) mj["simulation"] = spec.simulation;
+    // --samples all: how the samples of each sequence spread, averaged over the sequences.
+    {
+      std::vector<double> diversity;
+      std::map<std::string, std::vector<double>> spread;
+      std::size_t most = 0;
+      for (const auto& id : common) {
+        const SeqResult& r = results.at(id);
+        if (r.samples.empty()) continue;
+        most = std::max(most, r.samples.size());
+        diversity.push_back(r.sample_diversity);
+        for (const auto& [m, sd] : r.sample_spread) spread[m].push_back(sd);
+      }
+      if (!diversity.empty()) {
+        json sj = {{"sequences", diversity.size()},
+                   {"most_samples", most},
+                   {"diversity", mean_of(diversity)},
+                   {"diversity_unit", options.units.empty() ? "" : options.units.front()}};
+        json sp = json::object();
+        for (const auto& [m, v] : spread) sp[m] = mean_of(v);
+        sj["spread"] = sp;
+        mj["samples"] = sj;
+      }
+    }
     // Which conditions greedy chose, counted.
     if (greedy) {
       std::map<std::string, int> chosen;

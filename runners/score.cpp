@@ -13,7 +13,8 @@
 namespace tb {
 
 int run_score(const Args& args) {
-  std::string dataset, split = "all", part = "test", metrics = "all", pool, length = "min", identity = "greedy";
+  std::string dataset, split = "all", part = "test", metrics = "all", pool, length = "min", identity = "greedy",
+              samples = "first";
   std::string lips, upper, landmarks, mesh, alignments, scale, mm, out, seed, resamples;
   std::vector<std::string> preds;
   bool render = false;
@@ -29,6 +30,10 @@ int run_score(const Args& args) {
   p.option("--length", "min|pred_to_gt", "frame alignment of prediction and ground truth (default min)", &length);
   p.option("--identity", "greedy|fixed:SUBJECT|all", "which condition subject's prediction is scored (default greedy)",
            &identity);
+  p.option("--samples", "first|K|all",
+           "methods with several samples per sequence (facediffuser _1 ... _N files): the first present (default), "
+           "sample K, or all of them averaged, with their spread and diversity",
+           &samples);
   p.option("--lips", "SPEC", "lip vertex set (list.txt, mask.txt@0.1, FILE.pkl:KEY, A+B)", &lips);
   p.option("--upper-face", "SPEC", "upper-face vertex set for fdd (same forms as --lips)", &upper);
   p.option("--landmarks", "FILE", "68-landmark embedding (lmk face v0 v1 v2 b0 b1 b2 per line, or one id per line)",
@@ -66,6 +71,7 @@ int run_score(const Args& args) {
   o.pooling = pool;
   o.length = length;
   o.identity = identity;
+  o.samples = samples;
   o.lips = lips;
   o.upper_face = upper;
   o.landmarks = landmarks;

@@ -248,6 +248,46 @@ TEST_F(Faults, AMalformedTextGridFallsBackToGeometryForThatSequenceOnly) {
   EXPECT_EQ(other.at("events_source"), "alignment");
 }
 
+// FaceDiffuser's main.py names its samples <seq>_condition_<S>_1.npy ... _N.npy
+// (no _0): here 3 samples, shifted 1, 2 and 3 mm in x.
+TEST_F(Faults, FaceDiffuserSamplesAreScoredAsTheyAreNamed) {
+  const fs::path dir = dir_->path() / "p_facediffuser";
+  fs::create_directories(dir);
+  for (std::size_t i = 0; i < infos_->size(); ++i) {
+    for (int k = 1; k <= 3; ++k) {
+      VertexSequence p = (*gts_)[i].copy();
+      float* d = p.mutable_data();
+      for (std::size_t j = 0; j < p.size(); j += 3) d[j] += 0.001f * static_cast<float>(k);
+      write_npy(dir / fmt::format("{}_condition_{}_{}.npy", (*infos_)[i].id, (*infos_)[i].subject, k), p.data(),
+                {p.frames(), p.vertices() * 3});
+    }
+  }
+  auto run = [&](const std::string& samples, const std::string& out) {
+    ScoreOptions o = options(pristine(), out);
+    o.metrics = "d_ver,lve_sq";
+    o.samples = samples;
+    o.preds = {parse_pred_spec("facediffuser:" + dir.string() + "=FD")};
+    return score_run(o).summary;
+  };
+  const json first = run("first", "run_fd_first");
+  EXPECT_EQ(first.at("run").at("n_sequences"), 4);
+  EXPECT_NEAR(first.at("methods").at("FD").at("metrics").at("d_ver").at("mean").get<double>(), 0.1, 1e-4);
+  EXPECT_NE(first.at("run").at("notes").dump().find("samples 1, 2, 3"), std::string::npos)
+      << first.at("run").at("notes").dump();
+  const json second = run("2", "run_fd_2");
+  EXPECT_NEAR(second.at("methods").at("FD").at("metrics").at("d_ver").at("mean").get<double>(), 0.2, 1e-4);
+  const json all = run("all", "run_fd_all");
+  const json& fd = all.at("methods").at("FD");
+  EXPECT_NEAR(fd.at("metrics").at("d_ver").at("mean").get<double>(), 0.2, 1e-4);  // (1 + 2 + 3) / 3 mm
+  EXPECT_NEAR(fd.at("metrics").at("lve_sq").at("mean").get<double>(), (1 + 4 + 9) / 3.0 * 1e-6, 1e-9);
+  ASSERT_TRUE(fd.contains("samples")) << fd.dump();
+  EXPECT_EQ(fd.at("samples").at("most_samples"), 3);
+  EXPECT_NEAR(fd.at("samples").at("spread").at("d_ver").get<double>(), 0.1, 1e-4);  // std of 0.1, 0.2, 0.3 cm
+  // Pairs (1,2), (1,3), (2,3) are 1, 2 and 1 mm apart: 4/3 mm = 0.1333 cm.
+  EXPECT_NEAR(fd.at("samples").at("diversity").get<double>(), 0.4 / 3.0, 1e-4);
+  EXPECT_THROW(run("some", "run_fd_bad"), ConfigError);
+}
+
 // Rewrites `file` with `bytes`, keeping its modification time (and checking
 // the size is kept too, unless `same_size` is false).
 void rewrite_keeping_size_and_mtime(const fs::path& file, const std::string& bytes, bool same_size = true) {
