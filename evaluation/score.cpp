@@ -159,6 +159,15 @@ double sample_diversity(const std::vector<VertexSequence>& samples) {
   return pairs > 0 ? total / static_cast<double>(pairs) : 0.0;
 }
 
+// "each metric's default (sequences; frames for mve, lve_sq)".
+std::string default_pooling_text(const std::vector<std::string>& metrics) {
+  std::vector<std::string> frames;
+  for (const auto& m : metrics)
+    if (find_metric(m).default_pooling == Pooling::kFrames) frames.push_back(m);
+  return frames.empty() ? "each metric's default (sequences)"
+                        : fmt::format("each metric's default (sequences; frames for {})", fmt::join(frames, ", "));
+}
+
 // "A, B" of the keys' conditions ("none" for a key without one).
 std::string conditions_of(const std::vector<PredictionKey>& keys) {
   std::vector<std::string> names;
@@ -595,7 +604,7 @@ ScoreResult score_run(const ScoreOptions& options) {
                    {"n_sequences", common.size()},
                    {"sequences", common},
                    {"identity", options.identity},
-                   {"pooling", options.pooling.empty() ? "each metric's default (sequences; lve_sq frames)" : options.pooling},
+                   {"pooling", options.pooling.empty() ? default_pooling_text(metric_list) : options.pooling},
                    {"length", options.length},
                    {"units", fmt::format("d_ver, d_lmk, d_sigma, d_close_k in {}; lip_max_mm in {}; mve in {}, lve_sq and "
                                          "fdd in {} (raw, as the peers print them)",

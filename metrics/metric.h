@@ -68,6 +68,9 @@ struct MetricDecl {
   Pooling default_pooling = Pooling::kSequences;
   bool poolable = true;     // false: per-sequence (d_sigma, fdd, fdd_abs)
   unsigned needs = kNeedsNothing;
+  // Whose definition and aggregation this is, and where it is written down:
+  // a peer-convention metric's default pooling is its peer's own.
+  std::string convention;
 };
 
 // Everything constant over a split. Pointers are borrowed: they must outlive

@@ -35,35 +35,42 @@ std::vector<MetricDecl> make_metrics() {
   using U = UnitKind;
   const auto S = Pooling::kSequences;
   const auto F = Pooling::kFrames;
+  const std::string paper = "the paper (Liu, Kim, Bharaj, BMVC 2024): per sequence, then the mean over sequences";
   std::vector<MetricDecl> m = {
       {"d_ver", "mean over frames and vertices of |P_tv - G_tv| (the paper's D_ver)", U::kScaled,
-       D::kLowerIsBetter, S, true, kNeedsNothing},
+       D::kLowerIsBetter, S, true, kNeedsNothing, paper},
       {"mve", "FaceDiffuser's mean vertex error: mean over frames and vertices of |P_tv - G_tv|, raw units",
-       U::kRaw, D::kLowerIsBetter, S, true, kNeedsNothing},
+       U::kRaw, D::kLowerIsBetter, F, true, kNeedsNothing,
+       "FaceDiffuser's evaluation/compute_objective_metrics.py: the frames of the whole split pooled"},
       {"d_lmk", "mean over frames and mouth landmarks 48-67 of |Lmk(P) - Lmk(G)|", U::kScaled,
-       D::kLowerIsBetter, S, true, kNeedsLandmarks},
+       D::kLowerIsBetter, S, true, kNeedsLandmarks, paper},
       {"d_lmk_all68", "mean over frames and all 68 landmarks of |Lmk(P) - Lmk(G)|", U::kScaled,
-       D::kLowerIsBetter, S, true, kNeedsLandmarks},
+       D::kLowerIsBetter, S, true, kNeedsLandmarks, "talkbench's: d_lmk over all 68 landmarks, pooled as d_lmk"},
       {"lip_max_mm", "per frame the largest lip-vertex L2 error, mean over frames (Imitator's code, MeshTalk)",
-       U::kMillimetres, D::kLowerIsBetter, S, true, kNeedsLips},
+       U::kMillimetres, D::kLowerIsBetter, S, true, kNeedsLips,
+       "Imitator's lip_max_l2 (FaceFormer's lip metric in mm): per sequence, then the mean over sequences"},
       {"lip_max_centred_mm",
        "lip_max_mm after mean-centring the lip vertices of each frame (MeshTalk's definition)",
-       U::kMillimetres, D::kLowerIsBetter, S, true, kNeedsLips},
+       U::kMillimetres, D::kLowerIsBetter, S, true, kNeedsLips,
+       "MeshTalk's definition (no published code): pooled as lip_max_mm, per sequence"},
       {"lve_sq", "CodeTalker's LVE: per frame the largest squared lip-vertex error, frames pooled", U::kRawSquared,
-       D::kLowerIsBetter, F, true, kNeedsLips},
+       D::kLowerIsBetter, F, true, kNeedsLips,
+       "CodeTalker's main/cal_metric.py (and FaceDiffuser's): the frames of the whole split pooled"},
       {"d_sigma", "sqrt(|s2(P) - s2(G)|), s2 = mean over vertices of the temporal variance summed over x, y, z",
-       U::kScaled, D::kLowerIsBetter, S, false, kNeedsNothing},
+       U::kScaled, D::kLowerIsBetter, S, false, kNeedsNothing, paper},
       {"fdd", "CodeTalker's upper-face dynamics deviation (code formula), ground truth minus prediction",
-       U::kRawSquared, D::kCloserToZeroIsBetter, S, false, kNeedsUpperFace | kNeedsTemplate},
+       U::kRawSquared, D::kCloserToZeroIsBetter, S, false, kNeedsUpperFace | kNeedsTemplate,
+       "CodeTalker's main/cal_metric.py: per sequence, then the mean over sequences"},
       {"fdd_abs", "|fdd| per sequence, then the mean over sequences", U::kRawSquared, D::kLowerIsBetter, S, false,
-       kNeedsUpperFace | kNeedsTemplate},
+       kNeedsUpperFace | kNeedsTemplate, "FaceDiffuser's ABS FDD: |fdd| per sequence, then the mean over sequences"},
   };
   for (int k = 0; k <= 3; ++k) {
     m.push_back({fmt::format("d_close_{}", k),
                  fmt::format("at each closure event, the smallest predicted inner-mouth distance within {} "
                              "frames; mean over events",
                              k),
-                 U::kScaled, D::kLowerIsBetter, S, true, kNeedsLandmarks | kNeedsEvents});
+                 U::kScaled, D::kLowerIsBetter, S, true, kNeedsLandmarks | kNeedsEvents,
+                 "the paper: per sequence the mean over its closure events, then the mean over sequences"});
   }
   return m;
 }

@@ -6,6 +6,10 @@
 //   d_ver, mve, d_lmk (mouth landmarks 48-67), d_lmk_all68, lip_max_mm,
 //   lip_max_centred_mm, lve_sq, d_sigma, fdd, fdd_abs,
 //   d_close_0, d_close_1, d_close_2, d_close_3.
+// Each declaration says whose convention it follows (MetricDecl::convention):
+// the paper's metrics average per-sequence values; the peers' keep their
+// scripts' pooling: mve (FaceDiffuser) and lve_sq (CodeTalker) pool the
+// split's frames, lip_max_mm (Imitator) and fdd (CodeTalker) are per sequence.
 //
 // Example:
 //   MetricContext ctx;  ctx.units = "m";  ctx.scale = 100;  ctx.mm_per_unit = 1000;

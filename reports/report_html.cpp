@@ -183,9 +183,9 @@ std::string report_html(const json& summary, const json& paper, const std::strin
   // Result tables.
   h += "<h2>Results</h2>\n";
   for (const auto& group : table_groups(summary)) {
-    h += fmt::format("<h3>{}</h3>\n<table>\n<caption>Mean over sequences with its 95% bootstrap CI; the best per column in bold; "
+    h += fmt::format("<h3>{}</h3>\n<table>\n<caption>{} with its 95% bootstrap CI; the best per column in bold; "
                      "&darr; lower is better, &rarr;0 closer to zero is better.</caption>\n<tr><th>method</th>",
-                     html_escape(group.title));
+                     html_escape(group.title), html_escape(pooling_text(summary, group.metrics)));
     std::map<std::string, std::vector<std::string>> best;
     for (const auto& m : group.metrics) {
       best[m] = best_methods(summary, m);

@@ -226,6 +226,22 @@ std::string latex_metric_name(const std::string& metric) {
   return it != k.end() ? it->second : latex_escape(metric);
 }
 
+std::string pooling_text(const json& summary, const std::vector<std::string>& metrics) {
+  std::vector<std::string> frames;
+  for (const auto& m : metrics) {
+    for (const auto& label : method_order(summary)) {
+      const json* e = metric_entry(summary, label, m);
+      if (e && e->contains("pooling") && e->at("pooling") == "frames") {
+        frames.push_back(m);
+        break;
+      }
+    }
+  }
+  if (frames.empty()) return "Mean over sequences";
+  if (frames.size() == metrics.size()) return "Mean over the frames of every sequence (frames pooled)";
+  return fmt::format("Mean over sequences ({}: over the frames of every sequence, pooled)", fmt::join(frames, ", "));
+}
+
 std::string markdown_tables(const json& summary) {
   check_summary_shape(summary, "summary.json");
   const auto methods = method_order(summary);
@@ -270,9 +286,9 @@ std::string markdown_tables(const json& summary) {
     }
     std::vector<std::string> parts;
     for (const auto& [unit, names] : by_unit) parts.push_back(fmt::format("{} in {}", fmt::join(names, ", "), unit));
-    out += fmt::format("\nUnits: {}. Mean over sequences [95% bootstrap CI]; best per column in bold; ↓ lower is "
+    out += fmt::format("\nUnits: {}. {} [95% bootstrap CI]; best per column in bold; ↓ lower is "
                        "better, →0 closer to zero is better.\n\n",
-                       fmt::join(parts, "; "));
+                       fmt::join(parts, "; "), pooling_text(summary, group.metrics));
   }
   return out;
 }

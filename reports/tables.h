@@ -61,6 +61,9 @@ std::string latex_metric_name(const std::string& metric);
 std::string latex_escape(const std::string& text);
 
 std::string markdown_tables(const nlohmann::json& summary);
+// "Mean over sequences", or which of `metrics` pool the frames instead (from
+// each entry's "pooling"), for a table's legend.
+std::string pooling_text(const nlohmann::json& summary, const std::vector<std::string>& metrics);
 std::string latex_tables(const nlohmann::json& summary);
 // Header: table,method,metric,unit,direction,mean,std,median,ci_low,ci_high,n,best
 std::string csv_table(const nlohmann::json& summary);

@@ -23,6 +23,12 @@ TEST(Registry, ExplicitListUnderTheDocumentedNames) {
   EXPECT_FALSE(find_metric("d_sigma").poolable);
   EXPECT_EQ(find_metric("lve_sq").default_pooling, Pooling::kFrames);
   EXPECT_EQ(find_metric("d_ver").default_pooling, Pooling::kSequences);
+  // Each peer-convention metric pools as its peer's script does.
+  EXPECT_EQ(find_metric("mve").default_pooling, Pooling::kFrames);  // FaceDiffuser pools the split's frames
+  EXPECT_EQ(find_metric("lip_max_mm").default_pooling, Pooling::kSequences);  // Imitator: per sequence
+  EXPECT_FALSE(find_metric("fdd").poolable);                                   // CodeTalker: per sequence
+  for (const auto& d : all_metrics()) EXPECT_FALSE(d.convention.empty()) << d.name;
+  EXPECT_NE(find_metric("mve").convention.find("FaceDiffuser"), std::string::npos);
   EXPECT_EQ(find_metric("lip_max_mm").unit, UnitKind::kMillimetres);
 }
 
