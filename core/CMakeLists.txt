@@ -4,6 +4,7 @@ tb_add_library(tb_core
     atomic_file.cpp
     digest.cpp
     error.cpp
+    interrupt.cpp
     landmarks.cpp
     progress.cpp
     provenance.cpp

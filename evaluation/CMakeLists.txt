@@ -3,6 +3,7 @@
 tb_add_library(tb_evaluation
   SRCS
     run_dir.cpp       # the run folder's layout
+    run_lock.cpp      # one writer per run folder
     inputs.cpp        # options, dataset, vertex sets, adapters
     identity.cpp      # greedy / fixed / all
     result_cache.cpp  # per-sequence results and fingerprints

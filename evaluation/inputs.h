@@ -69,6 +69,9 @@ struct ScoreOptions {
   bool synthetic_hint = false;           // the caller knows the dataset is the synthetic corpus
   std::vector<std::string> command;      // the command line, for provenance
   bool quiet = false;                    // no stage lines on stderr (progress bars still follow TB_PROGRESS)
+  // Lock `out` for the run (evaluation/run_lock.h); false when the caller
+  // already holds its lock (demo, score --render, ablate).
+  bool lock_run_dir = true;
   // Throws ConfigError naming the bad field and its value.
   void check() const;
 };

@@ -15,6 +15,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "core/progress.h"
 #include "core/provenance.h"
 #include "datasets/formats/mesh.h"
@@ -22,6 +23,7 @@
 #include "evaluation/identity.h"
 #include "evaluation/result_cache.h"
 #include "evaluation/run_dir.h"
+#include "evaluation/run_lock.h"
 #include "evaluation/summary.h"
 #include "metrics/aggregate.h"
 #include "metrics/registry.h"
@@ -184,7 +186,11 @@ ScoreResult score_run(const ScoreOptions& options) {
     if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
   };
 
-  // 1. Everything the run reads.
+  // 1. Everything the run reads. The run folder is locked first: a second
+  // run on it is refused before it reads anything.
+  options.check();
+  std::optional<RunLock> lock;
+  if (options.lock_run_dir) lock.emplace(options.out, "score");
   const std::unique_ptr<ScoreInputs> inputs_ptr = open_score_inputs(options);
   ScoreInputs& in = *inputs_ptr;
   const Dataset& ds = *in.dataset;
@@ -258,12 +264,13 @@ ScoreResult score_run(const ScoreOptions& options) {
   std::int64_t sequences_done = 0;
   const char* kill_env = std::getenv("TB_SCORE_KILL_AFTER");
   const long long kill_after = kill_env ? std::atoll(kill_env) : -1;
+  const char* interrupt_env = std::getenv("TB_SCORE_INTERRUPT_AFTER");
+  const long long interrupt_after = interrupt_env ? std::atoll(interrupt_env) : -1;
   std::int64_t alignment_events = 0, geometry_events = 0;
   std::int64_t frames_dropped_total = 0;
   std::vector<float> template_positions;
   std::map<std::string, std::string> alignment_errors;  // sequence -> why its TextGrid was not used
   const RunDir run(options.out);
-  fs::create_directories(options.out);
 
   for (std::size_t mi = 0; mi < options.preds.size(); ++mi) {
     const PredSpec& spec = options.preds[mi];
@@ -331,6 +338,7 @@ ScoreResult score_run(const ScoreOptions& options) {
         return sample ? &*sample : nullptr;
       };
       for (std::size_t ci = 0; ci < method_conditions.size(); ++ci) {
+        throw_if_interrupted(fmt::format("score {}", spec.label));
         const std::string& entry = entry_labels[ci];
         const fs::path result_path = run.result_file(entry, info.id, result_token(identity, method_conditions[ci]));
         const fs::path map_path = run.sequence_map(entry, info.id);
@@ -470,6 +478,7 @@ ScoreResult score_run(const ScoreOptions& options) {
         ++sequences_done;
         progress.tick();
         if (kill_after >= 0 && sequences_done >= kill_after) std::raise(SIGKILL);
+        if (interrupt_after >= 0 && sequences_done == interrupt_after) std::raise(SIGINT);
       }
     }
     progress.finish();

@@ -24,8 +24,10 @@
 //     on the same sequences) and paired comparisons (evaluation/summary.h),
 //     then metrics.csv, maps/ and summary.json.
 //
-// Test hook: the environment variable TB_SCORE_KILL_AFTER=N raises SIGKILL
-// after N sequences were scored and written (to test resuming).
+// Test hooks: the environment variable TB_SCORE_KILL_AFTER=N raises SIGKILL
+// after N sequences were scored and written (to test resuming);
+// TB_SCORE_INTERRUPT_AFTER=N raises SIGINT there (Ctrl-C: the run stops
+// before the next sequence, core/interrupt.h).
 
 #include <cstdint>
 

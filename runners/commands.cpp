@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "core/provenance.h"
 #include "runners/cli.h"
 #include "runners/model_loader.h"
@@ -78,6 +79,9 @@ int run_main(const std::vector<std::string>& argv) {
   } catch (const UsageError& e) {
     std::fprintf(stderr, "talkbench: %s\n", e.what());
     return 2;
+  } catch (const Interrupted& e) {
+    std::fprintf(stderr, "talkbench: %s\n", e.what());
+    return 130;
   } catch (const InternalError& e) {
     std::fprintf(stderr, "talkbench: internal error: %s (%s)\n", e.what(), e.place().c_str());
     return 1;

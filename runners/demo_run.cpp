@@ -14,6 +14,7 @@
 #include "datasets/synth/synth.h"
 #include "reports/render/render.h"
 #include "evaluation/run_dir.h"
+#include "evaluation/run_lock.h"
 #include "reports/report_html.h"
 
 namespace tb {
@@ -117,6 +118,7 @@ DemoResult demo_run(const DemoOptions& options) {
   };
   const fs::path corpus = options.out / "corpus";
   const fs::path preds = options.out / "predictions";
+  const RunLock lock(options.out, "demo");  // the corpus, the predictions, the run and its renders
 
   // 1. The corpus.
   SynthOptions so;
@@ -184,6 +186,7 @@ DemoResult demo_run(const DemoOptions& options) {
   o.seed = options.seed;
   o.bootstrap_resamples = options.bootstrap_resamples;
   o.synthetic_hint = true;
+  o.lock_run_dir = false;
   o.quiet = options.quiet;
   o.command = options.command;
   result.score = score_run(o);

@@ -1,11 +1,13 @@
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <sstream>
 
 #include <fmt/format.h>
 
 #include "core/error.h"
 #include "evaluation/run_dir.h"
+#include "evaluation/run_lock.h"
 #include "reports/render/render.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
@@ -51,6 +53,8 @@ int run_render(const Args& args) {
   if (!std::filesystem::is_directory(run_dir, ec)) throw IoError(fmt::format("{}: no such folder", run_dir));
   // Fail in one line before reading anything when there is no display.
   require_display();
+  std::optional<RunLock> lock;  // renders into the run folder: one writer at a time
+  if (out.empty()) lock.emplace(run_dir, "render");
   const RenderResult r = render_run(run_dir, o);
   // report.html embeds renders/index.json: write it again when the run has one.
   if (out.empty() && std::filesystem::exists(RunDir(run_dir).summary_json(), ec)) {

@@ -8,6 +8,7 @@
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
+#include "evaluation/run_lock.h"
 #include "evaluation/score.h"
 
 namespace tb {
@@ -86,6 +87,8 @@ int run_score(const Args& args) {
   o.command.insert(o.command.end(), args.begin(), args.end());
   // Without a display the run fails now, before any scoring work, not after it.
   if (render) require_display();
+  const RunLock lock(o.out, "score");  // held through the renders too
+  o.lock_run_dir = false;
   const ScoreResult r = score_run(o);
   write_run_reports(o.out, r.summary);
   std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());

@@ -20,6 +20,7 @@
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
 #include "evaluation/run_dir.h"
+#include "evaluation/run_lock.h"
 #include "reports/report_html.h"
 #include "runners/commands.h"
 #include "tests/support/test_support.h"
@@ -485,6 +486,107 @@ TEST_F(ScoreTest, APredictionRewrittenWhileItIsReadNeverKillsTheProcess) {
   writer.join();
   RecordProperty("runs_ok", ok);
   RecordProperty("runs_refused", refused);
+}
+
+}  // namespace
+}  // namespace tb
+
+namespace tb {
+namespace {
+
+std::string score_command(const fs::path& corpus, const fs::path& pred, const fs::path& out) {
+  return fmt::format("{} score --dataset vocaset:{} --pred faceformer:{} --metrics d_ver --bootstrap 50 --out {}",
+                     TB_TALKBENCH_BIN, corpus.string(), pred.string(), out.string());
+}
+// The last line of a command's output (its error line).
+std::string last_line(const std::string& out) {
+  std::string s = out;
+  while (!s.empty() && s.back() == '\n') s.pop_back();
+  return s.substr(s.rfind('\n') == std::string::npos ? 0 : s.rfind('\n') + 1);
+}
+
+TEST_F(ScoreTest, ASecondRunOnTheSameFolderIsRefusedNamingTheHolder) {
+  const fs::path p = root() / "p_lock";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const fs::path out = root() / "run_locked";
+  {
+    const RunLock held(out, "held by the test");
+    const auto r = testing::run_command(score_command(corpus(), p, out));
+    EXPECT_EQ(r.exit_code, 1) << r.out;
+    EXPECT_NE(r.out.find(fmt::format("in use by another talkbench run (pid {}, held by the test)", ::getpid())),
+              std::string::npos)
+        << r.out;
+    EXPECT_FALSE(fs::exists(out / "results"));  // refused before anything was written
+  }
+  const auto again = testing::run_command(score_command(corpus(), p, out));  // the lock died with its holder
+  EXPECT_EQ(again.exit_code, 0) << again.out;
+}
+
+TEST_F(ScoreTest, AnOutFolderThatCannotBeWrittenIsOneLine) {
+  const fs::path p = root() / "p_unwritable";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  for (const auto& [out, want] : {std::pair<std::string, std::string>{"/proc/self/talkbench_run", "cannot create the run folder"},
+                                  {"/proc/self", "cannot write in the run folder"},
+                                  {(corpus() / "templates.pkl" / "run").string(), "cannot create the run folder"}}) {
+    const auto r = testing::run_command(score_command(corpus(), p, out));
+    EXPECT_EQ(r.exit_code, 1) << r.out;
+    const std::string line = last_line(r.out);
+    EXPECT_EQ(line.rfind("talkbench: " + out + ": " + want, 0), 0u) << line;
+    EXPECT_EQ(line.find("internal error"), std::string::npos) << line;
+  }
+}
+
+// A full disk (here a file-size limit, SIGXFSZ ignored, so writes fail with
+// EFBIG as they fail with ENOSPC): one line naming the file; what was written
+// before stays whole.
+TEST_F(ScoreTest, AFullDiskIsOneLineAndLeavesTheLastSummaryWhole) {
+  const fs::path p = root() / "p_full";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const fs::path out = root() / "run_full";
+  ASSERT_EQ(testing::run_command(score_command(corpus(), p, out)).exit_code, 0);
+  const std::string summary = read_file(out / "summary.json");
+  fs::remove_all(out / "results");
+  fs::remove_all(out / "maps");
+  const auto r = testing::run_command("sh -c 'ulimit -f 40; trap \"\" XFSZ; exec " + score_command(corpus(), p, out) + "'");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const std::string line = last_line(r.out);
+  EXPECT_NE(line.find(out.string()), std::string::npos) << line;
+  EXPECT_NE(line.find("write failed"), std::string::npos) << line;
+  EXPECT_EQ(read_file(out / "summary.json"), summary);
+  for (const auto& e : fs::recursive_directory_iterator(out))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << "left behind: " << e.path();
+}
+
+TEST_F(ScoreTest, CtrlCStopsBetweenSequencesAndTheSameCommandResumes) {
+  const fs::path p = root() / "p_interrupt";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const fs::path out = root() / "run_interrupt";
+  const auto r = testing::run_command("TB_SCORE_INTERRUPT_AFTER=2 " + score_command(corpus(), p, out));
+  EXPECT_EQ(r.exit_code, 130) << r.out;
+  EXPECT_NE(last_line(r.out).find("interrupted (Ctrl-C); what was finished is kept: run the same command again"),
+            std::string::npos)
+      << r.out;
+  EXPECT_FALSE(fs::exists(out / "summary.json"));
+  const auto again = testing::run_command(score_command(corpus(), p, out));
+  EXPECT_EQ(again.exit_code, 0) << again.out;
+  EXPECT_NE(again.out.find("(2 reused, 2 scored now"), std::string::npos) << again.out;
+}
+
+// talkbench ... | head -1: the reader goes away; the run still ends as it
+// would, it is not killed by SIGPIPE halfway.
+TEST_F(ScoreTest, AClosedStdoutDoesNotKillTheRun) {
+  const fs::path p = root() / "p_pipe";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const fs::path out = root() / "run_pipe";
+  const auto r = testing::run_command("bash -o pipefail -c '" + score_command(corpus(), p, out) + " | true'");
+  EXPECT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(out / "summary.json"));
+  EXPECT_TRUE(fs::exists(out / "report.html"));
 }
 
 }  // namespace
