@@ -250,7 +250,15 @@ class AdapterBase : public Adapter {
     std::error_code ec;
     TB_CHECK(fs::is_directory(dir_, ec), DatasetError, "{}: {} output folder does not exist or is not a folder",
              dir_.string(), name_);
-    for (const fs::directory_entry& e : sorted_entries(dir_)) scan(e);
+    for (const fs::directory_entry& e : sorted_entries(dir_)) {
+      // Names become sequence ids and conditions in summary.json and the tables.
+      if (!is_valid_utf8(e.path().filename().string())) {
+        skip(e.path(), fmt::format("the name '{}' is not valid UTF-8; rename it",
+                                   printable_utf8(e.path().filename().string())));
+        continue;
+      }
+      scan(e);
+    }
     std::stable_sort(keys_.begin(), keys_.end(), [](const PredictionKey& a, const PredictionKey& b) {
       if (a.sequence != b.sequence) return a.sequence < b.sequence;
       if (a.condition != b.condition) return a.condition < b.condition;

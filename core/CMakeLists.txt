@@ -5,6 +5,7 @@ tb_add_library(tb_core
     digest.cpp
     error.cpp
     interrupt.cpp
+    json_text.cpp
     landmarks.cpp
     progress.cpp
     provenance.cpp

@@ -25,6 +25,32 @@ std::string join(const std::vector<std::string>& items, std::string_view sep);
 // Example: ascii_lower(".PLY") == ".ply"; ascii_lower("Caf\xC3\x89") == "caf\xC3\x89".
 std::string ascii_lower(std::string_view s);
 
+// Offset of the lead byte of the first ill-formed UTF-8 sequence in `bytes`,
+// or std::string_view::npos when all of it is well-formed. Ill-formed: a
+// stray continuation byte (80..BF) or a byte F8..FF as lead, a sequence cut
+// short by the end or by a byte that is not a continuation, an overlong form
+// (C0 80 for U+0000), a surrogate (ED A0 80 for U+D800), a code point above
+// U+10FFFF (F4 90 80 80).
+// Example: "ab\xC0\xAF" gives 2 (overlong '/'); "h\xC3\xA9" gives npos;
+// "\xE2\x82" gives 0 (truncated).
+std::size_t invalid_utf8_at(std::string_view bytes);
+
+// invalid_utf8_at(bytes) == npos.
+// Example: "caf\xC3\xA9" is valid; "\xED\xA0\x80" (a surrogate) is not.
+bool is_valid_utf8(std::string_view bytes);
+
+// `s` with every byte of an invalid UTF-8 sequence written as the four
+// characters \xNN (NN upper-case hex), so any bytes can stand in a message or
+// a JSON string; valid UTF-8 is returned as it is.
+// Example: printable_utf8("a\xFFb") == "a\\xFFb"; printable_utf8("\xC3\xA9") == "\xC3\xA9".
+std::string printable_utf8(std::string_view s);
+
+// One field of a CSV record as RFC 4180 writes it: quoted when it holds a
+// comma, a double quote, CR or LF, with each double quote doubled.
+// Example: csv_field("a,b") == "\"a,b\""; csv_field("say \"hi\"") == "\"say \"\"hi\"\"\"";
+// csv_field("x") == "x".
+std::string csv_field(std::string_view s);
+
 // Levenshtein distance: the fewest single-byte insertions, deletions and
 // substitutions that turn `a` into `b` (bytes, case-sensitive).
 // O(|a| |b|) time, O(|b|) memory. Throws nothing.

@@ -106,6 +106,8 @@ class BiwiRaw final : public DatasetBase {
   void add(const std::string& subject, const fs::path& seq_dir, bool has_template) {
     const std::string seq = seq_dir.filename().string();
     const std::string item = seq_dir.string();
+    if (!is_valid_utf8(subject) || !is_valid_utf8(seq))
+      return skip(item, fmt::format("the name '{}' is not valid UTF-8; rename it", printable_utf8(subject + "/" + seq)));
     const auto number = biwi_sequence_number(seq);
     if (!number) return skip(item, "sequence folder name is not NN or eNN");
     const std::string id = biwi_sequence_id(subject, *number);

@@ -62,6 +62,8 @@ class ProcessedDataset final : public DatasetBase {
   void add(const fs::path& f) {
     const std::string item = f.string();
     const std::string stem = f.stem().string();
+    if (!is_valid_utf8(stem))
+      return skip(item, fmt::format("the name '{}' is not valid UTF-8; rename it", printable_utf8(stem)));
     const auto name = layout_info_.parse_id(stem);
     if (!name) return skip(item, fmt::format("name is not {}", layout_info_.id_pattern));
     NpyHeader h;

@@ -4,6 +4,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_text.h"
 #include "datasets/formats/npy.h"
 
 namespace tb {
@@ -115,11 +116,11 @@ json result_inputs(const FileDigests& predictions, const FileDigests& dataset) {
   return {{"predictions", list(predictions)}, {"dataset", list(dataset)}};
 }
 
-std::string fingerprint_of(const json& value) { return fmt::format("{:016x}", fnv1a(value.dump())); }
+std::string fingerprint_of(const json& value) { return fmt::format("{:016x}", fnv1a(dump_json(value))); }
 
 void write_result(const fs::path& path, const SeqResult& r, const std::string& fingerprint, const std::string& entry,
                   const std::string& sequence) {
-  write_file_atomic(path, seq_result_json(r, fingerprint, entry, sequence).dump() + "\n");
+  write_file_atomic(path, dump_json(seq_result_json(r, fingerprint, entry, sequence)) + "\n");
 }
 
 std::optional<SeqResult> read_result(const fs::path& path, const std::string& fingerprint) {

@@ -15,6 +15,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_text.h"
 #include "core/interrupt.h"
 #include "core/progress.h"
 #include "core/provenance.h"
@@ -554,7 +555,7 @@ ScoreResult score_run(const ScoreOptions& options) {
                  {"mm_per_unit", ctx.mm_per_unit},
                  {"error_unit", unit_label(find_metric("d_ver"), ctx)},
                  {"methods", order},  {"sequences", common}, {"fps", ds.fps()}};
-    write_file_atomic(run.maps_meta(), meta.dump(2) + "\n");
+    write_file_atomic(run.maps_meta(), dump_json(meta, 2) + "\n");
     for (const auto& e : rr.entries) {
       std::vector<const std::vector<float>*> maps;
       for (const auto& id : common) maps.push_back(&rr.results[e.label][id].vertex_error_scaled);
@@ -594,7 +595,7 @@ ScoreResult score_run(const ScoreOptions& options) {
         mj["methods"] = per;
         mj["events"] = first.events;
         mj["events_source"] = first.events_source == "alignment" ? "alignment" : "geometry";
-        write_file_atomic(run.mouth_json(id), mj.dump() + "\n");
+        write_file_atomic(run.mouth_json(id), dump_json(mj) + "\n");
       }
     }
   }
@@ -629,7 +630,7 @@ ScoreResult score_run(const ScoreOptions& options) {
                    {"resume", {{"reused", result.reused}, {"scored", result.scored}}}};
   json summary = {{"methods", methods}, {"method_order", order}, {"comparisons", comparisons}, {"run", run_json},
                   {"provenance", prov.to_json()}};
-  write_file_atomic(run.summary_json(), summary.dump(2) + "\n");
+  write_file_atomic(run.summary_json(), dump_json(summary, 2) + "\n");
   const double write_s = seconds_since(t_write);
   result.total_s = seconds_since(t_start);
   result.write_s += write_s;

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "core/strings.h"
 #include "metrics/registry.h"
 
 namespace tb {
@@ -176,9 +177,9 @@ std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& sam
       const SeqResult& r = it->second;
       for (std::size_t k = 0; k < options.metrics.size(); ++k) {
         const SequenceValue& v = r.values.at(options.metrics[k]);
-        csv += fmt::format("{},{},{},{},{},{},{},{}\n", e.label, s.id, r.condition, options.metrics[k],
-                           v.defined ? fmt::format("{:.9g}", v.value) : "", options.units[k], r.frames,
-                           r.pred_dropped + r.gt_dropped);
+        csv += fmt::format("{},{},{},{},{},{},{},{}\n", csv_field(e.label), csv_field(s.id), csv_field(r.condition),
+                           options.metrics[k], v.defined ? fmt::format("{:.9g}", v.value) : "",
+                           csv_field(options.units[k]), r.frames, r.pred_dropped + r.gt_dropped);
       }
     }
   }

@@ -7,14 +7,16 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/strings.h"
 #include "evaluation/run_dir.h"
 
 namespace tb {
 
 std::string html_escape(const std::string& text) {
+  const std::string valid = printable_utf8(text);  // the page is UTF-8 whatever bytes a name holds
   std::string out;
   out.reserve(text.size());
-  for (char c : text) {
+  for (char c : valid) {
     switch (c) {
       case '&': out += "&amp;"; break;
       case '<': out += "&lt;"; break;

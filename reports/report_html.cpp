@@ -8,6 +8,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_text.h"
 #include "evaluation/run_dir.h"
 #include "reports/gallery.h"
 #include "reports/paper_tables.h"
@@ -73,7 +74,7 @@ std::vector<std::string> run_notes(const json& summary) {
   std::vector<std::string> out;
   const json& run = run_of(summary);
   if (run.contains("notes") && run.at("notes").is_array())
-    for (const auto& n : run.at("notes")) out.push_back(n.is_string() ? n.get<std::string>() : n.dump());
+    for (const auto& n : run.at("notes")) out.push_back(n.is_string() ? n.get<std::string>() : dump_json(n));
   // What the loader left out or found odd, never silent (every item in the "Dataset" table).
   for (const auto& [key, what] : {std::pair<const char*, const char*>{"dataset_skipped", "skipped"},
                                   std::pair<const char*, const char*>{"dataset_notes", "noted"}}) {
@@ -298,7 +299,7 @@ std::string report_html(const json& summary, const json& paper, const std::strin
   } else {
     h += "<h2>Renders</h2>\n<p class=\"muted\">No renders yet: run <code>xvfb-run -a talkbench render RUN_DIR</code> (or <code>talkbench demo --render</code>) to add error heatmaps and mouth plots to this page.</p>\n";
   }
-  h += "<h2>Provenance</h2>\n<details><summary>config, versions, command</summary>\n<pre>" + html_escape(prov.dump(2)) +
+  h += "<h2>Provenance</h2>\n<details><summary>config, versions, command</summary>\n<pre>" + html_escape(dump_json(prov, 2)) +
        "</pre>\n</details>\n";
   h += "</body>\n</html>\n";
   return h;

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/strings.h"
 #include "metrics/registry.h"
 
 namespace tb {
@@ -51,20 +52,13 @@ std::string metric_unit(const json& summary, const std::string& metric) {
 
 std::string arrow(const std::string& direction) { return direction == "closer_to_zero" ? "→0" : "↓"; }
 
-std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
-}
-
-std::string md_escape(const std::string& s) {
+// A table cell: '|' escaped, line breaks as spaces (a cell is one line).
+std::string md_escape(const std::string& raw) {
+  const std::string s = printable_utf8(raw);
   std::string out;
   for (char c : s) {
     if (c == '|') out += "\\|";
+    else if (c == '\n' || c == '\r') out += ' ';
     else out += c;
   }
   return out;
@@ -185,7 +179,8 @@ std::vector<std::string> best_methods(const json& summary, const std::string& me
   return out;
 }
 
-std::string latex_escape(const std::string& text) {
+std::string latex_escape(const std::string& raw) {
+  const std::string text = printable_utf8(raw);
   std::string out;
   for (char c : text) {
     switch (c) {

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/json_text.h"
 #include "datasets/formats/inspect.h"
 #include "datasets/inspect_dir.h"
 #include "runners/cli.h"
@@ -16,9 +17,9 @@ namespace {
 // A value on one line; lists longer than 12 items show their first 8 and the count.
 std::string one_line(const nlohmann::json& v) {
   if (v.is_string()) return v.get<std::string>();
-  if (!v.is_array() || v.size() <= 12) return v.dump();
+  if (!v.is_array() || v.size() <= 12) return dump_json(v);
   std::string out = "[";
-  for (std::size_t i = 0; i < 8; ++i) out += v[i].dump() + ",";
+  for (std::size_t i = 0; i < 8; ++i) out += dump_json(v[i]) + ",";
   return out + fmt::format("...] ({} items)", v.size());
 }
 
@@ -34,7 +35,7 @@ void print_human(const nlohmann::json& j, int indent, std::string& out) {
       print_human(v, indent + 1, out);
     } else if (list_of_objects) {
       out += fmt::format("{}{}: {} item(s)\n", pad, it.key(), v.size());
-      for (const auto& item : v) out += fmt::format("{}  - {}\n", pad, item.dump());
+      for (const auto& item : v) out += fmt::format("{}  - {}\n", pad, dump_json(item));
     } else {
       out += fmt::format("{}{}: {}\n", pad, it.key(), one_line(v));
     }
@@ -54,7 +55,7 @@ int run_inspect(const Args& args) {
   const nlohmann::json info =
       std::filesystem::is_directory(path) ? inspect_dataset(path) : inspect_file(path);
   if (json) {
-    std::fputs((info.dump(2) + "\n").c_str(), stdout);
+    std::fputs((dump_json(info, 2) + "\n").c_str(), stdout);
   } else {
     std::string out = fmt::format("{}\n", path);
     print_human(info, 1, out);

@@ -9,6 +9,8 @@
 #include <string>
 #include <string_view>
 
+#include "core/strings.h"
+
 namespace tb {
 
 // Appends code point `cp` to `out` as 1 to 4 UTF-8 bytes:
@@ -20,19 +22,7 @@ namespace tb {
 // "\xE2\x82\xAC"; 0x1F600 appends "\xF0\x9F\x98\x80".
 void append_utf8(std::string& out, std::uint32_t cp);
 
-// Offset of the lead byte of the first ill-formed UTF-8 sequence in `bytes`,
-// or std::string_view::npos when all of it is well-formed. Ill-formed: a
-// stray continuation byte (80..BF) or a byte F8..FF as lead, a sequence cut
-// short by the end or by a byte that is not a continuation, an overlong form
-// (C0 80 for U+0000), a surrogate (ED A0 80 for U+D800), a code point above
-// U+10FFFF (F4 90 80 80).
-// Example: "ab\xC0\xAF" gives 2 (overlong '/'); "h\xC3\xA9" gives npos;
-// "\xE2\x82" gives 0 (truncated).
-std::size_t invalid_utf8_at(std::string_view bytes);
-
-// invalid_utf8_at(bytes) == npos.
-// Example: "caf\xC3\xA9" is valid; "\xED\xA0\x80" (a surrogate) is not.
-bool is_valid_utf8(std::string_view bytes);
+// invalid_utf8_at and is_valid_utf8 are in core/strings.h.
 
 // Latin-1 bytes to UTF-8: each byte b becomes code point U+00bb (bytes below
 // 0x80 stay as they are, the others take two bytes). Never fails.

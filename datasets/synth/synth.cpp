@@ -17,6 +17,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_text.h"
 #include "core/progress.h"
 #include "datasets/formats/index_list.h"
 #include "datasets/formats/mesh.h"
@@ -490,7 +491,7 @@ SynthSummary write_synthetic_corpus(const SynthOptions& options, const fs::path&
                         {"lips", "regions/lips.txt"},
                         {"upper_face", "regions/upper_face.txt"}};
   }
-  write_file_atomic(out / "synth.json", manifest.dump(2) + "\n");
+  write_file_atomic(out / "synth.json", dump_json(manifest, 2) + "\n");
 
   // Bytes on disk of everything written.
   for (const auto& e : fs::recursive_directory_iterator(out, ec)) {

@@ -54,6 +54,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_text.h"
 #include "core/progress.h"
 #include "core/strings.h"
 #include "datasets/formats/npy.h"
@@ -878,7 +879,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
                    {"counts", mask.counts}};
   index["sequence"] = options.sequence;
   index["size_px"] = options.size_px;
-  write_file_atomic(out / "index.json", index.dump(2) + "\n");
+  write_file_atomic(out / "index.json", dump_json(index, 2) + "\n");
   return result;
 }
 

@@ -288,6 +288,86 @@ TEST_F(Faults, FaceDiffuserSamplesAreScoredAsTheyAreNamed) {
   EXPECT_THROW(run("some", "run_fd_bad"), ConfigError);
 }
 
+// Records of an RFC 4180 CSV text (quoted fields may hold commas, quotes, newlines).
+std::vector<std::vector<std::string>> parse_csv(const std::string& text) {
+  std::vector<std::vector<std::string>> rows(1);
+  std::string field;
+  bool quoted = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < text.size() && text[i + 1] == '"') field += text[++i];
+      else if (c == '"') quoted = false;
+      else field += c;
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      rows.back().push_back(field), field.clear();
+    } else if (c == '\n') {
+      rows.back().push_back(field), field.clear();
+      rows.emplace_back();
+    } else {
+      field += c;
+    }
+  }
+  if (rows.back().empty()) rows.pop_back();
+  return rows;
+}
+
+TEST_F(Faults, PathsAndNamesOfAnyBytesSurvive) {
+  // A dataset, a prediction folder and a run folder named with latin-1 bytes
+  // (not UTF-8), and conditions that a lossy file name would merge (é, ü) or
+  // that break a naive CSV (a comma, a quote, a newline).
+  const fs::path corpus = corpus_copy("caf\xE9");
+  const fs::path preds = dir_->path() / "pr\xFFd";
+  fs::create_directories(preds);
+  const std::vector<std::pair<std::string, float>> conds = {
+      {"\xC3\xA9", 0.001f}, {"\xC3\xBC", 0.002f}, {"a,b \"q\"\nc", 0.003f}};
+  for (std::size_t i = 0; i < infos_->size(); ++i) {
+    for (const auto& [cond, dx] : conds) {
+      VertexSequence p = (*gts_)[i].copy();
+      float* d = p.mutable_data();
+      for (std::size_t j = 0; j < p.size(); j += 3) d[j] += dx;
+      write_npy(preds / ((*infos_)[i].id + "_condition_" + cond + ".npy"), p.data(), {p.frames(), p.vertices() * 3});
+    }
+  }
+  testing::write_bytes(preds / ((*infos_)[0].id + "_condition_\xE9t\xE9.npy"), "not even an npy");
+  ScoreOptions o = options(corpus, "out\xFE");
+  o.metrics = "d_ver";
+  o.identity = "all";
+  o.preds = {pred(preds, "M")};
+  const ScoreResult r = score_run(o);
+  write_run_reports(o.out, r.summary);
+  // summary.json is valid JSON, every name in it readable.
+  const json s = json::parse(read_file(RunDir(o.out).summary_json()));
+  EXPECT_EQ(s.at("run").at("dataset").at("dir").get<std::string>().find("caf\\xE9"),
+            s.at("run").at("dataset").at("dir").get<std::string>().size() - 7);
+  EXPECT_EQ(s.at("method_order").size(), 3u);
+  EXPECT_NEAR(s.at("methods").at("M@\xC3\xA9").at("metrics").at("d_ver").at("mean").get<double>(), 0.1, 1e-4);
+  EXPECT_NEAR(s.at("methods").at("M@\xC3\xBC").at("metrics").at("d_ver").at("mean").get<double>(), 0.2, 1e-4);
+  // The file with an invalid name is listed, not read.
+  EXPECT_NE(s.dump().find("is not valid UTF-8; rename it"), std::string::npos);
+  // é and ü have their own maps.
+  const RunDir run(o.out);
+  EXPECT_NE(run.method_map("M@\xC3\xA9"), run.method_map("M@\xC3\xBC"));
+  const auto e = read_npy(run.method_map("M@\xC3\xA9")).to_vector<float>();
+  const auto u = read_npy(run.method_map("M@\xC3\xBC")).to_vector<float>();
+  EXPECT_NEAR(e[0], 0.1f, 1e-4);
+  EXPECT_NEAR(u[0], 0.2f, 1e-4);
+  // metrics.csv: 8 fields in every record, the awkward condition whole.
+  const auto rows = parse_csv(read_file(run.metrics_csv()));
+  ASSERT_EQ(rows.size(), 1u + 3 * 4);
+  bool awkward = false;
+  for (const auto& row : rows) {
+    EXPECT_EQ(row.size(), 8u);
+    awkward = awkward || row[2] == "a,b \"q\"\nc";
+  }
+  EXPECT_TRUE(awkward);
+  // The reports were written too.
+  EXPECT_NE(read_file(run.tables_md()).find("| M@\xC3\xA9 |"), std::string::npos);
+  EXPECT_NE(read_file(run.tables_md()).find("| M@a,b \"q\" c |"), std::string::npos);
+}
+
 // Rewrites `file` with `bytes`, keeping its modification time (and checking
 // the size is kept too, unless `same_size` is false).
 void rewrite_keeping_size_and_mtime(const fs::path& file, const std::string& bytes, bool same_size = true) {
