@@ -73,7 +73,8 @@ void ScoreOptions::check() const {
            ConfigError, "score: --identity {}: expected greedy, all or fixed:SUBJECT", identity);
   TB_CHECK(scale >= 0.0 && std::isfinite(scale), ConfigError, "score: --scale {}: expected a positive number", scale);
   TB_CHECK(std::isfinite(mm_per_unit), ConfigError, "score: --mm-per-unit {}: expected a number", mm_per_unit);
-  TB_CHECK(bootstrap_resamples >= 1, ConfigError, "score: bootstrap_resamples {}: expected >= 1", bootstrap_resamples);
+  TB_CHECK(bootstrap_resamples >= 1 && bootstrap_resamples <= kMaxBootstrapResamples, ConfigError,
+           "score: bootstrap_resamples {}: expected 1 to {}", bootstrap_resamples, kMaxBootstrapResamples);
   if (split != "all") parse_split_part(part);
   parse_sample_choice(samples);
 }

@@ -45,6 +45,10 @@ struct PredSpec {
 // letters, digits and . _ + - @ (labels name files).
 PredSpec parse_pred_spec(const std::string& value);
 
+// The most bootstrap resamples a run may ask for (B x sequences x metrics
+// x pairs of draws; 100000 is far beyond a stable 95% CI).
+inline constexpr int kMaxBootstrapResamples = 100000;
+
 struct ScoreOptions {
   std::string layout;                    // dataset layout (datasets/dataset.h); "" detects it
   std::filesystem::path dataset_dir;     // the dataset folder

@@ -1,7 +1,9 @@
 #include "runners/cli.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <stdexcept>
 
 #include <fmt/format.h>
 
@@ -142,24 +144,52 @@ std::string ArgParser::help() const {
   return out;
 }
 
-double ArgParser::to_double(const std::string& option, const std::string& value) const {
+double ArgParser::to_double(const std::string& option, const std::string& value, double lo, double hi,
+                            bool lo_open) const {
+  const std::string range = fmt::format("{}{}, {}]", lo_open ? "(" : "[", lo, hi);
+  double v = 0.0;
   try {
     std::size_t used = 0;
-    const double v = std::stod(value, &used);
-    if (used == value.size()) return v;
+    v = std::stod(value, &used);
+    if (used != value.size()) throw std::invalid_argument(value);
+  } catch (const std::out_of_range&) {
+    throw UsageError(fmt::format("{}: {} {} is outside {}", command_, option, value, range));
   } catch (const std::exception&) {
+    throw UsageError(fmt::format("{}: {} expects a number in {}, got '{}'", command_, option, range, value));
   }
-  throw UsageError(fmt::format("{}: {} expects a number, got '{}'", command_, option, value));
+  const bool inside = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && v <= hi;
+  if (!inside) throw UsageError(fmt::format("{}: {} {} is outside {}", command_, option, value, range));
+  return v;
 }
 
-long long ArgParser::to_int(const std::string& option, const std::string& value) const {
+long long ArgParser::to_int(const std::string& option, const std::string& value, long long lo, long long hi) const {
+  long long v = 0;
   try {
     std::size_t used = 0;
-    const long long v = std::stoll(value, &used);
-    if (used == value.size()) return v;
+    v = std::stoll(value, &used);
+    if (used != value.size()) throw std::invalid_argument(value);
+  } catch (const std::out_of_range&) {
+    throw UsageError(fmt::format("{}: {} {} is outside [{}, {}]", command_, option, value, lo, hi));
   } catch (const std::exception&) {
+    throw UsageError(fmt::format("{}: {} expects an integer in [{}, {}], got '{}'", command_, option, lo, hi, value));
   }
-  throw UsageError(fmt::format("{}: {} expects an integer, got '{}'", command_, option, value));
+  if (v < lo || v > hi) throw UsageError(fmt::format("{}: {} {} is outside [{}, {}]", command_, option, value, lo, hi));
+  return v;
+}
+
+std::uint64_t ArgParser::to_seed(const std::string& option, const std::string& value) const {
+  const bool digits = !value.empty() && value.size() <= 20 &&
+                      std::all_of(value.begin(), value.end(), [](char c) { return c >= '0' && c <= '9'; });
+  if (digits) {
+    try {
+      std::size_t used = 0;
+      const unsigned long long v = std::stoull(value, &used);
+      if (used == value.size()) return v;
+    } catch (const std::exception&) {
+    }
+  }
+  throw UsageError(
+      fmt::format("{}: {} expects an integer in [0, 18446744073709551615], got '{}'", command_, option, value));
 }
 
 }  // namespace tb

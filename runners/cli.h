@@ -11,6 +11,7 @@
 // parse() throws UsageError ("score: unknown option --ot (did you mean --out?)")
 // on a bad command line; main turns that into exit code 2.
 
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
@@ -33,9 +34,16 @@ class ArgParser {
   bool parse(const std::vector<std::string>& args);
   std::string help() const;
 
-  // Typed conversions of option values, throwing UsageError naming the option.
-  double to_double(const std::string& option, const std::string& value) const;
-  long long to_int(const std::string& option, const std::string& value) const;
+  // Typed conversions of option values with their ranges, throwing
+  // UsageError naming the option, the value and the range (exit 2):
+  //   "score: --bootstrap 4294969296 is outside [1, 100000]"
+  //   "score: --mm-per-unit -3 is outside (0, 1e+09]"
+  // A double must be finite ("nan", "inf" are refused); `lo_open` excludes lo.
+  double to_double(const std::string& option, const std::string& value, double lo, double hi,
+                   bool lo_open = false) const;
+  long long to_int(const std::string& option, const std::string& value, long long lo, long long hi) const;
+  // A seed: any integer in [0, 2^64 - 1], digits only.
+  std::uint64_t to_seed(const std::string& option, const std::string& value) const;
 
  private:
   struct Spec {

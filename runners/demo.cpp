@@ -28,9 +28,9 @@ int run_demo(const Args& args) {
   DemoOptions o;
   o.out = out;
   o.layout = layout;
-  if (!subjects.empty()) o.subjects = static_cast<int>(p.to_int("--subjects", subjects));
-  if (!sentences.empty()) o.sentences = static_cast<int>(p.to_int("--sentences", sentences));
-  if (!seed.empty()) o.seed = static_cast<std::uint64_t>(p.to_int("--seed", seed));
+  if (!subjects.empty()) o.subjects = static_cast<int>(p.to_int("--subjects", subjects, 2, 12));
+  if (!sentences.empty()) o.sentences = static_cast<int>(p.to_int("--sentences", sentences, 1, 40));
+  if (!seed.empty()) o.seed = p.to_seed("--seed", seed);
   o.render = render;
   o.command = {"talkbench", "demo"};
   o.command.insert(o.command.end(), args.begin(), args.end());

@@ -17,11 +17,12 @@ namespace tb {
 
 namespace {
 // "0.5,1,2,4" -> {0.5, 1, 2, 4}; UsageError naming the option otherwise.
-std::vector<double> parse_list(const ArgParser& p, const std::string& option, const std::string& text) {
+std::vector<double> parse_list(const ArgParser& p, const std::string& option, const std::string& text, double lo,
+                               double hi, bool lo_open) {
   std::vector<double> out;
   std::stringstream ss(text);
   std::string item;
-  while (std::getline(ss, item, ',')) out.push_back(p.to_double(option, item));
+  while (std::getline(ss, item, ',')) out.push_back(p.to_double(option, item, lo, hi, lo_open));
   return out;
 }
 }  // namespace
@@ -43,12 +44,12 @@ int run_render(const Args& args) {
       "index.json (read by report.html, which is rewritten when RUN_DIR has summary.json). Needs an X display: run headless under `xvfb-run -a`.\n");
   if (!p.parse(args)) return 0;
   RenderOptions o;
-  o.size_px = static_cast<int>(p.to_int("--size", size));
+  o.size_px = static_cast<int>(p.to_int("--size", size, 64, 4096));
   o.sequence = sequence;
   o.out_dir = out;
-  if (!levels.empty()) o.mask_levels = parse_list(p, "--mask-levels", levels);
-  if (!quantiles.empty()) o.mask_quantiles = parse_list(p, "--mask-quantiles", quantiles);
-  if (!error_max.empty()) o.error_max = p.to_double("--error-max", error_max);
+  if (!levels.empty()) o.mask_levels = parse_list(p, "--mask-levels", levels, 0.0, 1e6, true);
+  if (!quantiles.empty()) o.mask_quantiles = parse_list(p, "--mask-quantiles", quantiles, 0.0, 1.0, false);
+  if (!error_max.empty()) o.error_max = p.to_double("--error-max", error_max, 0.0, 1e9, true);
   std::error_code ec;
   if (!std::filesystem::is_directory(run_dir, ec)) throw IoError(fmt::format("{}: no such folder", run_dir));
   // Fail in one line before reading anything when there is no display.

@@ -4,12 +4,12 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "evaluation/run_lock.h"
+#include "evaluation/score.h"
 #include "reports/render/render.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
-#include "evaluation/run_lock.h"
-#include "evaluation/score.h"
 
 namespace tb {
 
@@ -41,10 +41,12 @@ int run_score(const Args& args) {
            &landmarks);
   p.option("--mesh", "FILE", "PLY/OBJ with the faces the error maps are drawn on", &mesh);
   p.option("--alignments", "DIR", "<sequence>.TextGrid files for d_close (default DIR/alignments)", &alignments);
-  p.option("--scale", "X", "factor of the paper metrics (default vocaset 100, else 1)", &scale);
-  p.option("--mm-per-unit", "Y", "millimetres per dataset unit (default vocaset 1000, else unknown)", &mm);
-  p.option("--seed", "N", "bootstrap seed (default 0)", &seed);
-  p.option("--bootstrap", "B", "bootstrap resamples (default 2000)", &resamples);
+  p.option("--scale", "X", "factor of the paper metrics, in (0, 1e6] (default vocaset 100, else 1)", &scale);
+  p.option("--mm-per-unit", "Y", "millimetres per dataset unit, in (0, 1e9] (default vocaset 1000, else unknown)",
+           &mm);
+  p.option("--seed", "N", "bootstrap seed, in [0, 2^64 - 1] (default 0)", &seed);
+  p.option("--bootstrap", "B", fmt::format("bootstrap resamples, in [1, {}] (default 2000)", kMaxBootstrapResamples),
+           &resamples);
   p.option("--out", "DIR", "the run folder (a rerun with the same folder resumes)", &out, true);
   p.flag("--render", "also render error heatmaps, variation and mask maps and mouth plots into OUT/renders "
                      "(needs an X display: xvfb-run -a)", &render);
@@ -78,10 +80,11 @@ int run_score(const Args& args) {
   o.landmarks = landmarks;
   o.mesh = mesh;
   o.alignments_dir = alignments;
-  if (!scale.empty()) o.scale = p.to_double("--scale", scale);
-  if (!mm.empty()) o.mm_per_unit = p.to_double("--mm-per-unit", mm);
-  if (!seed.empty()) o.seed = static_cast<std::uint64_t>(p.to_int("--seed", seed));
-  if (!resamples.empty()) o.bootstrap_resamples = static_cast<int>(p.to_int("--bootstrap", resamples));
+  if (!scale.empty()) o.scale = p.to_double("--scale", scale, 0.0, 1e6, /*lo_open=*/true);
+  if (!mm.empty()) o.mm_per_unit = p.to_double("--mm-per-unit", mm, 0.0, 1e9, /*lo_open=*/true);
+  if (!seed.empty()) o.seed = p.to_seed("--seed", seed);
+  if (!resamples.empty())
+    o.bootstrap_resamples = static_cast<int>(p.to_int("--bootstrap", resamples, 1, kMaxBootstrapResamples));
   o.out = out;
   o.command = {"talkbench", "score"};
   o.command.insert(o.command.end(), args.begin(), args.end());

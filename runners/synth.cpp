@@ -31,13 +31,11 @@ int run_synth(const Args& args) {
       "Example: talkbench synth --layout vocaset --subjects 8 --sentences 40 --seed 1 --out /tmp/voca\n");
   if (!p.parse(args)) return 0;
   o.layout = layout;
-  o.subjects = static_cast<int>(p.to_int("--subjects", subjects));
-  o.sentences = static_cast<int>(p.to_int("--sentences", sentences));
-  const long long s = p.to_int("--seed", seed);
-  if (s < 0) throw UsageError(fmt::format("synth: --seed {} must not be negative", seed));
-  o.seed = static_cast<std::uint64_t>(s);
-  o.fps = p.to_double("--fps", fps);
-  o.threads = static_cast<int>(p.to_int("--threads", threads));
+  o.subjects = static_cast<int>(p.to_int("--subjects", subjects, 1, 1000));
+  o.sentences = static_cast<int>(p.to_int("--sentences", sentences, 1, 9999));
+  o.seed = p.to_seed("--seed", seed);
+  o.fps = p.to_double("--fps", fps, 0.0, 240.0);
+  o.threads = static_cast<int>(p.to_int("--threads", threads, 1, 64));
   o.head_motion = head_motion;
   o.progress = !quiet;
   const SynthSummary r = write_synthetic_corpus(o, out);

@@ -45,8 +45,54 @@ TEST(ArgParser, UsageErrorsSayWhat) {
   EXPECT_THROW(p.parse({}), UsageError);           // --out is required
   EXPECT_THROW(p.parse({"--out"}), UsageError);    // needs a value
   EXPECT_THROW(p.parse({"--out", "a", "stray"}), UsageError);
-  EXPECT_THROW(p.to_double("--scale", "1x"), UsageError);
-  EXPECT_EQ(p.to_int("--n", "12"), 12);
+  EXPECT_THROW(p.to_double("--scale", "1x", 0, 10), UsageError);
+  EXPECT_EQ(p.to_int("--n", "12", 1, 20), 12);
+}
+
+// Every numeric option has a checked range: a value outside it is bad usage
+// (exit 2) naming the option, the value and the range; nothing wraps or grows.
+TEST(ArgParser, NumbersOutsideTheirRangeAreRefusedNamingTheRange) {
+  std::string out;
+  ArgParser p("score", "Score.");
+  auto message = [](auto f) {
+    try {
+      f();
+    } catch (const UsageError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no UsageError");
+  };
+  EXPECT_EQ(message([&] { p.to_int("--bootstrap", "4294969296", 1, 100000); }),
+            "score: --bootstrap 4294969296 is outside [1, 100000]");  // once wrapped to 2000
+  EXPECT_EQ(message([&] { p.to_int("--bootstrap", "99999999999999999999", 1, 100000); }),
+            "score: --bootstrap 99999999999999999999 is outside [1, 100000]");
+  EXPECT_EQ(message([&] { p.to_int("--bootstrap", "1e9", 1, 100000); }),
+            "score: --bootstrap expects an integer in [1, 100000], got '1e9'");
+  EXPECT_EQ(message([&] { p.to_double("--mm-per-unit", "-3", 0, 1e9, true); }),
+            "score: --mm-per-unit -3 is outside (0, 1000000000]");  // once replaced by 1000
+  EXPECT_EQ(message([&] { p.to_double("--mm-per-unit", "0", 0, 1e9, true); }),
+            "score: --mm-per-unit 0 is outside (0, 1000000000]");   // once reported metres as mm
+  EXPECT_EQ(message([&] { p.to_double("--scale", "nan", 0, 10, true); }), "score: --scale nan is outside (0, 10]");
+  EXPECT_EQ(message([&] { p.to_double("--scale", "inf", 0, 10, true); }), "score: --scale inf is outside (0, 10]");
+  EXPECT_EQ(message([&] { p.to_double("--scale", "1e999", 0, 10, true); }), "score: --scale 1e999 is outside (0, 10]");
+  EXPECT_EQ(p.to_double("--scale", "10", 0, 10, true), 10.0);
+  EXPECT_EQ(message([&] { p.to_seed("--seed", "-1"); }),
+            "score: --seed expects an integer in [0, 18446744073709551615], got '-1'");
+  EXPECT_EQ(message([&] { p.to_seed("--seed", "18446744073709551616"); }),
+            "score: --seed expects an integer in [0, 18446744073709551615], got '18446744073709551616'");
+  EXPECT_EQ(p.to_seed("--seed", "18446744073709551615"), 18446744073709551615ull);
+}
+
+TEST(Cli, NumericOptionsOutOfRangeExitTwoOnEveryCommand) {
+  for (const char* args : {"score --dataset /x --pred faceformer:/y --out /z --bootstrap 4294969296",
+                           "score --dataset /x --pred faceformer:/y --out /z --mm-per-unit -3",
+                           "demo --subjects 100", "demo --seed -1", "synth --out /z --threads 0",
+                           "synth --out /z --fps 1000", "render /z --size 1", "render /z --mask-quantiles 2"}) {
+    const auto r = run_talkbench(args);
+    EXPECT_EQ(r.exit_code, 2) << args << ": " << r.out;
+    const bool names_range = r.out.find("is outside") != std::string::npos || r.out.find("expects an integer in") != std::string::npos;
+    EXPECT_TRUE(names_range) << args << ": " << r.out;
+  }
 }
 
 TEST(ArgParser, HelpListsEveryOption) {
