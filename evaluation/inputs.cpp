@@ -204,6 +204,13 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
     if (ctx.upper_face) ctx.upper_face->check_within(V);
     if (ctx.landmarks) ctx.landmarks->check_within(V);
   }
+  // The mesh the maps are drawn on, read now: a bad file fails before any scoring.
+  if (!in->mesh_path.empty()) {
+    in->mesh = read_mesh(in->mesh_path);
+    TB_CHECK(V <= 0 || in->mesh->num_vertices() == V, ShapeError,
+             "{}: {} vertices, the dataset's meshes have {} (--mesh must be the dataset's topology)",
+             in->mesh_path.string(), in->mesh->num_vertices(), V);
+  }
 
   // Every method's folder is opened (and so checked) before anything is scored.
   AdapterOptions aopt;

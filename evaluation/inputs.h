@@ -29,6 +29,7 @@
 #include "core/landmarks.h"
 #include "core/vertex_set.h"
 #include "datasets/dataset.h"
+#include "datasets/formats/mesh.h"
 #include "metrics/metric.h"
 
 namespace tb {
@@ -94,6 +95,7 @@ struct ScoreInputs {
   std::optional<VertexSet> lips, upper_face;
   std::optional<LandmarkEmbedding> landmarks;
   std::filesystem::path mesh_path;             // "" when there is none
+  std::optional<Mesh> mesh;                    // read from mesh_path (its vertex count checked)
   MetricContext context;                       // points into lips, upper_face, landmarks
   std::vector<std::string> metrics;            // the metrics computed, in registry order
   std::vector<std::string> notes;              // for the report ("left out d_lmk: ...")

@@ -571,11 +571,11 @@ ScoreResult score_run(const ScoreOptions& options) {
       const std::vector<float> mean = mean_map(maps);
       if (!mean.empty()) write_vertex_map(run.gt_variation_map(), mean);
     }
-    if (!in.mesh_path.empty()) {
-      const Mesh mesh = read_mesh(in.mesh_path);
-      std::vector<float> pos = template_positions.size() == mesh.positions.size() ? template_positions : mesh.positions;
-      if (!common.empty() && mesh.num_vertices() == (V > 0 ? V : mesh.num_vertices()))
-        write_ply(run.template_ply(), pos, mesh.topology);
+    if (in.mesh) {
+      const Mesh& mesh = *in.mesh;
+      const std::vector<float>& pos =
+          template_positions.size() == mesh.positions.size() ? template_positions : mesh.positions;
+      write_ply(run.template_ply(), pos, mesh.topology);
     } else {
       notes.push_back("maps/template.ply not written: no mesh with faces (give --mesh FILE); renders need it");
     }

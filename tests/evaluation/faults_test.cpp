@@ -3,6 +3,7 @@
 // number that no computation gave.
 
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include <fmt/format.h>
@@ -366,6 +367,38 @@ TEST_F(Faults, PathsAndNamesOfAnyBytesSurvive) {
   // The reports were written too.
   EXPECT_NE(read_file(run.tables_md()).find("| M@\xC3\xA9 |"), std::string::npos);
   EXPECT_NE(read_file(run.tables_md()).find("| M@a,b \"q\" c |"), std::string::npos);
+}
+
+TEST_F(Faults, EveryInputIsCheckedBeforeAnythingIsScored) {
+  const fs::path preds = predictions("p_ok", 0.001f);
+  testing::write_bytes(dir_->path() / "bad.ply", "garbage");
+  testing::write_bytes(dir_->path() / "bad_lips.txt", "x y z");
+  testing::write_bytes(dir_->path() / "small.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                                   "property float y\nproperty float z\nelement face 1\n"
+                                                   "property list uchar int vertex_indices\nend_header\n"
+                                                   "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  struct Case {
+    std::string name;
+    std::function<void(ScoreOptions&)> set;
+    std::string expect;
+  };
+  const std::vector<Case> cases = {
+      {"mesh", [&](ScoreOptions& o) { o.mesh = dir_->path() / "bad.ply"; }, "bad.ply: byte 0: expected the magic 'ply'"},
+      {"mesh_size", [&](ScoreOptions& o) { o.mesh = dir_->path() / "small.ply"; },
+       "small.ply: 3 vertices, the dataset's meshes have 5023"},
+      {"lips", [&](ScoreOptions& o) { o.lips = (dir_->path() / "bad_lips.txt").string(); },
+       "bad_lips.txt: line 1: expected a vertex id, got 'x'"},
+      {"lips_missing", [&](ScoreOptions& o) { o.lips = (dir_->path() / "absent.txt").string(); }, "absent.txt"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name);
+    ScoreOptions o = options(pristine(), "run_checked_" + c.name);
+    o.preds = {pred(preds, "OK")};
+    c.set(o);
+    EXPECT_NE(error_of(o).find(c.expect), std::string::npos) << error_of(o);
+    EXPECT_FALSE(fs::exists(RunDir(o.out).results_dir())) << "scored before the bad input was found";
+    EXPECT_FALSE(fs::exists(RunDir(o.out).metrics_csv()));
+  }
 }
 
 // Rewrites `file` with `bytes`, keeping its modification time (and checking
