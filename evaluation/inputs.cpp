@@ -6,6 +6,7 @@
 #include <iterator>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -166,6 +167,16 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
     in->landmarks = LandmarkEmbedding::read_text(root / "landmarks_68.txt");
     in->input_files["landmarks"] = (root / "landmarks_68.txt").string();
   }
+  // An empty set would make its metrics fail later with no file named.
+  for (const auto& [set, key, option] : {std::tuple{&in->lips, "lips", "--lips"},
+                                         std::tuple{&in->upper_face, "upper_face", "--upper-face"}}) {
+    if (set->has_value() && (*set)->empty())
+      throw ConfigError(fmt::format("{}: the {} vertex set is empty ({}): it names no vertex",
+                                    in->input_files[key].get<std::string>(), key, option));
+  }
+  if (in->landmarks && in->landmarks->size() < 68)
+    throw ConfigError(fmt::format("{}: {} landmarks, the 68 iBUG ones are needed (--landmarks)",
+                                  in->input_files["landmarks"].get<std::string>(), in->landmarks->size()));
   in->mesh_path = options.mesh;
   if (in->mesh_path.empty() && fs::exists(root / "head.ply")) in->mesh_path = root / "head.ply";
 

@@ -373,6 +373,8 @@ TEST_F(Faults, EveryInputIsCheckedBeforeAnythingIsScored) {
   const fs::path preds = predictions("p_ok", 0.001f);
   testing::write_bytes(dir_->path() / "bad.ply", "garbage");
   testing::write_bytes(dir_->path() / "bad_lips.txt", "x y z");
+  testing::write_bytes(dir_->path() / "empty_lips.txt", "");
+  testing::write_bytes(dir_->path() / "few_landmarks.txt", "0\n1\n");
   testing::write_bytes(dir_->path() / "small.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
                                                    "property float y\nproperty float z\nelement face 1\n"
                                                    "property list uchar int vertex_indices\nend_header\n"
@@ -389,6 +391,10 @@ TEST_F(Faults, EveryInputIsCheckedBeforeAnythingIsScored) {
       {"lips", [&](ScoreOptions& o) { o.lips = (dir_->path() / "bad_lips.txt").string(); },
        "bad_lips.txt: line 1: expected a vertex id, got 'x'"},
       {"lips_missing", [&](ScoreOptions& o) { o.lips = (dir_->path() / "absent.txt").string(); }, "absent.txt"},
+      {"lips_empty", [&](ScoreOptions& o) { o.lips = (dir_->path() / "empty_lips.txt").string(); },
+       "empty_lips.txt: the lips vertex set is empty (--lips)"},
+      {"landmarks_few", [&](ScoreOptions& o) { o.landmarks = (dir_->path() / "few_landmarks.txt").string(); },
+       "few_landmarks.txt: 2 landmarks, the 68 iBUG ones are needed"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
