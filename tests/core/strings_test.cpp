@@ -55,3 +55,27 @@ TEST(Strings, EditDistanceCounts) {
 
 }  // namespace
 }  // namespace tb
+
+namespace tb {
+namespace {
+
+TEST(Strings, PrintableUtf8EscapesOnlyInvalidBytes) {
+  EXPECT_EQ(printable_utf8("a\xFF" "b"), "a\\xFFb");
+  EXPECT_EQ(printable_utf8("caf\xC3\xA9"), "caf\xC3\xA9");  // valid UTF-8 unchanged
+  EXPECT_EQ(printable_utf8("caf\xE9"), "caf\\xE9");           // latin-1
+  EXPECT_EQ(printable_utf8("\xE2\x82"), "\\xE2\\x82");          // a truncated sequence, byte by byte
+  EXPECT_EQ(printable_utf8(""), "");
+  EXPECT_TRUE(is_valid_utf8(printable_utf8(std::string("\x80\xC0\x80\xED\xA0\x80 ok", 10))));
+}
+
+TEST(Strings, CsvFieldQuotesAsRfc4180) {
+  EXPECT_EQ(csv_field("plain"), "plain");
+  EXPECT_EQ(csv_field("a,b"), "\"a,b\"");
+  EXPECT_EQ(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+  EXPECT_EQ(csv_field("two\nlines"), "\"two\nlines\"");
+  EXPECT_EQ(csv_field("cr\r"), "\"cr\r\"");
+  EXPECT_EQ(csv_field(""), "");
+}
+
+}  // namespace
+}  // namespace tb
