@@ -16,6 +16,10 @@ Pooling parse_pooling(std::string_view name) {
   throw ConfigError(fmt::format("unknown pooling '{}'; expected sequences or frames", name));
 }
 
+std::string_view table_group_title(MetricGroup group) {
+  return group == MetricGroup::kPaper ? "Paper metrics" : "Peer-convention metrics";
+}
+
 std::string_view direction_name(Direction direction) {
   return direction == Direction::kLowerIsBetter ? "lower" : "closer_to_zero";
 }

@@ -60,6 +60,31 @@ enum Needs : unsigned {
   kNeedsEvents = 1u << 4,      // closure events (alignment or geometry)
 };
 
+// What the one pass over a sequence must gather for a metric (the pass
+// gathers the union over the metrics asked for; metrics/registry.cpp).
+enum Gathers : unsigned {
+  kGatherNothing = 0,
+  kGatherErrors = 1u << 0,       // per-frame mean vertex error over every vertex
+  kGatherRegionErrors = 1u << 1, // the same over MetricContext::d_ver_region, when it is set
+  kGatherSigma = 1u << 2,        // temporal variances of P and G
+  kGatherUpperFace = 1u << 3,    // upper-face motion spread (fdd)
+  kGatherLipMax = 1u << 4,       // per-frame largest lip error (and its square)
+  kGatherLipCentred = 1u << 5,   // the same after centring the lips
+  kGatherLandmarks = 1u << 6,    // per-frame mouth-20 and all-68 landmark errors
+  kGatherMouth = 1u << 7,        // inner-mouth distance per frame and the closure events
+};
+
+// Which results table a metric's column belongs to.
+enum class MetricGroup { kPaper, kPeer };
+std::string_view table_group_title(MetricGroup group);  // "Paper metrics" / "Peer-convention metrics"
+
+struct PassOutputs;  // what a pass gathered (metrics/registry.h)
+struct MetricDecl;
+struct SequenceValue;
+// A metric's value on one sequence from what the pass gathered, already
+// multiplied by `factor` (unit_factor of the metric in its context).
+using Finalise = SequenceValue (*)(const MetricDecl& self, const PassOutputs& out, double factor);
+
 struct MetricDecl {
   std::string name;         // "d_ver"
   std::string description;  // one line, with the formula's source
@@ -71,6 +96,10 @@ struct MetricDecl {
   // Whose definition and aggregation this is, and where it is written down:
   // a peer-convention metric's default pooling is its peer's own.
   std::string convention;
+  unsigned gathers = kGatherNothing;  // what the pass must gather for it
+  Finalise finalise = nullptr;        // its value from what was gathered
+  int parameter = 0;                  // d_close_k: k
+  MetricGroup group = MetricGroup::kPeer;
 };
 
 // Everything constant over a split. Pointers are borrowed: they must outlive

@@ -13,56 +13,91 @@ namespace tb {
 
 namespace {
 
-enum class Id {
-  kDVer,
-  kMve,
-  kDLmk,
-  kDLmkAll68,
-  kLipMax,
-  kLipMaxCentred,
-  kLveSq,
-  kDSigma,
-  kFdd,
-  kFddAbs,
-  kDClose0,
-  kDClose1,
-  kDClose2,
-  kDClose3,
-};
+SequenceValue from_items(const ItemStats& s, double f) {
+  SequenceValue v;
+  v.defined = s.count > 0;
+  v.count = s.count;
+  v.sum = s.sum * f;
+  v.sum_sq = s.sum_sq * f * f;
+  v.value = s.count > 0 ? v.sum / static_cast<double>(s.count) : 0.0;
+  return v;
+}
+SequenceValue per_sequence(double x, bool defined) {
+  SequenceValue v;
+  v.defined = defined;
+  v.value = defined ? x : 0.0;
+  return v;
+}
+
+// The finalise functions (metric.h): one per way of turning what the pass
+// gathered into a sequence's value.
+SequenceValue d_ver_value(const MetricDecl&, const PassOutputs& o, double f) {
+  return from_items(o.region ? o.vertex.region : o.vertex.all, f);
+}
+SequenceValue mve_value(const MetricDecl&, const PassOutputs& o, double f) { return from_items(o.vertex.all, f); }
+SequenceValue d_lmk_value(const MetricDecl&, const PassOutputs& o, double f) { return from_items(o.landmarks.mouth20, f); }
+SequenceValue d_lmk68_value(const MetricDecl&, const PassOutputs& o, double f) { return from_items(o.landmarks.all68, f); }
+SequenceValue lip_max_value(const MetricDecl&, const PassOutputs& o, double f) { return from_items(o.vertex.lips.max_l2, f); }
+SequenceValue lip_centred_value(const MetricDecl&, const PassOutputs& o, double f) {
+  return from_items(o.vertex.lips.max_centred, f);
+}
+SequenceValue lve_value(const MetricDecl&, const PassOutputs& o, double f) { return from_items(o.vertex.lips.max_sq, f); }
+SequenceValue d_sigma_value(const MetricDecl&, const PassOutputs& o, double f) {
+  return per_sequence(o.vertex.d_sigma() * f, o.frames > 0 && o.vertices > 0);
+}
+SequenceValue fdd_value(const MetricDecl&, const PassOutputs& o, double f) {
+  return per_sequence(o.vertex.fdd() * f, o.frames > 0);
+}
+SequenceValue fdd_abs_value(const MetricDecl&, const PassOutputs& o, double f) {
+  return per_sequence(std::abs(o.vertex.fdd()) * f, o.frames > 0);
+}
+SequenceValue d_close_value(const MetricDecl& self, const PassOutputs& o, double f) {
+  const CloseSum c = d_close(o.mouth_pred, o.events, self.parameter);
+  return from_items(ItemStats{c.sum, c.sum_sq, c.count}, f);
+}
 
 std::vector<MetricDecl> make_metrics() {
   using D = Direction;
   using U = UnitKind;
   const auto S = Pooling::kSequences;
   const auto F = Pooling::kFrames;
+  const auto P = MetricGroup::kPaper;
+  const auto R = MetricGroup::kPeer;
   const std::string paper = "the paper (Liu, Kim, Bharaj, BMVC 2024): per sequence, then the mean over sequences";
   std::vector<MetricDecl> m = {
       {"d_ver", "mean over frames and vertices of |P_tv - G_tv| (the paper's D_ver)", U::kScaled,
-       D::kLowerIsBetter, S, true, kNeedsNothing, paper},
+       D::kLowerIsBetter, S, true, kNeedsNothing, paper, kGatherErrors | kGatherRegionErrors, d_ver_value, 0, P},
       {"mve", "FaceDiffuser's mean vertex error: mean over frames and vertices of |P_tv - G_tv|, raw units",
        U::kRaw, D::kLowerIsBetter, F, true, kNeedsNothing,
-       "FaceDiffuser's evaluation/compute_objective_metrics.py: the frames of the whole split pooled"},
+       "FaceDiffuser's evaluation/compute_objective_metrics.py: the frames of the whole split pooled", kGatherErrors,
+       mve_value, 0, R},
       {"d_lmk", "mean over frames and mouth landmarks 48-67 of |Lmk(P) - Lmk(G)|", U::kScaled,
-       D::kLowerIsBetter, S, true, kNeedsLandmarks, paper},
+       D::kLowerIsBetter, S, true, kNeedsLandmarks, paper, kGatherLandmarks, d_lmk_value, 0, P},
       {"d_lmk_all68", "mean over frames and all 68 landmarks of |Lmk(P) - Lmk(G)|", U::kScaled,
-       D::kLowerIsBetter, S, true, kNeedsLandmarks, "talkbench's: d_lmk over all 68 landmarks, pooled as d_lmk"},
+       D::kLowerIsBetter, S, true, kNeedsLandmarks, "talkbench's: d_lmk over all 68 landmarks, pooled as d_lmk",
+       kGatherLandmarks, d_lmk68_value, 0, R},
       {"lip_max_mm", "per frame the largest lip-vertex L2 error, mean over frames (Imitator's code, MeshTalk)",
        U::kMillimetres, D::kLowerIsBetter, S, true, kNeedsLips,
-       "Imitator's lip_max_l2 (FaceFormer's lip metric in mm): per sequence, then the mean over sequences"},
+       "Imitator's lip_max_l2 (FaceFormer's lip metric in mm): per sequence, then the mean over sequences",
+       kGatherLipMax, lip_max_value, 0, P},
       {"lip_max_centred_mm",
        "lip_max_mm after mean-centring the lip vertices of each frame (MeshTalk's definition)",
        U::kMillimetres, D::kLowerIsBetter, S, true, kNeedsLips,
-       "MeshTalk's definition (no published code): pooled as lip_max_mm, per sequence"},
+       "MeshTalk's definition (no published code): pooled as lip_max_mm, per sequence", kGatherLipCentred,
+       lip_centred_value, 0, R},
       {"lve_sq", "CodeTalker's LVE: per frame the largest squared lip-vertex error, frames pooled", U::kRawSquared,
        D::kLowerIsBetter, F, true, kNeedsLips,
-       "CodeTalker's main/cal_metric.py (and FaceDiffuser's): the frames of the whole split pooled"},
+       "CodeTalker's main/cal_metric.py (and FaceDiffuser's): the frames of the whole split pooled", kGatherLipMax,
+       lve_value, 0, R},
       {"d_sigma", "sqrt(|s2(P) - s2(G)|), s2 = mean over vertices of the temporal variance summed over x, y, z",
-       U::kScaled, D::kLowerIsBetter, S, false, kNeedsNothing, paper},
+       U::kScaled, D::kLowerIsBetter, S, false, kNeedsNothing, paper, kGatherSigma, d_sigma_value, 0, P},
       {"fdd", "CodeTalker's upper-face dynamics deviation (code formula), ground truth minus prediction",
        U::kRawSquared, D::kCloserToZeroIsBetter, S, false, kNeedsUpperFace | kNeedsTemplate,
-       "CodeTalker's main/cal_metric.py: per sequence, then the mean over sequences"},
+       "CodeTalker's main/cal_metric.py: per sequence, then the mean over sequences", kGatherUpperFace, fdd_value, 0,
+       R},
       {"fdd_abs", "|fdd| per sequence, then the mean over sequences", U::kRawSquared, D::kLowerIsBetter, S, false,
-       kNeedsUpperFace | kNeedsTemplate, "FaceDiffuser's ABS FDD: |fdd| per sequence, then the mean over sequences"},
+       kNeedsUpperFace | kNeedsTemplate, "FaceDiffuser's ABS FDD: |fdd| per sequence, then the mean over sequences",
+       kGatherUpperFace, fdd_abs_value, 0, R},
   };
   for (int k = 0; k <= 3; ++k) {
     m.push_back({fmt::format("d_close_{}", k),
@@ -70,12 +105,15 @@ std::vector<MetricDecl> make_metrics() {
                              "frames; mean over events",
                              k),
                  U::kScaled, D::kLowerIsBetter, S, true, kNeedsLandmarks | kNeedsEvents,
-                 "the paper: per sequence the mean over its closure events, then the mean over sequences"});
+                 "the paper: per sequence the mean over its closure events, then the mean over sequences",
+                 kGatherMouth, d_close_value, k, P});
+  }
+  for (const MetricDecl& d : m) {
+    TB_CHECK(d.finalise != nullptr && d.gathers != kGatherNothing && !d.convention.empty(), InternalError,
+             "metric {}: a declaration needs what it gathers, its finalise function and its convention", d.name);
   }
   return m;
 }
-
-Id id_of(const MetricDecl* d) { return static_cast<Id>(d - all_metrics().data()); }
 
 }  // namespace
 
@@ -173,23 +211,6 @@ std::vector<std::string> MetricEvaluator::unit_labels() const {
   return out;
 }
 
-namespace {
-SequenceValue from_items(const ItemStats& s, double f) {
-  SequenceValue v;
-  v.defined = s.count > 0;
-  v.count = s.count;
-  v.sum = s.sum * f;
-  v.sum_sq = s.sum_sq * f * f;
-  v.value = s.count > 0 ? v.sum / static_cast<double>(s.count) : 0.0;
-  return v;
-}
-SequenceValue per_sequence(double x, bool defined) {
-  SequenceValue v;
-  v.defined = defined;
-  v.value = defined ? x : 0.0;
-  return v;
-}
-}  // namespace
 
 SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   TB_CHECK(input.pred != nullptr && input.gt != nullptr, ShapeError, "evaluate: prediction and ground truth needed");
@@ -205,41 +226,16 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   const float* P = pred.data();
   const float* G = gt.data();
 
-  bool want_all = false, want_region = false, want_sigma = false, want_fdd = false, want_lmk = false,
-       want_lmk68 = false, want_lip = false, want_lip_c = false, want_close = false;
-  for (const MetricDecl* d : metrics_) {
-    switch (id_of(d)) {
-      case Id::kDVer:
-        (context_.d_ver_region != nullptr ? want_region : want_all) = true;
-        break;
-      case Id::kMve:
-        want_all = true;
-        break;
-      case Id::kDLmk:
-        want_lmk = true;
-        break;
-      case Id::kDLmkAll68:
-        want_lmk68 = true;
-        break;
-      case Id::kLipMax:
-      case Id::kLveSq:
-        want_lip = true;
-        break;
-      case Id::kLipMaxCentred:
-        want_lip_c = true;
-        break;
-      case Id::kDSigma:
-        want_sigma = true;
-        break;
-      case Id::kFdd:
-      case Id::kFddAbs:
-        want_fdd = true;
-        break;
-      default:
-        want_close = true;
-        break;
-    }
-  }
+  unsigned want = 0;
+  for (const MetricDecl* d : metrics_) want |= d->gathers;
+  const bool want_region = (want & kGatherRegionErrors) && context_.d_ver_region != nullptr;
+  const bool want_all = (want & kGatherErrors) != 0;
+  const bool want_sigma = (want & kGatherSigma) != 0;
+  const bool want_fdd = (want & kGatherUpperFace) != 0;
+  const bool want_lip = (want & kGatherLipMax) != 0;
+  const bool want_lip_c = (want & kGatherLipCentred) != 0;
+  const bool want_lmk = (want & kGatherLandmarks) != 0;
+  const bool want_close = (want & kGatherMouth) != 0;
   if (want_fdd) {
     TB_CHECK(input.template_v3 != nullptr, ShapeError, "fdd needs the subject's template mesh (template_v3)");
   }
@@ -256,15 +252,14 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   vo.lip_options = {want_lip, want_lip_c};
   const bool mouth = context_.landmarks != nullptr && context_.landmarks->size() >= 68 &&
                      (want_close || options_.mouth_series);
-  const bool want_landmarks = want_lmk || want_lmk68 || mouth;
+  const bool want_landmarks = want_lmk || mouth;
   Landmark68Result lr68;
   if (want_landmarks) {
     context_.landmarks->check_within(V);
     vo.gather_ids = &work_->landmark_vertices;
     const auto K = static_cast<std::int64_t>(work_->landmark_vertices.size());
     vo.on_gathered = [&, K](std::int64_t f0, std::int64_t f1, const float* d) {
-      Landmark68Result part = landmark68_pass(d, d + 3, f1 - f0, 2 * K, work_->gathered_landmarks,
-                                              want_lmk || want_lmk68, mouth);
+      Landmark68Result part = landmark68_pass(d, d + 3, f1 - f0, 2 * K, work_->gathered_landmarks, want_lmk, mouth);
       for (ItemStats* x : {&lr68.mouth20, &lr68.all68}) {
         const ItemStats& y = x == &lr68.mouth20 ? part.mouth20 : part.all68;
         x->sum += y.sum;
@@ -283,11 +278,8 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   out.vertex_error = std::move(vr.vertex_error);
   out.gt_variation = std::move(vr.gt_std);
 
-  const LipPassResult& lr = vr.lips;
   out.mouth_pred = std::move(lr68.mouth_pred);
   out.mouth_gt = std::move(lr68.mouth_gt);
-  const ItemStats& lmk = lr68.mouth20;
-  const ItemStats& lmk68 = lr68.all68;
   if (want_close || mouth) {
     if (input.events != nullptr) {
       out.events_source = EventsSource::kGiven;
@@ -306,50 +298,8 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
     }
   }
 
-  for (const MetricDecl* d : metrics_) {
-    const double f = unit_factor(*d, context_);
-    SequenceValue v;
-    switch (id_of(d)) {
-      case Id::kDVer:
-        v = from_items(context_.d_ver_region != nullptr ? vr.region : vr.all, f);
-        break;
-      case Id::kMve:
-        v = from_items(vr.all, f);
-        break;
-      case Id::kDLmk:
-        v = from_items(lmk, f);
-        break;
-      case Id::kDLmkAll68:
-        v = from_items(lmk68, f);
-        break;
-      case Id::kLipMax:
-        v = from_items(lr.max_l2, f);
-        break;
-      case Id::kLipMaxCentred:
-        v = from_items(lr.max_centred, f);
-        break;
-      case Id::kLveSq:
-        v = from_items(lr.max_sq, f);
-        break;
-      case Id::kDSigma:
-        v = per_sequence(vr.d_sigma() * f, T > 0 && V > 0);
-        break;
-      case Id::kFdd:
-        v = per_sequence(vr.fdd() * f, T > 0);
-        break;
-      case Id::kFddAbs:
-        v = per_sequence(std::abs(vr.fdd()) * f, T > 0);
-        break;
-      default: {
-        const int k = static_cast<int>(id_of(d)) - static_cast<int>(Id::kDClose0);
-        const CloseSum c = d_close(out.mouth_pred, out.events, k);
-        ItemStats s{c.sum, c.sum_sq, c.count};
-        v = from_items(s, f);
-        break;
-      }
-    }
-    out.values.push_back(v);
-  }
+  const PassOutputs outputs{vr, lr68, out.mouth_pred, out.events, T, V, context_.d_ver_region != nullptr};
+  for (const MetricDecl* d : metrics_) out.values.push_back(d->finalise(*d, outputs, unit_factor(*d, context_)));
   if (!options_.mouth_series) {
     out.mouth_pred.clear();
     out.mouth_gt.clear();

@@ -28,8 +28,10 @@
 #include "core/alignment.h"
 #include "core/vertex_sequence.h"
 #include "metrics/closure.h"
+#include "metrics/landmark_error.h"
 #include "metrics/length.h"
 #include "metrics/metric.h"
+#include "metrics/vertex_pass.h"
 
 namespace tb {
 
@@ -41,6 +43,20 @@ const MetricDecl& find_metric(std::string_view name);
 // Splits a comma-separated list ("d_ver,lip_max_mm"; "all" = every metric)
 // and checks every name (ConfigError as above, or on an empty list).
 std::vector<std::string> parse_metric_list(std::string_view list);
+
+// What one pass over a sequence gathered: what every metric's finalise()
+// reads (metric.h). A new metric needs one registry entry: its declaration,
+// what it gathers and its finalise function; a new kind of gathering also
+// needs the pass to compute it.
+struct PassOutputs {
+  const VertexPassResult& vertex;
+  const Landmark68Result& landmarks;
+  const std::vector<double>& mouth_pred;     // m(P)_t, dataset units
+  const std::vector<std::int64_t>& events;   // closure events (GT frames)
+  std::int64_t frames = 0;                   // aligned
+  std::int64_t vertices = 0;
+  bool region = false;                       // d_ver over MetricContext::d_ver_region
+};
 
 // One sequence to score.
 struct SequenceInput {

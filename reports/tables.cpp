@@ -17,16 +17,6 @@ namespace {
 
 using nlohmann::json;
 
-const std::vector<std::string>& paper_group() {
-  static const std::vector<std::string> k = {"d_ver",     "d_lmk",     "d_sigma",   "lip_max_mm",
-                                             "d_close_0", "d_close_1", "d_close_2", "d_close_3"};
-  return k;
-}
-const std::vector<std::string>& peer_group() {
-  static const std::vector<std::string> k = {"mve", "d_lmk_all68", "lip_max_centred_mm", "lve_sq", "fdd", "fdd_abs"};
-  return k;
-}
-
 const json* metric_entry(const json& summary, const std::string& method, const std::string& metric) {
   const json& m = summary.at("methods").at(method).at("metrics");
   auto it = m.find(metric);
@@ -113,16 +103,16 @@ std::vector<TableGroup> table_groups(const json& summary) {
       if (present.insert(it.key()).second) first_seen.push_back(it.key());
     }
   }
-  TableGroup paper{"Paper metrics", {}};
-  TableGroup peers{"Peer-convention metrics", {}};
-  for (const auto& name : paper_group())
-    if (present.count(name)) paper.metrics.push_back(name);
-  for (const auto& name : peer_group())
-    if (present.count(name)) peers.metrics.push_back(name);
+  // Registered metrics in registry order, in the group each declares;
+  // metrics the registry does not know join the peer-convention table.
+  TableGroup paper{std::string(table_group_title(MetricGroup::kPaper)), {}};
+  TableGroup peers{std::string(table_group_title(MetricGroup::kPeer)), {}};
+  for (const MetricDecl& d : all_metrics())
+    if (present.count(d.name)) (d.group == MetricGroup::kPaper ? paper : peers).metrics.push_back(d.name);
   for (const auto& name : first_seen) {
-    const bool known = std::find(paper_group().begin(), paper_group().end(), name) != paper_group().end() ||
-                       std::find(peer_group().begin(), peer_group().end(), name) != peer_group().end();
-    if (!known) peers.metrics.push_back(name);
+    const auto& all = all_metrics();
+    if (std::none_of(all.begin(), all.end(), [&](const MetricDecl& d) { return d.name == name; }))
+      peers.metrics.push_back(name);
   }
   std::vector<TableGroup> out;
   if (!paper.metrics.empty()) out.push_back(paper);

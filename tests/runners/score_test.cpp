@@ -21,6 +21,7 @@
 #include "datasets/synth/synth.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
+#include "metrics/registry.h"
 #include "reports/report_html.h"
 #include "runners/commands.h"
 #include "tests/support/test_support.h"
@@ -129,9 +130,10 @@ TEST_F(ScoreTest, TwoMethodsSummaryShapeAndValues) {
   EXPECT_EQ(s.at("methods").at("exact").at("n_sequences"), 4);
   EXPECT_TRUE(s.at("methods").at("exact").at("skipped").empty());
   // Every registered metric is there (the corpus ships lips, upper face, landmarks).
-  EXPECT_EQ(s.at("methods").at("exact").at("metrics").size(), 14u);
-  // One pair x 14 metrics; d_ver's difference excludes 0.
-  ASSERT_EQ(s.at("comparisons").size(), 14u);
+  const std::size_t n_metrics = all_metrics().size();
+  EXPECT_EQ(s.at("methods").at("exact").at("metrics").size(), n_metrics);
+  // One pair x every metric; d_ver's difference excludes 0.
+  ASSERT_EQ(s.at("comparisons").size(), n_metrics);
   const json& c = s.at("comparisons")[0];
   EXPECT_EQ(c.at("a"), "exact");
   EXPECT_EQ(c.at("metric"), "d_ver");
@@ -160,10 +162,10 @@ TEST_F(ScoreTest, TwoMethodsSummaryShapeAndValues) {
   const auto map = read_npy(o.out / "maps" / "shift1mm.npy").to_vector<float>();
   ASSERT_EQ(static_cast<std::int64_t>(map.size()), (*gts_)[0].vertices());
   EXPECT_NEAR(map[0], 0.1f, 1e-4);
-  // metrics.csv: header plus 2 methods x 4 sequences x 14 metrics.
+  // metrics.csv: header plus 2 methods x 4 sequences x every metric.
   const std::string csv = read_file(o.out / "metrics.csv");
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "method,sequence,condition,metric,value,unit,frames,frames_dropped");
-  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 2 * 4 * 14);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<std::ptrdiff_t>(1 + 2 * 4 * n_metrics));
 }
 
 TEST_F(ScoreTest, GreedyPicksSmallestDVerCondition) {
