@@ -651,11 +651,46 @@ class GenericAdapter : public AdapterBase {
   }
 };
 
-const std::vector<std::string>& names_sorted() {
-  static const std::vector<std::string> names = {"codetalker", "diffspeaker", "emotalk", "faceformer",
-                                                 "facediffuser", "generic", "imitator", "selftalk",
-                                                 "voca"};
-  return names;
+// The adapters: one entry each, its name and how it is made. A new adapter
+// is one class above and one line here.
+struct AdapterEntry {
+  const char* name;
+  std::unique_ptr<AdapterBase> (*make)(const fs::path& dir, const AdapterOptions& options);
+};
+const std::vector<AdapterEntry>& adapter_table() {
+  static const std::vector<AdapterEntry> table = {
+      {"faceformer", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<ConditionNpyAdapter>("faceformer", d, o);
+       }},
+      {"codetalker", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<ConditionNpyAdapter>("codetalker", d, o);
+       }},
+      {"selftalk", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<PlainNpyAdapter>("selftalk", d, o, "T x V x 3 (or T x 3V)");
+       }},
+      {"facediffuser", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<FaceDiffuserAdapter>(d, o);
+       }},
+      {"imitator", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<PlainNpyAdapter>("imitator", d, o, "T x 5023 x 3 (or T x 15069)");
+       }},
+      {"diffspeaker", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<DiffSpeakerAdapter>(d, o);
+       }},
+      {"voca", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<VocaAdapter>(d, o);
+       }},
+      {"emotalk", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         return std::make_unique<EmoTalkAdapter>(d, o);
+       }},
+      {"generic", [](const fs::path& d, const AdapterOptions& o) -> std::unique_ptr<AdapterBase> {
+         TB_CHECK(o.fps > 0 && !o.units.empty(), ConfigError,
+                  "generic: give the fps and the units of the files (--fps, --units); got fps {} and units '{}'",
+                  o.fps, o.units);
+         return std::make_unique<GenericAdapter>(d, o);
+       }},
+  };
+  return table;
 }
 
 }  // namespace
@@ -697,49 +732,26 @@ std::string PredictionKey::id() const {
   return out;
 }
 
-std::vector<std::string> adapter_names() { return names_sorted(); }
+std::vector<std::string> adapter_names() {
+  std::vector<std::string> names;
+  for (const auto& e : adapter_table()) names.push_back(e.name);
+  std::sort(names.begin(), names.end());
+  return names;
+}
 
 std::unique_ptr<Adapter> open_adapter(const std::string& name, const fs::path& dir,
                                       const AdapterOptions& options) {
-  const auto& names = names_sorted();
-  if (std::find(names.begin(), names.end(), name) == names.end()) {
-    std::string near;
-    std::size_t best = std::max<std::size_t>(2, name.size() / 3) + 1;
-    for (const std::string& n : names) {
-      const std::size_t d = edit_distance(ascii_lower(name), n);
-      if (d < best) {
-        best = d;
-        near = n;
-      }
-    }
+  const auto& table = adapter_table();
+  const auto it = std::find_if(table.begin(), table.end(), [&](const AdapterEntry& e) { return name == e.name; });
+  if (it == table.end()) {
+    const std::vector<std::string> names = adapter_names();
+    const std::vector<std::string> near = closest_names(name, names, 1);
     throw ConfigError(fmt::format("unknown adapter '{}'; {}known: {}", name,
-                                  near.empty() ? "" : fmt::format("did you mean '{}'? ", near),
+                                  near.empty() ? "" : fmt::format("did you mean '{}'? ", near.front()),
                                   join(names, ", ")));
   }
   options.check();
-  if (name == "generic") {
-    TB_CHECK(options.fps > 0 && !options.units.empty(), ConfigError,
-             "generic: give the fps and the units of the files (--fps, --units); got fps {} and units '{}'",
-             options.fps, options.units);
-  }
-  std::unique_ptr<AdapterBase> a;
-  if (name == "faceformer" || name == "codetalker") {
-    a = std::make_unique<ConditionNpyAdapter>(name, dir, options);
-  } else if (name == "facediffuser") {
-    a = std::make_unique<FaceDiffuserAdapter>(dir, options);
-  } else if (name == "selftalk") {
-    a = std::make_unique<PlainNpyAdapter>(name, dir, options, "T x V x 3 (or T x 3V)");
-  } else if (name == "imitator") {
-    a = std::make_unique<PlainNpyAdapter>(name, dir, options, "T x 5023 x 3 (or T x 15069)");
-  } else if (name == "diffspeaker") {
-    a = std::make_unique<DiffSpeakerAdapter>(dir, options);
-  } else if (name == "voca") {
-    a = std::make_unique<VocaAdapter>(dir, options);
-  } else if (name == "emotalk") {
-    a = std::make_unique<EmoTalkAdapter>(dir, options);
-  } else {
-    a = std::make_unique<GenericAdapter>(dir, options);
-  }
+  std::unique_ptr<AdapterBase> a = it->make(dir, options);
   a->build_list();
   return a;
 }

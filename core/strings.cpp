@@ -110,4 +110,19 @@ std::string csv_field(std::string_view s) {
   return out + "\"";
 }
 
+std::vector<std::string> closest_names(std::string_view word, const std::vector<std::string>& candidates,
+                                       std::size_t most) {
+  const std::string w = ascii_lower(word);
+  const std::size_t limit = std::max<std::size_t>(3, w.size() / 2);
+  std::vector<std::pair<std::size_t, std::size_t>> ranked;  // (distance, index)
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    const std::size_t d = edit_distance(w, ascii_lower(candidates[i]));
+    if (d <= limit) ranked.emplace_back(d, i);
+  }
+  std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<std::string> out;
+  for (std::size_t k = 0; k < ranked.size() && out.size() < most; ++k) out.push_back(candidates[ranked[k].second]);
+  return out;
+}
+
 }  // namespace tb

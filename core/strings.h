@@ -51,6 +51,14 @@ std::string printable_utf8(std::string_view s);
 // csv_field("x") == "x".
 std::string csv_field(std::string_view s);
 
+// The "did you mean" of every message: the candidates within
+// max(3, |word| / 2) edits of `word` (ASCII case ignored), nearest first
+// (ties in the candidates' order), at most `most`; empty when none is near.
+// Example: closest_names("d_vr", {"d_ver", "mve", "voca_set"}) == {"d_ver", "mve"};
+// closest_names("zzzzzzzzzz", {"faceformer"}).empty().
+std::vector<std::string> closest_names(std::string_view word, const std::vector<std::string>& candidates,
+                                       std::size_t most = 3);
+
 // Levenshtein distance: the fewest single-byte insertions, deletions and
 // substitutions that turn `a` into `b` (bytes, case-sensitive).
 // O(|a| |b|) time, O(|b|) memory. Throws nothing.

@@ -254,11 +254,10 @@ Split load_split(const std::string& name) {
     if (n == name) return parse_split_json(std::string(text), "split " + name);
   }
   const std::vector<std::string> names = split_names();
-  std::vector<std::pair<std::size_t, std::string>> ranked;
-  for (const auto& n : names) ranked.emplace_back(edit_distance(name, n), n);
-  std::sort(ranked.begin(), ranked.end());
-  throw ConfigError(fmt::format("unknown split '{}'; closest: {}; known: {}, or ratio:A-B-C[:seed=S][:n=N]", name,
-                                ranked.empty() ? "" : ranked.front().second, join(names, ", ")));
+  const std::vector<std::string> closest = closest_names(name, names, 1);
+  throw ConfigError(fmt::format("unknown split '{}'; {}known: {}, or ratio:A-B-C[:seed=S][:n=N]", name,
+                                closest.empty() ? "" : fmt::format("closest: {}; ", closest.front()),
+                                join(names, ", ")));
 }
 
 std::vector<SampleInfo> select(const Dataset& ds, const Split& split, SplitPart part) {

@@ -132,17 +132,10 @@ const MetricDecl& find_metric(std::string_view name) {
   for (const auto& m : all_metrics()) {
     if (m.name == name) return m;
   }
-  std::vector<std::pair<std::size_t, std::string>> ranked;
-  for (const auto& m : all_metrics()) ranked.emplace_back(edit_distance(name, m.name), m.name);
-  std::stable_sort(ranked.begin(), ranked.end(),
-                   [](const auto& a, const auto& b) { return a.first < b.first; });
-  std::vector<std::string> closest;
-  for (std::size_t i = 0; i < ranked.size() && closest.size() < 3; ++i) {
-    if (i > 0 && ranked[i].first > ranked[0].first + 1) break;
-    closest.push_back(ranked[i].second);
-  }
-  throw ConfigError(
-      fmt::format("unknown metric '{}'; closest: {}; known: {}", name, join(closest, ", "), join(metric_names(), ", ")));
+  const std::vector<std::string> closest = closest_names(name, metric_names());
+  throw ConfigError(fmt::format("unknown metric '{}'; {}known: {}", name,
+                                closest.empty() ? "" : fmt::format("closest: {}; ", join(closest, ", ")),
+                                join(metric_names(), ", ")));
 }
 
 std::vector<std::string> parse_metric_list(std::string_view list) {

@@ -14,16 +14,8 @@ namespace tb {
 
 
 std::string closest_match(const std::string& word, const std::vector<std::string>& candidates) {
-  std::string best;
-  std::size_t best_d = std::max<std::size_t>(3, word.size() / 2) + 1;
-  for (const auto& c : candidates) {
-    const std::size_t d = edit_distance(word, c);
-    if (d < best_d) {
-      best_d = d;
-      best = c;
-    }
-  }
-  return best;
+  const std::vector<std::string> near = closest_names(word, candidates, 1);
+  return near.empty() ? "" : near.front();
 }
 
 ArgParser::ArgParser(std::string command, std::string summary)

@@ -104,16 +104,17 @@ const std::string kSeq = "FaceTalk_170809_00138_TA_sentence21";
 // ---------------------------------------------------------------- names
 
 TEST(Adapter, NamesAreSortedAndComplete) {
-  EXPECT_EQ(adapter_names(),
-            (std::vector<std::string>{"codetalker", "diffspeaker", "emotalk", "faceformer", "facediffuser",
-                                      "generic", "imitator", "selftalk", "voca"}));
+  const std::vector<std::string> names = adapter_names();
+  EXPECT_TRUE(std::is_sorted(names.begin(), names.end()));
+  EXPECT_EQ(names, (std::vector<std::string>{"codetalker", "diffspeaker", "emotalk", "facediffuser", "faceformer",
+                                             "generic", "imitator", "selftalk", "voca"}));
 }
 
 TEST(Adapter, UnknownNameGivesClosestAndFullList) {
   const std::string m = message_of<ConfigError>([] { open_adapter("facefromer", folder("faceformer")); });
   EXPECT_NE(m.find("unknown adapter 'facefromer'"), std::string::npos) << m;
   EXPECT_NE(m.find("did you mean 'faceformer'?"), std::string::npos) << m;
-  EXPECT_NE(m.find("codetalker, diffspeaker, emotalk, faceformer, facediffuser, generic, imitator, selftalk, voca"),
+  EXPECT_NE(m.find("codetalker, diffspeaker, emotalk, facediffuser, faceformer, generic, imitator, selftalk, voca"),
             std::string::npos)
       << m;
   const std::string far = message_of<ConfigError>([] { open_adapter("zzzzzzzzzz", folder("faceformer")); });

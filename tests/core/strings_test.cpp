@@ -79,3 +79,17 @@ TEST(Strings, CsvFieldQuotesAsRfc4180) {
 
 }  // namespace
 }  // namespace tb
+
+namespace tb {
+namespace {
+
+TEST(Strings, ClosestNamesHeaderExamplesAndOneThreshold) {
+  EXPECT_EQ(closest_names("d_vr", {"d_ver", "mve", "voca_set"}), (std::vector<std::string>{"d_ver", "mve"}));
+  EXPECT_TRUE(closest_names("zzzzzzzzzz", {"faceformer"}).empty());
+  EXPECT_EQ(closest_names("FaceFromer", {"codetalker", "faceformer"}, 1), std::vector<std::string>{"faceformer"});
+  EXPECT_EQ(closest_names("lip_max", {"lip_max_mm", "lve_sq"}, 1), std::vector<std::string>{"lip_max_mm"});
+  EXPECT_EQ(closest_names("--ot", {"--out", "--pred"}, 1), std::vector<std::string>{"--out"});
+}
+
+}  // namespace
+}  // namespace tb
