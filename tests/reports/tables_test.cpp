@@ -167,6 +167,7 @@ TEST(PaperTables, EmbeddedFileIsWellFormed) {
 json paper_with_one_table() {
   json p = {{"tables", json::array()}, {"missing", json::array()}};
   p["tables"].push_back({{"id", "t1"},
+                         {"label", "tab:t1"},
                          {"number", "Table 9"},
                          {"caption", "test table"},
                          {"dataset", "vocaset"},
