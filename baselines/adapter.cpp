@@ -90,14 +90,6 @@ VertexSequence array_to_sequence(const NdArray& array, const fs::path& file, dou
   return to_vertex_sequence(array, fps, units, f);
 }
 
-// Trailing digits of a stem ("frame_012" -> 12); -1 when none.
-std::int64_t trailing_number(const std::string& stem) {
-  std::size_t i = stem.size();
-  while (i > 0 && std::isdigit(static_cast<unsigned char>(stem[i - 1]))) --i;
-  if (i == stem.size() || stem.size() - i > 12) return -1;
-  return std::stoll(stem.substr(i));
-}
-
 // Mesh frame files of a folder (extensions in `exts`), ordered by frame number.
 // `whole_digits`: the stem must be all digits (voca's 00000.obj). Throws
 // DatasetError naming the folder for a non-numbered name, a repeated number or
@@ -110,7 +102,7 @@ std::vector<fs::path> frame_files(const fs::path& dir, const std::vector<std::st
     if (std::find(exts.begin(), exts.end(), ext) == exts.end() || is_dir(e)) continue;
     const std::string stem = e.path().stem().string();
     const std::int64_t n = whole_digits ? (is_digits(stem) && stem.size() <= 12 ? std::stoll(stem) : -1)
-                                        : trailing_number(stem);
+                                        : trailing_number(stem).value_or(-1);
     TB_CHECK(n >= 0, DatasetError, "{}: frame file '{}' is not numbered (expected {})", dir.string(),
              e.path().filename().string(), whole_digits ? "NNNNN" + ext : "a name ending in digits");
     frames.emplace_back(n, e.path());

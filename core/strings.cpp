@@ -125,4 +125,13 @@ std::vector<std::string> closest_names(std::string_view word, const std::vector<
   return out;
 }
 
+std::optional<int> trailing_number(std::string_view s) {
+  std::size_t i = s.size();
+  while (i > 0 && s[i - 1] >= '0' && s[i - 1] <= '9') --i;
+  if (i == s.size() || s.size() - i > 9) return std::nullopt;
+  int v = 0;
+  for (std::size_t k = i; k < s.size(); ++k) v = v * 10 + (s[k] - '0');
+  return v;
+}
+
 }  // namespace tb

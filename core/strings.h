@@ -4,6 +4,7 @@
 // closest: ..." messages.
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -24,6 +25,10 @@ std::string join(const std::vector<std::string>& items, std::string_view sep);
 // `s` with A-Z made a-z; every other byte (UTF-8 included) is kept.
 // Example: ascii_lower(".PLY") == ".ply"; ascii_lower("Caf\xC3\x89") == "caf\xC3\x89".
 std::string ascii_lower(std::string_view s);
+
+// The decimal number a string ends with (at most 9 digits) ("sentence07" -> 7, "frame_012" ->
+// 12); nullopt when it does not end in a digit or the number overflows int.
+std::optional<int> trailing_number(std::string_view s);
 
 // Offset of the lead byte of the first ill-formed UTF-8 sequence in `bytes`,
 // or std::string_view::npos when all of it is well-formed. Ill-formed: a

@@ -28,68 +28,6 @@ bool is_file(const fs::path& p) {
 }
 
 namespace {
-std::uint32_t get_u32(const unsigned char* p, bool big) {
-  return big ? (std::uint32_t(p[0]) << 24) | (std::uint32_t(p[1]) << 16) | (std::uint32_t(p[2]) << 8) | p[3]
-             : (std::uint32_t(p[3]) << 24) | (std::uint32_t(p[2]) << 16) | (std::uint32_t(p[1]) << 8) | p[0];
-}
-std::uint16_t get_u16(const unsigned char* p, bool big) {
-  return big ? static_cast<std::uint16_t>((p[0] << 8) | p[1]) : static_cast<std::uint16_t>((p[1] << 8) | p[0]);
-}
-}  // namespace
-
-WavInfo read_wav_info(const fs::path& path) {
-  const std::string file = path.string();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(fmt::format("{}: cannot open for reading", file));
-  std::error_code ec;
-  const auto file_size = static_cast<std::int64_t>(fs::file_size(path, ec));
-  if (ec) throw IoError(fmt::format("{}: cannot stat: {}", file, ec.message()));
-  unsigned char head[12];
-  in.read(reinterpret_cast<char*>(head), 12);
-  if (in.gcount() != 12) throw format_error(file, "byte 0", "expected a 12-byte RIFF header, the file is shorter");
-  bool big = false;
-  if (std::memcmp(head, "RIFX", 4) == 0) big = true;
-  else if (std::memcmp(head, "RIFF", 4) != 0)
-    throw format_error(file, "byte 0", "expected 'RIFF' or 'RIFX'");
-  if (std::memcmp(head + 8, "WAVE", 4) != 0) throw format_error(file, "byte 8", "expected 'WAVE'");
-  WavInfo info;
-  bool have_fmt = false;
-  std::int64_t offset = 12;
-  int block_align = 0;
-  for (int chunks = 0; chunks < 10000 && offset + 8 <= file_size; ++chunks) {
-    unsigned char ch[8];
-    in.seekg(offset);
-    in.read(reinterpret_cast<char*>(ch), 8);
-    if (in.gcount() != 8) break;
-    const std::int64_t size = get_u32(ch + 4, big);
-    const std::string where = fmt::format("byte {}", offset);
-    if (std::memcmp(ch, "fmt ", 4) == 0) {
-      if (size < 16) throw format_error(file, where, fmt::format("expected a fmt chunk of >= 16 bytes, got {}", size));
-      unsigned char f[16];
-      in.read(reinterpret_cast<char*>(f), 16);
-      if (in.gcount() != 16) throw format_error(file, where, "fmt chunk truncated");
-      info.channels = get_u16(f + 2, big);
-      info.sample_rate_hz = static_cast<int>(get_u32(f + 4, big));
-      block_align = get_u16(f + 12, big);
-      info.bits_per_sample = get_u16(f + 14, big);
-      if (info.channels <= 0 || info.sample_rate_hz <= 0 || block_align <= 0)
-        throw format_error(file, where,
-                           fmt::format("expected positive channels, rate and block size, got {}, {}, {}",
-                                       info.channels, info.sample_rate_hz, block_align));
-      have_fmt = true;
-    } else if (std::memcmp(ch, "data", 4) == 0) {
-      if (!have_fmt) throw format_error(file, where, "data chunk before the fmt chunk");
-      const std::int64_t available = file_size - (offset + 8);
-      const std::int64_t bytes = std::min<std::int64_t>(size, available);
-      info.frames = bytes / block_align;
-      return info;
-    }
-    offset += 8 + size + (size & 1);
-  }
-  throw format_error(file, "", have_fmt ? "expected a 'data' chunk, found none" : "expected a 'fmt ' chunk, found none");
-}
-
-namespace {
 // UTF-16 after a BOM of `base` bytes to UTF-8; a problem is named by its byte in the file.
 std::string decode_utf16(std::string_view b, bool big, const std::string& name, std::size_t base) {
   Utf16Text t = utf16_to_utf8(b, big);
@@ -105,15 +43,15 @@ std::string decode_text(std::string_view bytes, const std::string& name, std::st
   auto set = [&](const char* e) {
     if (encoding) *encoding = e;
   };
-  if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xFE) {
-    set("utf-16le");
-    return decode_utf16(bytes.substr(2), false, name, 2);
+  // One sniffing rule for every text file (text_encoding.h): BOMs, and
+  // UTF-16 without a BOM.
+  const SniffedEncoding e = sniff_text_encoding(bytes);
+  if (e.encoding != TextEncoding::kUtf8) {
+    const bool big = e.encoding == TextEncoding::kUtf16Be;
+    set(big ? "utf-16be" : "utf-16le");
+    return decode_utf16(bytes.substr(e.bom_bytes), big, name, e.bom_bytes);
   }
-  if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0xFE && static_cast<unsigned char>(bytes[1]) == 0xFF) {
-    set("utf-16be");
-    return decode_utf16(bytes.substr(2), true, name, 2);
-  }
-  if (bytes.size() >= 3 && bytes.substr(0, 3) == "\xEF\xBB\xBF") bytes.remove_prefix(3);
+  bytes.remove_prefix(e.bom_bytes);
   if (is_valid_utf8(bytes)) {
     set("utf-8");
     return std::string(bytes);
@@ -122,14 +60,6 @@ std::string decode_text(std::string_view bytes, const std::string& name, std::st
   return latin1_to_utf8(bytes);
 }
 
-std::optional<int> trailing_number(std::string_view s) {
-  std::size_t i = s.size();
-  while (i > 0 && s[i - 1] >= '0' && s[i - 1] <= '9') --i;
-  if (i == s.size() || s.size() - i > 9) return std::nullopt;
-  int v = 0;
-  for (std::size_t k = i; k < s.size(); ++k) v = v * 10 + (s[k] - '0');
-  return v;
-}
 
 // Per-vertex count of an array shaped (T, 3V) or (T, V, 3); -1 otherwise.
 std::int64_t vertices_of_shape(const std::vector<std::int64_t>& shape) {

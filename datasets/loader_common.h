@@ -1,7 +1,7 @@
 #pragma once
 // Pieces shared by the dataset loaders (internal to tb_datasets; tests use
-// them too): a base class holding the list and the skipped items, a WAV
-// header reader that reads no samples, text decoding, number parsing.
+// them too): a base class holding the list and the skipped items, text
+// decoding, templates.
 
 #include <cstdint>
 #include <filesystem>
@@ -19,22 +19,13 @@
 
 namespace tb {
 
-// What a WAV header says, without reading the samples (RIFF/RIFX "fmt " and
-// "data" chunks; PCM, float, extensible). A data size larger than the file
-// (or 0xFFFFFFFF from a streaming writer) is clamped to what the file holds.
-struct WavInfo {
-  int sample_rate_hz = 0;
-  int channels = 0;
-  int bits_per_sample = 0;
-  std::int64_t frames = 0;
-  double duration_s() const { return sample_rate_hz > 0 ? static_cast<double>(frames) / sample_rate_hz : 0.0; }
-};
-// Throws FormatError naming the file and byte offset, IoError when unreadable.
-WavInfo read_wav_info(const std::filesystem::path& path);
+// WavInfo and read_wav_info (a WAV header without its samples) are in
+// datasets/formats/wav.h.
 
-// Text of a file in UTF-8, whatever it was stored in: a BOM FF FE / FE FF
-// means UTF-16 LE / BE, EF BB BF UTF-8 (the BOM is dropped); else valid UTF-8
-// is kept as is, and anything else is read as latin-1 and converted.
+// Text of a file in UTF-8, whatever it was stored in: UTF-16 LE / BE by a BOM
+// or without one, UTF-8 with a BOM (dropped) (sniff_text_encoding,
+// text_encoding.h); else valid UTF-8 is kept as is, and anything else is
+// read as latin-1 and converted.
 // `encoding` (optional) receives "utf-16le", "utf-16be", "utf-8" or "latin-1".
 // Throws FormatError on odd-length or badly paired UTF-16.
 std::string decode_text(std::string_view bytes, const std::string& name, std::string* encoding = nullptr);
@@ -43,9 +34,6 @@ std::string decode_text(std::string_view bytes, const std::string& name, std::st
 bool is_dir(const std::filesystem::path& p);
 bool is_file(const std::filesystem::path& p);
 
-// The decimal number a string ends with ("sentence07" -> 7, "frame_012" ->
-// 12); nullopt when it does not end in a digit or the number overflows int.
-std::optional<int> trailing_number(std::string_view s);
 
 // Per-frame vertex count of an array shaped (T, 3V) or (T, V, 3); -1 otherwise.
 std::int64_t vertices_of_shape(const std::vector<std::int64_t>& shape);

@@ -24,9 +24,10 @@ case "$target" in
   mesh) patterns=("*.ply" "*.obj") ;;
   textgrid) patterns=("*.TextGrid" "*.textgrid") ;;
   wav) patterns=("*.wav" "*.flac") ;;
+  wav_info) patterns=("*.wav") ;;
   vl) patterns=("*.vl") ;;
   index_list) patterns=("*.txt") ;;
-  *) echo "fuzz.sh: unknown target '$target' (npy pickle mesh textgrid wav vl index_list)" >&2; exit 2 ;;
+  *) echo "fuzz.sh: unknown target '$target' (npy pickle mesh textgrid wav wav_info vl index_list)" >&2; exit 2 ;;
 esac
 
 if [[ ! -f "$build/build.ninja" ]]; then

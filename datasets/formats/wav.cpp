@@ -3,7 +3,12 @@
 #include <samplerate.h>
 #include <sndfile.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <functional>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -238,6 +243,95 @@ nlohmann::json inspect_wav(const std::filesystem::path& path) {
                         {"channels", a.channels},
                         {"frames", a.frames()},
                         {"peak", peak(a)}};
+}
+
+namespace {
+std::uint32_t get_u32(const unsigned char* p, bool big) {
+  return big ? (std::uint32_t(p[0]) << 24) | (std::uint32_t(p[1]) << 16) | (std::uint32_t(p[2]) << 8) | p[3]
+             : (std::uint32_t(p[3]) << 24) | (std::uint32_t(p[2]) << 16) | (std::uint32_t(p[1]) << 8) | p[0];
+}
+std::uint16_t get_u16(const unsigned char* p, bool big) {
+  return big ? static_cast<std::uint16_t>((p[0] << 8) | p[1]) : static_cast<std::uint16_t>((p[1] << 8) | p[0]);
+}
+
+// Reads up to n bytes at an offset; returns how many were read.
+using ReadAt = std::function<std::size_t(std::int64_t offset, unsigned char* out, std::size_t n)>;
+
+WavInfo walk_wav_header(const ReadAt& read, std::int64_t file_size, const std::string& file) {
+  unsigned char head[12];
+  if (read(0, head, 12) != 12) throw format_error(file, "byte 0", "expected a 12-byte RIFF header, the file is shorter");
+  bool big = false;
+  if (std::memcmp(head, "RIFX", 4) == 0) big = true;
+  else if (std::memcmp(head, "RIFF", 4) != 0)
+    throw format_error(file, "byte 0", "expected 'RIFF' or 'RIFX'");
+  if (std::memcmp(head + 8, "WAVE", 4) != 0) throw format_error(file, "byte 8", "expected 'WAVE'");
+  WavInfo info;
+  bool have_fmt = false;
+  std::int64_t offset = 12;
+  int block_align = 0;
+  for (int chunks = 0; chunks < 10000 && offset + 8 <= file_size; ++chunks) {
+    unsigned char ch[8];
+    if (read(offset, ch, 8) != 8) break;
+    const std::int64_t size = get_u32(ch + 4, big);
+    const std::string where = fmt::format("byte {}", offset);
+    if (std::memcmp(ch, "fmt ", 4) == 0) {
+      if (size < 16) throw format_error(file, where, fmt::format("expected a fmt chunk of >= 16 bytes, got {}", size));
+      unsigned char f[16];
+      if (read(offset + 8, f, 16) != 16) throw format_error(file, where, "fmt chunk truncated");
+      info.channels = get_u16(f + 2, big);
+      info.sample_rate_hz = static_cast<int>(get_u32(f + 4, big));
+      block_align = get_u16(f + 12, big);
+      info.bits_per_sample = get_u16(f + 14, big);
+      if (info.channels <= 0 || info.sample_rate_hz <= 0 || block_align <= 0)
+        throw format_error(file, where,
+                           fmt::format("expected positive channels, rate and block size, got {}, {}, {}",
+                                       info.channels, info.sample_rate_hz, block_align));
+      have_fmt = true;
+    } else if (std::memcmp(ch, "data", 4) == 0) {
+      if (!have_fmt) throw format_error(file, where, "data chunk before the fmt chunk");
+      const std::int64_t available = file_size - (offset + 8);
+      const std::int64_t bytes = std::min<std::int64_t>(size, available);
+      info.frames = bytes / block_align;
+      return info;
+    }
+    offset += 8 + size + (size & 1);
+  }
+  throw format_error(file, "", have_fmt ? "expected a 'data' chunk, found none" : "expected a 'fmt ' chunk, found none");
+}
+}  // namespace
+
+WavInfo read_wav_info(const std::filesystem::path& path) {
+  const std::string file = path.string();
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(fmt::format("{}: cannot open for reading: {}", file, std::strerror(errno)));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  const off_t end = ::lseek(fd, 0, SEEK_END);
+  if (end < 0) throw IoError(fmt::format("{}: cannot seek: {}", file, std::strerror(errno)));
+  const ReadAt read = [&](std::int64_t offset, unsigned char* out, std::size_t n) -> std::size_t {
+    std::size_t done = 0;
+    while (done < n) {
+      const ssize_t r = ::pread(fd, out + done, n - done, static_cast<off_t>(offset + static_cast<std::int64_t>(done)));
+      if (r < 0 && errno == EINTR) continue;
+      if (r < 0) throw IoError(fmt::format("{}: read failed: {}", file, std::strerror(errno)));
+      if (r == 0) break;
+      done += static_cast<std::size_t>(r);
+    }
+    return done;
+  };
+  return walk_wav_header(read, static_cast<std::int64_t>(end), file);
+}
+
+WavInfo parse_wav_info(std::string_view bytes, const std::string& name) {
+  const ReadAt read = [&](std::int64_t offset, unsigned char* out, std::size_t n) -> std::size_t {
+    if (offset < 0 || static_cast<std::size_t>(offset) >= bytes.size()) return 0;
+    const std::size_t k = std::min(n, bytes.size() - static_cast<std::size_t>(offset));
+    std::memcpy(out, bytes.data() + offset, k);
+    return k;
+  };
+  return walk_wav_header(read, static_cast<std::int64_t>(bytes.size()), name);
 }
 
 }  // namespace tb

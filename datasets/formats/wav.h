@@ -28,6 +28,24 @@ Audio read_wav(const std::filesystem::path& path);
 // The same from bytes in memory (libsndfile's virtual I/O); `name` stands for
 // the file in messages.
 Audio parse_wav(std::string_view bytes, const std::string& name);
+
+// What a WAV header says, without reading the samples (RIFF/RIFX "fmt " and
+// "data" chunks; PCM, float, extensible). A data size larger than the file
+// (or 0xFFFFFFFF from a streaming writer) is clamped to what the file holds.
+// At most 10000 chunks are walked, so a hostile file ends the walk.
+struct WavInfo {
+  int sample_rate_hz = 0;
+  int channels = 0;
+  int bits_per_sample = 0;
+  std::int64_t frames = 0;
+  double duration_s() const { return sample_rate_hz > 0 ? static_cast<double>(frames) / sample_rate_hz : 0.0; }
+};
+// The header of a file, read with pread (only the chunk headers and the fmt
+// chunk are read). Throws FormatError naming the file and byte offset,
+// IoError when unreadable.
+WavInfo read_wav_info(const std::filesystem::path& path);
+// The same from bytes in memory (`name` stands for the file; fuzzed).
+WavInfo parse_wav_info(std::string_view bytes, const std::string& name);
 // Mean of the channels.
 Audio to_mono(const Audio& audio);
 // Band-limited conversion (SRC_SINC_BEST_QUALITY). Throws FormatError on a bad rate.
