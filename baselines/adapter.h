@@ -96,8 +96,9 @@
 #include <string>
 #include <vector>
 
+#include "core/digest.h"
+#include "core/skipped_item.h"
 #include "core/vertex_sequence.h"
-#include "datasets/dataset.h"
 
 namespace tb {
 

@@ -35,8 +35,11 @@ function(tb_add_test name)
   add_executable(${name} ${ARG_SRCS})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} tb_test_support GTest::gtest GTest::gtest_main)
   tb_target_flags(${name})
+  # A test that calls GTEST_SKIP() (no display, no ../shared assets) is
+  # reported by ctest as skipped, not as passed.
   gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "TB_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    PROPERTIES ENVIRONMENT "TB_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+               SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
 # Writes the git hash into a generated header at build time, touching it only

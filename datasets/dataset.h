@@ -59,19 +59,11 @@
 
 #include "core/alignment.h"
 #include "core/digest.h"
+#include "core/skipped_item.h"
 #include "core/vertex_sequence.h"
 #include "datasets/formats/wav.h"
 
 namespace tb {
-
-struct SkippedItem {
-  SkippedItem() = default;
-  SkippedItem(std::string item_, std::string reason_, std::string sequence_ = "")
-      : item(std::move(item_)), reason(std::move(reason_)), sequence(std::move(sequence_)) {}
-  std::string item;
-  std::string reason;
-  std::string sequence;  // the sample id the item would have been, when its name says ("" otherwise)
-};
 
 // Enough to name and find a sample without reading its data.
 struct SampleInfo {

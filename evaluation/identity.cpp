@@ -93,8 +93,10 @@ NonFinite find_non_finite(const VertexSequence& s) {
     for (std::int64_t i = 0; i < per; ++i) bad += std::isfinite(f[i]) ? 0 : 1;
     if (bad) {
       out.count += bad;
-      if (out.frames.size() < 2) out.frames.push_back(t);
-      else out.frames.back() = t;
+      if (out.frames.size() < 2)
+        out.frames.push_back(t);
+      else
+        out.frames.back() = t;
     }
   }
   return out;
@@ -144,8 +146,10 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
   std::vector<std::pair<std::string, std::vector<const PredictionKey*>>> groups;
   for (const auto& k : cands) {
     auto it = std::find_if(groups.begin(), groups.end(), [&](const auto& g) { return g.first == k.condition; });
-    if (it == groups.end()) groups.push_back({k.condition, {&k}});
-    else it->second.push_back(&k);
+    if (it == groups.end())
+      groups.push_back({k.condition, {&k}});
+    else
+      it->second.push_back(&k);
   }
   const bool compare = greedy && groups.size() > 1;
   double best = std::numeric_limits<double>::infinity();

@@ -88,15 +88,15 @@ std::vector<PredictionKey> select_samples(const std::vector<PredictionKey>& keys
 
 // What choose_prediction found.
 struct Choice {
-  std::vector<VertexSequence> chosen;    // the chosen condition's samples (one unless --samples all); empty: none
+  std::vector<VertexSequence> chosen;  // the chosen condition's samples (one unless --samples all); empty: none
   std::vector<PredictionKey> chosen_keys;
-  std::string condition;                 // of the chosen prediction
-  std::string reason;                    // no choice: why the last candidate was refused
+  std::string condition;                                // of the chosen prediction
+  std::string reason;                                   // no choice: why the last candidate was refused
   nlohmann::json candidates = nlohmann::json::array();  // greedy: [{"condition", "d_ver"}]
-  FileDigests digests;                   // every candidate's files, in order (read, or digested when not loaded)
-  std::int64_t non_finite = 0;           // candidates with NaN or Inf
-  std::vector<SkippedItem> rejected;     // several candidates: those refused for NaN or Inf, and why
-  double read_s = 0.0, score_s = 0.0;    // time spent loading and computing d_ver
+  FileDigests digests;                 // every candidate's files, in order (read, or digested when not loaded)
+  std::int64_t non_finite = 0;         // candidates with NaN or Inf
+  std::vector<SkippedItem> rejected;   // several candidates: those refused for NaN or Inf, and why
+  double read_s = 0.0, score_s = 0.0;  // time spent loading and computing d_ver
 };
 
 // Loads the candidates in order and refuses, with the reason, those with

@@ -90,12 +90,14 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   in->layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
   if (family_of_layout(in->layout) == nullptr) {
     std::vector<std::string> mesh_layouts;
-    for (const auto& f : dataset_families()) mesh_layouts.insert(mesh_layouts.end(), f.layouts.begin(), f.layouts.end());
+    for (const auto& f : dataset_families())
+      mesh_layouts.insert(mesh_layouts.end(), f.layouts.begin(), f.layouts.end());
     // open_dataset names an unknown layout; a known audio-only one has nothing to score against.
     if (std::find(layout_names().begin(), layout_names().end(), in->layout) != layout_names().end())
-      throw DatasetError(fmt::format("{}: the {} layout holds audio only, no vertex sequences to score "
-                                     "predictions against; score reads {}",
-                                     options.dataset_dir.string(), in->layout, fmt::join(mesh_layouts, ", ")));
+      throw DatasetError(
+          fmt::format("{}: the {} layout holds audio only, no vertex sequences to score "
+                      "predictions against; score reads {}",
+                      options.dataset_dir.string(), in->layout, fmt::join(mesh_layouts, ", ")));
   }
   DatasetOptions dopt;
   dopt.load_audio = false;
@@ -136,8 +138,10 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
         "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}){}; try --split all or "
         "--split ratio:80-10-10",
         options.dataset_dir.string(), options.split, options.part, subjects.size(),
-        subjects.size() <= 4 ? fmt::format("{}", fmt::join(subjects, ", "))
-                             : fmt::format("{}, ...", fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", ")),
+        subjects.size() <= 4
+            ? fmt::format("{}", fmt::join(subjects, ", "))
+            : fmt::format("{}, ...",
+                          fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", ")),
         skipped));
   }
   in->conditions = condition_subjects(ds, split);
@@ -168,8 +172,8 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
     in->input_files["landmarks"] = (root / "landmarks_68.txt").string();
   }
   // An empty set would make its metrics fail later with no file named.
-  for (const auto& [set, key, option] : {std::tuple{&in->lips, "lips", "--lips"},
-                                         std::tuple{&in->upper_face, "upper_face", "--upper-face"}}) {
+  for (const auto& [set, key, option] :
+       {std::tuple{&in->lips, "lips", "--lips"}, std::tuple{&in->upper_face, "upper_face", "--upper-face"}}) {
     if (set->has_value() && (*set)->empty())
       throw ConfigError(fmt::format("{}: the {} vertex set is empty ({}): it names no vertex",
                                     in->input_files[key].get<std::string>(), key, option));
@@ -198,11 +202,16 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
     for (const auto& name : in->metrics) {
       const MetricDecl& d = find_metric(name);
       std::string why;
-      if ((d.needs & kNeedsLips) && !ctx.lips) why = "no lip vertex set (--lips)";
-      else if ((d.needs & kNeedsUpperFace) && !ctx.upper_face) why = "no upper-face vertex set (--upper-face)";
-      else if ((d.needs & kNeedsLandmarks) && !ctx.landmarks) why = "no landmark embedding (--landmarks)";
-      if (why.empty()) kept.push_back(name);
-      else dropped[why].push_back(name);
+      if ((d.needs & kNeedsLips) && !ctx.lips)
+        why = "no lip vertex set (--lips)";
+      else if ((d.needs & kNeedsUpperFace) && !ctx.upper_face)
+        why = "no upper-face vertex set (--upper-face)";
+      else if ((d.needs & kNeedsLandmarks) && !ctx.landmarks)
+        why = "no landmark embedding (--landmarks)";
+      if (why.empty())
+        kept.push_back(name);
+      else
+        dropped[why].push_back(name);
     }
     for (const auto& [why, names] : dropped)
       in->notes.push_back(fmt::format("left out {}: {}", fmt::join(names, ", "), why));

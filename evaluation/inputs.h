@@ -36,10 +36,10 @@ namespace tb {
 
 // One --pred value: "ADAPTER:DIR[=LABEL]".
 struct PredSpec {
-  std::string adapter;             // "faceformer", ...
-  std::filesystem::path dir;       // the method's output folder
-  std::string label;               // the method's name in tables; default: the adapter's name
-  std::string simulation;          // non-empty: this method is a simulation, described so
+  std::string adapter;        // "faceformer", ...
+  std::filesystem::path dir;  // the method's output folder
+  std::string label;          // the method's name in tables; default: the adapter's name
+  std::string simulation;     // non-empty: this method is a simulation, described so
 };
 // Parses "ADAPTER:DIR[=LABEL]". Throws ConfigError naming the value when the
 // adapter or the folder is missing or the label has characters other than
@@ -83,25 +83,25 @@ struct ScoreOptions {
 
 // Everything a run reads, opened and checked.
 struct ScoreInputs {
-  std::string layout;                          // resolved (detected when options.layout is "")
-  std::filesystem::path root;                  // the dataset folder
+  std::string layout;          // resolved (detected when options.layout is "")
+  std::filesystem::path root;  // the dataset folder
   std::unique_ptr<Dataset> dataset;
-  std::vector<SampleInfo> samples;             // the split's sequences, in dataset order
+  std::vector<SampleInfo> samples;  // the split's sequences, in dataset order
   // Items of the split that the loader skipped (a truncated npy, ...), with
   // the reason; every method lists them as skipped.
   std::vector<SkippedItem> dataset_skipped;
-  std::vector<std::string> conditions;         // the split's condition (train) subjects
-  bool synthetic = false;                      // the dataset is the synthetic corpus
+  std::vector<std::string> conditions;  // the split's condition (train) subjects
+  bool synthetic = false;               // the dataset is the synthetic corpus
   std::optional<VertexSet> lips, upper_face;
   std::optional<LandmarkEmbedding> landmarks;
-  std::filesystem::path mesh_path;             // "" when there is none
-  std::optional<Mesh> mesh;                    // read from mesh_path (its vertex count checked)
-  MetricContext context;                       // points into lips, upper_face, landmarks
-  std::vector<std::string> metrics;            // the metrics computed, in registry order
-  std::vector<std::string> notes;              // for the report ("left out d_lmk: ...")
+  std::filesystem::path mesh_path;                        // "" when there is none
+  std::optional<Mesh> mesh;                               // read from mesh_path (its vertex count checked)
+  MetricContext context;                                  // points into lips, upper_face, landmarks
+  std::vector<std::string> metrics;                       // the metrics computed, in registry order
+  std::vector<std::string> notes;                         // for the report ("left out d_lmk: ...")
   nlohmann::json input_files = nlohmann::json::object();  // lips / upper_face / landmarks -> path
   std::vector<std::unique_ptr<Adapter>> adapters;         // one per options.preds
-  double open_s = 0.0;                         // time spent opening the prediction folders
+  double open_s = 0.0;                                    // time spent opening the prediction folders
 
   ScoreInputs() = default;
   ScoreInputs(ScoreInputs&&) = delete;  // context points into the members

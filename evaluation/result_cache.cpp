@@ -38,7 +38,7 @@ SequenceValue sequence_value_from(const json& j) {
 
 json seq_result_json(const SeqResult& r, const std::string& fingerprint, const std::string& entry,
                      const std::string& sequence) {
-  json j = {{"fingerprint", fingerprint}, {"entry", entry}, {"sequence", sequence}, {"scored", r.scored},
+  json j = {{"fingerprint", fingerprint}, {"entry", entry},    {"sequence", sequence}, {"scored", r.scored},
             {"non_finite", r.non_finite}, {"inputs", r.inputs}};
   json rejected = json::array();
   for (const auto& x : r.rejected) rejected.push_back({{"item", x.item}, {"reason", x.reason}});
@@ -76,7 +76,8 @@ std::optional<SeqResult> seq_result_from(const json& j, const std::string& finge
     r.scored = j.at("scored").get<bool>();
     r.non_finite = j.at("non_finite").get<std::int64_t>();
     r.inputs = j.at("inputs");
-    for (const auto& x : j.at("rejected")) r.rejected.push_back({x.at("item").get<std::string>(), x.at("reason").get<std::string>()});
+    for (const auto& x : j.at("rejected"))
+      r.rejected.push_back({x.at("item").get<std::string>(), x.at("reason").get<std::string>()});
     if (!r.scored) {
       r.reason = j.at("reason").get<std::string>();
       return r;

@@ -38,12 +38,12 @@ struct SeqResult {
   // Every file the result was computed from and its digest:
   // {"predictions": [...], "dataset": [...]} (result_inputs).
   nlohmann::json inputs = nlohmann::json::object();
-  std::int64_t non_finite = 0;                      // candidate predictions with NaN or Inf
-  std::vector<SkippedItem> rejected;                // greedy: conditions left out of the choice, and why
-  std::vector<int> samples;                         // --samples all: the samples averaged (empty: one)
-  std::map<std::string, double> sample_spread;      // per metric: std over the samples
-  double sample_diversity = 0.0;                    // FaceDiffuser's diversity across the samples, scaled
-  std::vector<float> vertex_error_scaled;           // V; not in the JSON: maps/<entry>/<seq>.npy
+  std::int64_t non_finite = 0;                  // candidate predictions with NaN or Inf
+  std::vector<SkippedItem> rejected;            // greedy: conditions left out of the choice, and why
+  std::vector<int> samples;                     // --samples all: the samples averaged (empty: one)
+  std::map<std::string, double> sample_spread;  // per metric: std over the samples
+  double sample_diversity = 0.0;                // FaceDiffuser's diversity across the samples, scaled
+  std::vector<float> vertex_error_scaled;       // V; not in the JSON: maps/<entry>/<seq>.npy
 };
 
 // {"predictions": [[path, bytes, xxh3 hex]...], "dataset": [...]}: what a

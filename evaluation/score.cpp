@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <map>
 #include <optional>
 #include <set>
@@ -15,8 +15,8 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
-#include "core/json_text.h"
 #include "core/interrupt.h"
+#include "core/json_text.h"
 #include "core/progress.h"
 #include "core/provenance.h"
 #include "datasets/formats/mesh.h"
@@ -242,20 +242,22 @@ ScoreResult score_run(const ScoreOptions& options) {
   };
   json preds_json = json::array();
   for (const auto& p : options.preds)
-    preds_json.push_back({{"adapter", p.adapter}, {"dir", p.dir.string()}, {"label", p.label}, {"simulation", p.simulation}});
+    preds_json.push_back(
+        {{"adapter", p.adapter}, {"dir", p.dir.string()}, {"label", p.label}, {"simulation", p.simulation}});
   config["preds"] = preds_json;
-  json base_fp = {{"talkbench", version()}, {"layout", layout}, {"dataset", root.string()},
-                  {"metrics", metric_list}, {"length", options.length}, {"identity", options.identity},
-                  {"scale", ctx.scale}, {"mm_per_unit", ctx.mm_per_unit}, {"alignments", alignments},
-                  {"conditions", conditions}};
+  json base_fp = {{"talkbench", version()},   {"layout", layout},
+                  {"dataset", root.string()}, {"metrics", metric_list},
+                  {"length", options.length}, {"identity", options.identity},
+                  {"scale", ctx.scale},       {"mm_per_unit", ctx.mm_per_unit},
+                  {"alignments", alignments}, {"conditions", conditions}};
   for (const auto& [k, v] : in.input_files.items()) {
     const FileDigest d = digest_file(v.get<std::string>());
     base_fp["inputs"][k] = {d.path, d.bytes, d.hex()};
   }
 
-  stage(fmt::format("score: {} sequences of {} ({}, split {}{}), {} method(s), {} metrics", samples.size(), root.string(),
-                    layout, options.split, options.split == "all" ? "" : " " + options.part, options.preds.size(),
-                    metric_list.size()));
+  stage(fmt::format("score: {} sequences of {} ({}, split {}{}), {} method(s), {} metrics", samples.size(),
+                    root.string(), layout, options.split, options.split == "all" ? "" : " " + options.part,
+                    options.preds.size(), metric_list.size()));
 
   // 2. Score every method.
   const Identity identity = parse_identity(options.identity);
@@ -286,7 +288,8 @@ ScoreResult score_run(const ScoreOptions& options) {
         std::set<int> scored;
         for (const auto& k : kept) scored.insert(k.sample);
         notes.push_back(fmt::format(
-            "{}: samples {} of each (sequence, condition) found; {} (--samples {})", spec.label, fmt::join(numbers, ", "),
+            "{}: samples {} of each (sequence, condition) found; {} (--samples {})", spec.label,
+            fmt::join(numbers, ", "),
             sample_choice.mode == SampleChoice::Mode::kAll
                 ? "every sample scored, each metric averaged over them, their spread and diversity under samples"
                 : fmt::format("sample {} scored", fmt::join(scored, ", ")),
@@ -301,9 +304,9 @@ ScoreResult score_run(const ScoreOptions& options) {
 
     // Sequences of the split that the loader skipped are skipped by every method.
     for (const SkippedItem& sk : in.dataset_skipped)
-      rr.skipped[spec.label].push_back(
-          {sk.sequence, sk.reason.find(sk.item) != std::string::npos ? fmt::format("dataset: {}", sk.reason)
-                                                                    : fmt::format("dataset: {}: {}", sk.item, sk.reason)});
+      rr.skipped[spec.label].push_back({sk.sequence, sk.reason.find(sk.item) != std::string::npos
+                                                         ? fmt::format("dataset: {}", sk.reason)
+                                                         : fmt::format("dataset: {}: {}", sk.item, sk.reason)});
 
     // The entries of this method.
     const std::vector<std::string> method_conditions = entry_conditions(identity, keys_of);
@@ -484,7 +487,8 @@ ScoreResult score_run(const ScoreOptions& options) {
     }
     progress.finish();
     for (const auto& sk : adapter.skipped())
-      rr.skipped[spec.label].push_back({sk.item, fmt::format("ignored by the {} adapter: {}", spec.adapter, sk.reason)});
+      rr.skipped[spec.label].push_back(
+          {sk.item, fmt::format("ignored by the {} adapter: {}", spec.adapter, sk.reason)});
   }
 
   // 3. The common sequences and the aggregates.
@@ -494,9 +498,10 @@ ScoreResult score_run(const ScoreOptions& options) {
   TB_CHECK(!common.empty(), DatasetError, "score: no sequence of the {} in the split is scored by every method: {}",
            samples.size(), why_nothing_common(rr, samples));
   if (common.size() < samples.size())
-    notes.push_back(fmt::format("{} of {} sequences are scored by every method; the tables use those {} (the others are "
-                                "listed under skipped)",
-                                common.size(), samples.size(), common.size()));
+    notes.push_back(
+        fmt::format("{} of {} sequences are scored by every method; the tables use those {} (the others are "
+                    "listed under skipped)",
+                    common.size(), samples.size(), common.size()));
   for (const auto& id : common) {
     for (const auto& e : rr.entries) {
       const SeqResult& r = rr.results[e.label][id];
@@ -517,22 +522,25 @@ ScoreResult score_run(const ScoreOptions& options) {
   if (has_close && !alignment_errors.empty()) {
     std::vector<std::string> which;
     for (const auto& [id, why] : alignment_errors) which.push_back(fmt::format("{} ({})", id, why));
-    notes.push_back(fmt::format("the alignment of {} sequence(s) could not be read, so their closure events come from "
-                                "the ground-truth geometry: {}",
-                                alignment_errors.size(), fmt::join(which, "; ")));
+    notes.push_back(
+        fmt::format("the alignment of {} sequence(s) could not be read, so their closure events come from "
+                    "the ground-truth geometry: {}",
+                    alignment_errors.size(), fmt::join(which, "; ")));
   }
   if (frames_dropped_total > 0)
-    notes.push_back(fmt::format("{} frame(s) dropped to align prediction and ground-truth lengths (--length {}); per "
-                                "sequence in metrics.csv",
-                                frames_dropped_total, options.length));
+    notes.push_back(
+        fmt::format("{} frame(s) dropped to align prediction and ground-truth lengths (--length {}); per "
+                    "sequence in metrics.csv",
+                    frames_dropped_total, options.length));
   {
     std::vector<std::string> sims;
     for (const auto& p : options.preds)
       if (!p.simulation.empty()) sims.push_back(p.label);
     if (!sims.empty())
-      notes.push_back(fmt::format("{} {} simulation{} made from the ground truth, not model output: each shows what one "
-                                  "planted degradation does to the metrics (see Methods)",
-                                  fmt::join(sims, ", "), sims.size() == 1 ? "is a" : "are", sims.size() == 1 ? "" : "s"));
+      notes.push_back(
+          fmt::format("{} {} simulation{} made from the ground truth, not model output: each shows what one "
+                      "planted degradation does to the metrics (see Methods)",
+                      fmt::join(sims, ", "), sims.size() == 1 ? "is a" : "are", sims.size() == 1 ? "" : "s"));
   }
 
   SummaryOptions so;
@@ -551,10 +559,14 @@ ScoreResult score_run(const ScoreOptions& options) {
   write_file_atomic(run.metrics_csv(), metrics_csv(rr, samples, so));
   // maps/.
   {
-    json meta = {{"layout", layout},   {"units", ctx.units}, {"scale", ctx.scale},
+    json meta = {{"layout", layout},
+                 {"units", ctx.units},
+                 {"scale", ctx.scale},
                  {"mm_per_unit", ctx.mm_per_unit},
                  {"error_unit", unit_label(find_metric("d_ver"), ctx)},
-                 {"methods", order},  {"sequences", common}, {"fps", ds.fps()}};
+                 {"methods", order},
+                 {"sequences", common},
+                 {"fps", ds.fps()}};
     write_file_atomic(run.maps_meta(), dump_json(meta, 2) + "\n");
     for (const auto& e : rr.entries) {
       std::vector<const std::vector<float>*> maps;
@@ -605,39 +617,52 @@ ScoreResult score_run(const ScoreOptions& options) {
   prov.add_library("libsndfile", sndfile_version());
   prov.add_library("libsamplerate", samplerate_version());
   result.total_s = seconds_since(t_start);
-  json run_json = {{"dataset", {{"layout", layout}, {"dir", root.string()}, {"synthetic", in.synthetic}, {"fps", ds.fps()},
-                                {"units", ds.units()}, {"vertices", V}}},
-                   {"split", options.split},
-                   {"part", options.split == "all" ? "all" : options.part},
-                   {"n_split", samples.size()},
-                   {"n_split_skipped_by_loader", in.dataset_skipped.size()},
-                   {"n_sequences", common.size()},
-                   {"sequences", common},
-                   {"identity", options.identity},
-                   {"pooling", options.pooling.empty() ? default_pooling_text(metric_list) : options.pooling},
-                   {"length", options.length},
-                   {"units", fmt::format("d_ver, d_lmk, d_sigma, d_close_k in {}; lip_max_mm in {}; mve in {}, lve_sq and "
-                                         "fdd in {} (raw, as the peers print them)",
-                                         unit_label(find_metric("d_ver"), ctx), unit_label(find_metric("lip_max_mm"), ctx),
-                                         unit_label(find_metric("mve"), ctx), unit_label(find_metric("lve_sq"), ctx))},
-                   {"conditions", conditions},
-                   {"dataset_skipped", skipped_json(ds.skipped())},
-                   {"dataset_notes", skipped_json(ds.notes())},
-                   {"metric_order", metric_list},
-                   {"notes", notes},
-                   {"timing_s", {{"read", result.read_s}, {"score", result.score_s}, {"write_results", result.write_s},
-                                 {"total_before_summary", result.total_s}}},
-                   {"resume", {{"reused", result.reused}, {"scored", result.scored}}}};
-  json summary = {{"methods", methods}, {"method_order", order}, {"comparisons", comparisons}, {"run", run_json},
+  json run_json = {
+      {"dataset",
+       {{"layout", layout},
+        {"dir", root.string()},
+        {"synthetic", in.synthetic},
+        {"fps", ds.fps()},
+        {"units", ds.units()},
+        {"vertices", V}}},
+      {"split", options.split},
+      {"part", options.split == "all" ? "all" : options.part},
+      {"n_split", samples.size()},
+      {"n_split_skipped_by_loader", in.dataset_skipped.size()},
+      {"n_sequences", common.size()},
+      {"sequences", common},
+      {"identity", options.identity},
+      {"pooling", options.pooling.empty() ? default_pooling_text(metric_list) : options.pooling},
+      {"length", options.length},
+      {"units", fmt::format("d_ver, d_lmk, d_sigma, d_close_k in {}; lip_max_mm in {}; mve in {}, lve_sq and "
+                            "fdd in {} (raw, as the peers print them)",
+                            unit_label(find_metric("d_ver"), ctx), unit_label(find_metric("lip_max_mm"), ctx),
+                            unit_label(find_metric("mve"), ctx), unit_label(find_metric("lve_sq"), ctx))},
+      {"conditions", conditions},
+      {"dataset_skipped", skipped_json(ds.skipped())},
+      {"dataset_notes", skipped_json(ds.notes())},
+      {"metric_order", metric_list},
+      {"notes", notes},
+      {"timing_s",
+       {{"read", result.read_s},
+        {"score", result.score_s},
+        {"write_results", result.write_s},
+        {"total_before_summary", result.total_s}}},
+      {"resume", {{"reused", result.reused}, {"scored", result.scored}}}};
+  json summary = {{"methods", methods},
+                  {"method_order", order},
+                  {"comparisons", comparisons},
+                  {"run", run_json},
                   {"provenance", prov.to_json()}};
   write_file_atomic(run.summary_json(), dump_json(summary, 2) + "\n");
   const double write_s = seconds_since(t_write);
   result.total_s = seconds_since(t_start);
   result.write_s += write_s;
-  stage(fmt::format("score: {} sequences x {} method(s) in {} ({} reused, {} scored now; reading {}, metrics {}, "
-                    "writing {})",
-                    common.size(), rr.entries.size(), format_duration(result.total_s), result.reused, result.scored,
-                    format_duration(result.read_s), format_duration(result.score_s), format_duration(result.write_s)));
+  stage(
+      fmt::format("score: {} sequences x {} method(s) in {} ({} reused, {} scored now; reading {}, metrics {}, "
+                  "writing {})",
+                  common.size(), rr.entries.size(), format_duration(result.total_s), result.reused, result.scored,
+                  format_duration(result.read_s), format_duration(result.score_s), format_duration(result.write_s)));
   result.summary = std::move(summary);
   return result;
 }

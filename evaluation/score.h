@@ -38,13 +38,13 @@
 namespace tb {
 
 struct ScoreResult {
-  nlohmann::json summary;                // what summary.json holds
-  std::int64_t sequences = 0;            // scored by every entry
-  std::int64_t reused = 0;               // per-sequence results reused from OUT
-  std::int64_t scored = 0;               // per-sequence results computed now
-  double read_s = 0.0;                   // reading predictions and ground truth
-  double score_s = 0.0;                  // evaluating metrics
-  double write_s = 0.0;                  // per-sequence results, maps and summary
+  nlohmann::json summary;      // what summary.json holds
+  std::int64_t sequences = 0;  // scored by every entry
+  std::int64_t reused = 0;     // per-sequence results reused from OUT
+  std::int64_t scored = 0;     // per-sequence results computed now
+  double read_s = 0.0;         // reading predictions and ground truth
+  double score_s = 0.0;        // evaluating metrics
+  double write_s = 0.0;        // per-sequence results, maps and summary
   double total_s = 0.0;
 };
 

@@ -3,7 +3,9 @@
 # given arguments (default: the demo on the synthetic corpus, into out/demo).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
+# Only what the main job needs: the binary (its plugins are its dependencies),
+# not the tests and benchmarks (scripts/test.sh builds those).
+scripts/setup.sh talkbench
 if [ $# -eq 0 ]; then
   set -- demo --out out/demo
 fi

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what talkbench needs from Debian 12's packages (only what is
-# missing) and builds it into build/. Idempotent: a second run installs
-# nothing and rebuilds only what changed. Called by scripts/run.sh and
-# scripts/test.sh; needs root (or sudo) only when a package is missing.
+# missing) and builds it into build/: everything, or only the targets given
+# (scripts/run.sh builds the talkbench binary and its plugins, scripts/test.sh
+# everything). Idempotent: a second run installs nothing and rebuilds only
+# what changed. Needs root (or sudo) only when a package is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,4 +37,10 @@ if [ ! -f "$build_dir/build.ninja" ]; then
   cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >&2
 fi
 jobs=${TB_JOBS:-$(nproc)}
-cmake --build "$build_dir" -j "$jobs" >&2
+# setup.sh [TARGET...]: only these targets (the main command builds talkbench
+# and the plugins it opens); none: everything, tests and benchmarks included.
+if [ $# -gt 0 ]; then
+  cmake --build "$build_dir" -j "$jobs" --target "$@" >&2
+else
+  cmake --build "$build_dir" -j "$jobs" >&2
+fi
