@@ -65,26 +65,48 @@ std::optional<SequenceName> parse_vocaset_id(const std::string& id) {
 
 std::optional<SequenceName> parse_biwi_id(const std::string& id) { return parse_id(id, "_e", "e"); }
 
+namespace {
+// The layouts: one entry each, its name and its loader's factory, in
+// detection order. A new layout is its loader file and one line here (and its
+// signature in detect_layout).
+struct LayoutEntry {
+  const char* name;
+  std::unique_ptr<Dataset> (*make)(const fs::path& root, const DatasetOptions& options);
+};
+const std::vector<LayoutEntry>& layout_table() {
+  static const std::vector<LayoutEntry> kLayouts = {
+      {"vocaset-original", make_vocaset_original}, {"vocaset", make_vocaset}, {"biwi", make_biwi},
+      {"biwi-raw", make_biwi_raw},                 {"esd", make_esd},         {"ljspeech", make_ljspeech},
+  };
+  return kLayouts;
+}
+}  // namespace
+
 const std::vector<std::string>& layout_names() {
-  static const std::vector<std::string> kNames = {"vocaset-original", "vocaset", "biwi", "biwi-raw",
-                                                  "esd", "ljspeech"};
+  static const std::vector<std::string> kNames = [] {
+    std::vector<std::string> names;
+    for (const auto& e : layout_table()) names.push_back(e.name);
+    return names;
+  }();
   return kNames;
 }
 
 std::unique_ptr<Dataset> open_dataset(const std::string& layout, const fs::path& root,
                                       const DatasetOptions& options) {
   options.check();
+  const auto& table = layout_table();
+  const auto it = std::find_if(table.begin(), table.end(), [&](const LayoutEntry& e) { return layout == e.name; });
+  if (it == table.end()) {
+    const std::vector<std::string> near = closest_names(layout, layout_names(), 1);
+    throw ConfigError(fmt::format("unknown dataset layout '{}'; {}known layouts: {}", layout,
+                                  near.empty() ? "" : fmt::format("did you mean '{}'? ", near.front()),
+                                  join(layout_names(), ", ")));
+  }
   std::error_code ec;
   if (!fs::is_directory(root, ec)) {
     throw DatasetError(fmt::format("{}: not a folder (opening it as {})", root.string(), layout));
   }
-  if (layout == "vocaset") return make_vocaset(root, options);
-  if (layout == "vocaset-original") return make_vocaset_original(root, options);
-  if (layout == "biwi") return make_biwi(root, options);
-  if (layout == "biwi-raw") return make_biwi_raw(root, options);
-  if (layout == "esd") return make_esd(root, options);
-  if (layout == "ljspeech") return make_ljspeech(root, options);
-  throw ConfigError(fmt::format("unknown dataset layout '{}'; known layouts: {}", layout, join(layout_names(), ", ")));
+  return it->make(root, options);
 }
 
 namespace {
