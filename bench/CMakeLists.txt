@@ -8,4 +8,7 @@ function(tb_add_bench name)
 endfunction()
 tb_add_bench(metrics_bench SRCS metrics_bench.cpp DEPS tb_metrics Threads::Threads)
 target_compile_options(metrics_bench PRIVATE -O3)
-tb_add_bench(render_bench SRCS render_bench.cpp DEPS tb_render)  # run under xvfb-run -a
+# The scene is the render tests' synthetic head (tests/render, with the tests).
+if(TARGET tb_render_test_support)
+  tb_add_bench(render_bench SRCS render_bench.cpp DEPS tb_render tb_render_test_support)  # run under xvfb-run -a
+endif()

@@ -17,7 +17,7 @@
 
 #include "core/error.h"
 #include "reports/render/render.h"
-#include "reports/render/synthetic_run.h"
+#include "tests/render/synthetic_run.h"
 
 namespace {
 

@@ -7,13 +7,19 @@ tb_add_library(tb_runners
     score.cpp                # talkbench score
     demo.cpp demo_run.cpp    # talkbench demo
     synth.cpp                # talkbench synth
-    model_loader.cpp
-  DEPS tb_datasets tb_evaluation tb_render tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
+    plugin_loader.cpp        # dlopen of the plugins below
+    model_loader.cpp         # libtb_model.so (libtorch)
+    render_loader.cpp        # libtb_render.so (VTK)
+  DEPS tb_datasets tb_evaluation tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
+# Test binaries elsewhere in the build tree find the plugins here.
+set_source_files_properties(plugin_loader.cpp PROPERTIES
+  COMPILE_DEFINITIONS "TB_BUILD_DIR_COMPILED=\"${PROJECT_BINARY_DIR}\"")
 
 add_executable(talkbench main.cpp)
 target_link_libraries(talkbench PRIVATE tb_runners)
 tb_target_flags(talkbench)
+# Built with talkbench so the plugins are there to open, never linked to it.
+add_dependencies(talkbench tb_render_plugin)
 if(TB_BUILD_MODEL)
-  # Built with talkbench so the plugin is there to open, never linked to it.
   add_dependencies(talkbench tb_model)
 endif()

@@ -12,10 +12,10 @@
 #include "datasets/dataset.h"
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
-#include "reports/render/render.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
 #include "reports/report_html.h"
+#include "runners/render_loader.h"
 
 namespace tb {
 
@@ -110,7 +110,7 @@ void DemoOptions::check() const {
 DemoResult demo_run(const DemoOptions& options) {
   options.check();
   // Without a display --render fails now, before the corpus is made.
-  if (options.render) require_display();
+  if (options.render) render_plugin::require_display();
   const auto t0 = Clock::now();
   DemoResult result;
   auto stage = [&](const std::string& line) {
@@ -195,8 +195,7 @@ DemoResult demo_run(const DemoOptions& options) {
   // 4. Renders.
   if (options.render) {
     const auto t2 = Clock::now();
-    RenderOptions ro;
-    render_run(options.out, ro);
+    render_plugin::render_run(options.out, RenderRequest{});
     write_run_reports(options.out);
     result.render_s = seconds_since(t2);
   }

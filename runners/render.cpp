@@ -8,10 +8,10 @@
 #include "core/error.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
-#include "reports/render/render.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
+#include "runners/render_loader.h"
 
 namespace tb {
 
@@ -43,7 +43,7 @@ int run_render(const Args& args) {
       "Writes PNGs, maps.vtp (every per-vertex array, for ParaView), coloured PLYs (for MeshLab) and\n"
       "index.json (read by report.html, which is rewritten when RUN_DIR has summary.json). Needs an X display: run headless under `xvfb-run -a`.\n");
   if (!p.parse(args)) return 0;
-  RenderOptions o;
+  RenderRequest o;
   o.size_px = static_cast<int>(p.to_int("--size", size, 64, 4096));
   o.sequence = sequence;
   o.out_dir = out;
@@ -52,18 +52,18 @@ int run_render(const Args& args) {
   if (!error_max.empty()) o.error_max = p.to_double("--error-max", error_max, 0.0, 1e9, true);
   std::error_code ec;
   if (!std::filesystem::is_directory(run_dir, ec)) throw IoError(fmt::format("{}: no such folder", run_dir));
-  // Fail in one line before reading anything when there is no display.
-  require_display();
+  // Fail in one line before reading anything when there is no display (or no
+  // render plugin).
+  render_plugin::require_display();
   std::optional<RunLock> lock;  // renders into the run folder: one writer at a time
   if (out.empty()) lock.emplace(run_dir, "render");
-  const RenderResult r = render_run(run_dir, o);
+  const RenderSummary r = render_plugin::render_run(run_dir, o);
   // report.html embeds renders/index.json: write it again when the run has one.
   if (out.empty() && std::filesystem::exists(RunDir(run_dir).summary_json(), ec)) {
     write_run_reports(run_dir);
   }
-  const std::filesystem::path dest = out.empty() ? RunDir(run_dir).renders_dir() : std::filesystem::path(out);
-  std::printf("render: %zu image(s) and %zu data file(s) in %s (error range 0 to %.4g)\n", r.images.size(),
-              r.data_files.size(), dest.string().c_str(), r.error_range_hi);
+  std::printf("render: %zu image(s) and %zu data file(s) in %s (error range 0 to %.4g)\n", r.images, r.data_files,
+              r.out_dir.string().c_str(), r.error_range_hi);
   return 0;
 }
 

@@ -6,10 +6,10 @@
 #include "core/error.h"
 #include "evaluation/run_lock.h"
 #include "evaluation/score.h"
-#include "reports/render/render.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
+#include "runners/render_loader.h"
 
 namespace tb {
 
@@ -89,7 +89,7 @@ int run_score(const Args& args) {
   o.command = {"talkbench", "score"};
   o.command.insert(o.command.end(), args.begin(), args.end());
   // Without a display the run fails now, before any scoring work, not after it.
-  if (render) require_display();
+  if (render) render_plugin::require_display();
   const RunLock lock(o.out, "score");  // held through the renders too
   o.lock_run_dir = false;
   const ScoreResult r = score_run(o);
@@ -98,9 +98,9 @@ int run_score(const Args& args) {
   std::printf("%lld sequences scored by every method; report: %s/report.html\n",
               static_cast<long long>(r.sequences), out.c_str());
   if (render) {
-    const RenderResult rr = render_run(o.out, RenderOptions{});
+    const RenderSummary rr = render_plugin::render_run(o.out, RenderRequest{});
     write_run_reports(o.out);  // report.html now shows the renders
-    std::printf("render: %zu image(s) in %s/renders\n", rr.images.size(), out.c_str());
+    std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.c_str());
   }
   return 0;
 }

@@ -712,6 +712,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
   if (var_hi <= 0) var_hi = 1;
 
   const std::filesystem::path out = options.out_dir.empty() ? run.renders_dir() : options.out_dir;
+  result.out_dir = out;
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
   TB_CHECK(!ec, IoError, "{}: cannot create the folder: {}", out.string(), ec.message());

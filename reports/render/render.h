@@ -6,6 +6,10 @@
 // for ParaView, PLY with vertex colours for MeshLab, and renders/index.json
 // for report.html (reports/gallery.h reads it).
 //
+// talkbench reaches these through the plugin libtb_render.so (plugin.h, a C
+// ABI; runners/render_loader.h opens it), so that it links no VTK; the render
+// tests, render_check and render_bench link this library (tb_render) directly.
+//
 // Debian's VTK renders only through an X display (GLX); headless machines run
 // under `xvfb-run -a`. Every entry point that opens a window calls
 // require_display() first, which throws IoError (one line) when $DISPLAY is
@@ -122,6 +126,7 @@ struct RenderResult {
   std::vector<std::string> data_files;   // .vtp and .ply, relative to OUT
   double error_range_hi = 0;             // shared error colour range [0, hi]
   double difference_range = 0;           // differences drawn over [-d, d]
+  std::filesystem::path out_dir;         // OUT: the folder written
 };
 
 // Reads RUN_DIR/maps (meta.json, template.ply, the npy maps, mouth/*.json),

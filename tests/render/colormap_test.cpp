@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
-#include "reports/render/image_check.h"
+#include "tests/render/image_check.h"
 
 namespace tb {
 namespace {

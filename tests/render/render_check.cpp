@@ -22,9 +22,9 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "reports/render/colormap.h"
-#include "reports/render/image_check.h"
 #include "reports/render/render.h"
-#include "reports/render/synthetic_run.h"
+#include "tests/render/image_check.h"
+#include "tests/render/synthetic_run.h"
 
 namespace {
 

@@ -7,6 +7,8 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <tuple>
+#include <typeinfo>
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -23,9 +25,10 @@
 #include "core/error.h"
 #include "datasets/formats/npy.h"
 #include "reports/gallery.h"
-#include "reports/render/image_check.h"
-#include "reports/render/synthetic_run.h"
 #include "runners/commands.h"
+#include "runners/render_loader.h"
+#include "tests/render/image_check.h"
+#include "tests/render/synthetic_run.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
@@ -298,6 +301,99 @@ TEST(Render, NoDisplayIsOneLineAndExitOne) {
   const std::string text = read_file(err);
   EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
   EXPECT_NE(text.find("talkbench: render: no X display (DISPLAY is unset)"), std::string::npos) << text;
+}
+
+// talkbench renders through libtb_render.so (runners/render_loader.h): the
+// build's plugin opens, it writes what the library writes, and its errors
+// cross the C boundary with their type, message and place.
+TEST(RenderPlugin, OpensTheBuiltPlugin) {
+  const LoadedRenderPlugin& p = load_render_plugin();
+  EXPECT_TRUE(std::filesystem::equivalent(p.path, TB_RENDER_PLUGIN_PATH)) << p.path;
+  EXPECT_EQ(p.plugin->abi_version, TB_RENDER_ABI_VERSION);
+  EXPECT_EQ(std::string(p.plugin->vtk_version).rfind("9.", 0), 0u) << p.plugin->vtk_version;
+}
+
+TEST(RenderPlugin, WritesWhatTheLibraryWrites) {
+  REQUIRE_DISPLAY();
+  TempDir dir;
+  SyntheticRunOptions so;
+  so.rows = 12;
+  so.cols = 16;
+  write_synthetic_run(dir.path(), so);
+  RenderOptions o;
+  o.size_px = 96;
+  o.sequence = "s02";
+  o.mask_levels = {0.5, 1, 2};
+  o.out_dir = dir / "library";
+  const RenderResult library = render_run(dir.path(), o);
+  RenderRequest q;
+  q.size_px = 96;
+  q.sequence = "s02";
+  q.mask_levels = {0.5, 1, 2};
+  q.out_dir = dir / "plugin";
+  const RenderSummary plugin = render_plugin::render_run(dir.path(), q);
+  EXPECT_EQ(plugin.images, library.images.size());
+  EXPECT_EQ(plugin.data_files, library.data_files.size());
+  EXPECT_EQ(plugin.error_range_hi, library.error_range_hi);
+  EXPECT_EQ(plugin.difference_range, library.difference_range);
+  EXPECT_EQ(plugin.out_dir, dir / "plugin");
+  EXPECT_EQ(read_file(dir / "plugin" / "index.json"), read_file(dir / "library" / "index.json"));
+  for (const auto& img : library.images) {
+    const ImageDifference d =
+        compare_images(read_png(dir / "plugin" / img.file), read_png(dir / "library" / img.file), 0);
+    EXPECT_EQ(d.differing_share, 0.0) << img.file;
+  }
+}
+
+TEST(RenderPlugin, ErrorsKeepTypeMessageAndPlace) {
+  using Caught = std::tuple<std::string, std::string, std::string>;  // type, what(), place()
+  auto caught = [](auto f) -> Caught {
+    try {
+      f();
+    } catch (const Error& e) {
+      return {typeid(e).name(), e.what(), e.place()};
+    }
+    return {"nothing thrown", "", ""};
+  };
+  auto both = [&](const std::filesystem::path& run, int size_px) {
+    RenderOptions o;
+    o.size_px = size_px;
+    RenderRequest q;
+    q.size_px = size_px;
+    return std::make_pair(caught([&] { render_run(run, o); }), caught([&] { render_plugin::render_run(run, q); }));
+  };
+  TempDir dir;
+  auto [missing_lib, missing_plugin] = both(dir.path(), 800);  // no maps/meta.json
+  EXPECT_EQ(std::get<0>(missing_lib), typeid(DatasetError).name()) << std::get<1>(missing_lib);
+  EXPECT_EQ(missing_plugin, missing_lib);
+  auto [size_lib, size_plugin] = both(dir.path(), 10);  // options are checked first
+  EXPECT_EQ(std::get<0>(size_lib), typeid(ConfigError).name()) << std::get<1>(size_lib);
+  EXPECT_NE(std::get<2>(size_lib), "");  // a check macro's place
+  EXPECT_EQ(size_plugin, size_lib);
+  SyntheticRunOptions so;
+  so.rows = 6;
+  so.cols = 8;
+  write_synthetic_run(dir.path(), so);
+  const std::vector<float> short_map(10, 1.0f);
+  write_npy(dir / "maps" / "beta.npy", short_map.data(), {10});  // maps are read before any window opens
+  auto [shape_lib, shape_plugin] = both(dir.path(), 800);
+  EXPECT_EQ(std::get<0>(shape_lib), typeid(ShapeError).name()) << std::get<1>(shape_lib);
+  EXPECT_EQ(shape_plugin, shape_lib);
+  testing::write_bytes(dir / "maps" / "meta.json", "{\"methods\": [");
+  auto [format_lib, format_plugin] = both(dir.path(), 800);
+  EXPECT_EQ(std::get<0>(format_lib), typeid(FormatError).name()) << std::get<1>(format_lib);
+  EXPECT_EQ(format_plugin, format_lib);
+
+  // No display: the same IoError line.
+  const char* old = std::getenv("DISPLAY");
+  const std::string saved = old ? old : "";
+  unsetenv("DISPLAY");
+  const Caught display_lib = caught([] { require_display(); });
+  const Caught display_plugin = caught([] { render_plugin::require_display(); });
+  if (old) setenv("DISPLAY", saved.c_str(), 1);
+  EXPECT_EQ(std::get<0>(display_lib), typeid(IoError).name());
+  EXPECT_NE(std::get<1>(display_lib).find("no X display (DISPLAY is unset)"), std::string::npos);
+  EXPECT_EQ(display_plugin, display_lib);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 #include "runners/cli.h"
 
 
+#include <algorithm>
+#include <filesystem>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -163,6 +165,35 @@ TEST(Cli, TalkbenchDoesNotLinkLibtorch) {
   ASSERT_NE(out.find("libc.so"), std::string::npos) << out;  // ldd worked
   EXPECT_EQ(out.find("libtorch"), std::string::npos) << out;
   EXPECT_EQ(out.find("libc10"), std::string::npos) << out;
+}
+
+TEST(Cli, TalkbenchDoesNotLinkVtk) {
+  // Nor VTK (nor X11, which only its display check needs): the renders are the
+  // plugin libtb_render.so, opened by render, score --render and demo --render.
+  const std::string out = testing::run_command(std::string("ldd ") + TB_TALKBENCH_BIN).out;
+  ASSERT_NE(out.find("libc.so"), std::string::npos) << out;  // ldd worked
+  EXPECT_EQ(out.find("libvtk"), std::string::npos) << out;
+  EXPECT_EQ(out.find("libX11"), std::string::npos) << out;
+}
+
+// A render plugin that cannot be opened: one line naming the path looked for,
+// exit 1, and --render fails before any work (demo makes no corpus).
+TEST(Cli, MissingRenderPluginIsOneLineNamingThePath) {
+  testing::TempDir dir;
+  const std::string missing = (dir / "nowhere" / "libtb_render.so").string();
+  const std::string env = "TB_RENDER_PLUGIN='" + missing + "' ";
+  const testing::CommandResult render = testing::run_command(env + TB_TALKBENCH_BIN + " render '" + dir.path().string() + "'");
+  EXPECT_EQ(render.exit_code, 1) << render.out;
+  EXPECT_EQ(std::count(render.out.begin(), render.out.end(), '\n'), 1) << render.out;
+  EXPECT_EQ(render.out.rfind("talkbench: cannot open the render plugin libtb_render.so", 0), 0u) << render.out;
+  EXPECT_NE(render.out.find(missing + ": no such file"), std::string::npos) << render.out;
+
+  const auto out = dir / "demo";
+  const testing::CommandResult demo =
+      testing::run_command(env + TB_TALKBENCH_BIN + " demo --render --out '" + out.string() + "'");
+  EXPECT_EQ(demo.exit_code, 1) << demo.out;
+  EXPECT_NE(demo.out.find(missing + ": no such file"), std::string::npos) << demo.out;
+  EXPECT_FALSE(std::filesystem::exists(out / "corpus"));
 }
 
 }  // namespace

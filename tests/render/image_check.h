@@ -1,5 +1,6 @@
 #pragma once
-// Checks on rendered pictures, for the render tests and the CI render check:
+// Checks on rendered pictures, for the render tests and the CI render check
+// (test support: tb_render_test_support, never in talkbench or its plugins):
 // read a PNG, the share of non-background pixels, the share of pixels near a
 // colour, and a tolerant comparison against a golden image.
 //

@@ -1,4 +1,4 @@
-#include "reports/render/image_check.h"
+#include "tests/render/image_check.h"
 
 #include <algorithm>
 #include <cmath>

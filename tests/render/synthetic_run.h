@@ -1,7 +1,8 @@
 #pragma once
 // A small, fully deterministic run folder (docs/run_dir.md, maps/ only) on a
 // procedural head-like mesh, for the render tests, the golden image, the
-// render benchmark and the CI render check before any scoring happened.
+// render benchmark and the CI render check before any scoring happened
+// (test support: tb_render_test_support, never in talkbench or its plugins).
 //
 // Mesh: an ellipsoid (half-axes 0.08 x 0.11 x 0.09, y up) sampled on a
 // rows x cols latitude-longitude grid (V = rows * cols, closed around, open at
@@ -18,7 +19,7 @@
 #include <vector>
 
 #include "datasets/formats/mesh.h"
-#include "reports/render/image_check.h"
+#include "tests/render/image_check.h"
 
 namespace tb {
 

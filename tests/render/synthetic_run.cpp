@@ -1,4 +1,4 @@
-#include "reports/render/synthetic_run.h"
+#include "tests/render/synthetic_run.h"
 
 #include <cmath>
 
