@@ -2,6 +2,7 @@ tb_add_library(tb_core
   SRCS
     alignment.cpp
     atomic_file.cpp
+    buffer_pool.cpp
     digest.cpp
     error.cpp
     interrupt.cpp

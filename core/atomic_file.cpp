@@ -46,25 +46,40 @@ void rename_into_place(const std::filesystem::path& temp, const std::filesystem:
 }
 }  // namespace
 
-void write_file_atomic(const std::filesystem::path& path, const void* data, std::size_t size) {
+void write_file_atomic(const std::filesystem::path& path, const void* data, std::size_t size, Durability durability) {
   ensure_parent(path);
   const auto temp = temp_name(path);
-  {
-    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError(fmt::format("{}: cannot open for writing", temp.string()));
-    out.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
-    out.flush();
-    if (!out) {
-      out.close();
-      std::filesystem::remove(temp);
-      throw IoError(fmt::format("{}: write failed (disk full?)", path.string()));
+  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw IoError(fmt::format("{}: cannot open for writing: {}", temp.string(), std::strerror(errno)));
+  const char* p = static_cast<const char*>(data);
+  std::size_t done = 0;
+  int err = 0;
+  while (done < size) {
+    const ssize_t n = ::write(fd, p + done, size - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      err = n < 0 ? errno : ENOSPC;
+      break;
     }
+    done += static_cast<std::size_t>(n);
   }
-  rename_into_place(temp, path);
+  if (err == 0 && durability == Durability::kDurable && ::fsync(fd) != 0) err = errno;
+  if (::close(fd) != 0 && err == 0) err = errno;
+  if (err != 0) {
+    std::error_code ec;
+    std::filesystem::remove(temp, ec);
+    throw IoError(fmt::format("{}: write failed (disk full?): {}", path.string(), std::strerror(err)));
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    std::error_code ec;
+    std::filesystem::remove(temp, ec);
+    throw IoError(fmt::format("{}: cannot rename into place: {}", path.string(), why));
+  }
 }
 
-void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
-  write_file_atomic(path, contents.data(), contents.size());
+void write_file_atomic(const std::filesystem::path& path, std::string_view contents, Durability durability) {
+  write_file_atomic(path, contents.data(), contents.size(), durability);
 }
 
 std::string read_file(const std::filesystem::path& path, FileDigest* digest) {

@@ -16,8 +16,20 @@
 
 namespace tb {
 
-void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
-void write_file_atomic(const std::filesystem::path& path, const void* data, std::size_t size);
+// How hard a write tries to last:
+//   kDurable      the temporary file is fsynced before the rename: the file
+//                 survives a power loss or an OS crash (summaries, reports);
+//   kResumePoint  no fsync: the file survives kill -9 and any crash of the
+//                 process (the kernel holds it), and a power loss may lose it
+//                 or leave it empty, which a reader treats as absent (the
+//                 per-sequence results and maps of a score run: losing one
+//                 means scoring that sequence again).
+enum class Durability { kDurable, kResumePoint };
+
+void write_file_atomic(const std::filesystem::path& path, std::string_view contents,
+                       Durability durability = Durability::kDurable);
+void write_file_atomic(const std::filesystem::path& path, const void* data, std::size_t size,
+                       Durability durability = Durability::kDurable);
 
 struct FileDigest;
 // Reads a whole file; throws IoError naming it when it cannot be read. With

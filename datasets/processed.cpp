@@ -44,14 +44,14 @@ class ProcessedDataset final : public DatasetBase {
     s.info = info;
     s.normalisation = layout_info_.normalisation;
     const fs::path npy = root_ / "vertices_npy" / (info.id + ".npy");
+    // Only the rows used are read (every other one of VOCAset's 60 fps at 30 fps).
     FileDigest npy_digest;
-    const NdArray a = read_npy(npy, &npy_digest);
+    const NdArray a = read_npy_every_nth(npy, step_, &npy_digest);
     s.inputs.push_back(npy_digest);
     s.inputs.push_back(templates_digest_);
-    VertexSequence v = to_vertex_sequence(a, layout_info_.native_fps, units_, npy.string());
-    TB_CHECK(v.vertices() == layout_info_.vertices, DatasetError, "{}: {} vertices per frame, expected {}",
-             npy.string(), v.vertices(), layout_info_.vertices);
-    s.vertices = step_ > 1 ? v.every_nth(step_) : std::move(v);
+    s.vertices = to_vertex_sequence(a, fps_, units_, npy.string());
+    TB_CHECK(s.vertices.vertices() == layout_info_.vertices, DatasetError, "{}: {} vertices per frame, expected {}",
+             npy.string(), s.vertices.vertices(), layout_info_.vertices);
     if (options_.load_audio) s.audio = read_wav(root_ / "wav" / (info.id + ".wav"));
     s.template_v3 = templates_.at(info.subject);
     s.alignment = read_alignment(info.id, &s.alignment_error, &s.inputs);

@@ -139,8 +139,14 @@ std::vector<PredictionKey> select_samples(const std::vector<PredictionKey>& keys
   return out;
 }
 
+std::string non_finite_reason(const PredictionKey& key, const NonFinite& bad) {
+  return fmt::format("{}: {} non-finite coordinate(s) (NaN or Inf) in {}; excluded", key.path.filename().string(),
+                     bad.count, frames_text(bad.frames));
+}
+
 Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey>& cands, const VertexSequence& gt,
-                         const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver) {
+                         const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver,
+                         const std::function<bool()>& gt_finite) {
   Choice c;
   // The candidates by condition, conditions in the order they come.
   std::vector<std::pair<std::string, std::vector<const PredictionKey*>>> groups;
@@ -154,6 +160,14 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
   const bool compare = greedy && groups.size() > 1;
   double best = std::numeric_limits<double>::infinity();
   std::set<const PredictionKey*> read;
+  // Candidates not read (after the chosen condition, or after a bad ground
+  // truth ended the choice): their digests still belong to what the result
+  // depends on.
+  auto digest_unread = [&]() {
+    for (const auto& k : cands)
+      if (!read.count(&k))
+        for (const auto& f : adapter.files_of(k)) c.digests.push_back(digest_file(f));
+  };
   for (const auto& [condition, keys] : groups) {
     std::vector<VertexSequence> usable;
     std::vector<PredictionKey> usable_keys;
@@ -165,13 +179,16 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
       c.read_s += seconds_since(t0);
       TB_CHECK(pred.vertices() == gt.vertices(), ShapeError, "{}: {} vertices per frame, the dataset's {} has {}",
                key->path.string(), pred.vertices(), sequence, gt.vertices());
-      const NonFinite bad = find_non_finite(pred);
-      if (bad.count > 0) {
-        c.reason = fmt::format("{}: {} non-finite coordinate(s) (NaN or Inf) in {}; excluded",
-                               key->path.filename().string(), bad.count, frames_text(bad.frames));
-        ++c.non_finite;
-        if (cands.size() > 1) c.rejected.push_back({key->id(), c.reason});
-        continue;
+      // With several samples each is checked here (they are combined later);
+      // a single one is checked by the caller's own pass.
+      if (keys.size() > 1) {
+        const NonFinite bad = find_non_finite(pred);
+        if (bad.count > 0) {
+          c.reason = non_finite_reason(*key, bad);
+          ++c.non_finite;
+          if (cands.size() > 1) c.rejected.push_back({key->id(), c.reason});
+          continue;
+        }
       }
       if (length == LengthPolicy::kPredToGt && pred.frames() < gt.frames()) {
         c.reason = fmt::format(
@@ -191,6 +208,19 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
         in.gt = &gt;
         const SequenceScores s = dver.evaluate(in);
         c.score_s += seconds_since(t1);
+        if (!s.finite) {  // NaN or Inf seen in the pass: the ground truth's, or this prediction's
+          if (!gt_finite()) {
+            c.gt_non_finite = true;
+            c.chosen.clear();
+            c.chosen_keys.clear();
+            digest_unread();
+            return c;
+          }
+          c.reason = non_finite_reason(*key, find_non_finite(pred));
+          ++c.non_finite;
+          if (cands.size() > 1) c.rejected.push_back({key->id(), c.reason});
+          continue;
+        }
         d_sum += s.values[0].defined ? s.values[0].value : std::numeric_limits<double>::infinity();
       }
       usable.push_back(std::move(pred));
@@ -214,11 +244,7 @@ Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey
       c.condition = condition;
     }
   }
-  // Candidates after the chosen condition were not read; their digests still
-  // belong to what the result depends on.
-  for (const auto& k : cands)
-    if (!read.count(&k))
-      for (const auto& f : adapter.files_of(k)) c.digests.push_back(digest_file(f));
+  digest_unread();
   return c;
 }
 

@@ -16,6 +16,7 @@
 //   Choice c = choose_prediction(...);            // loads, checks, picks
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -95,12 +96,18 @@ struct Choice {
   nlohmann::json candidates = nlohmann::json::array();  // greedy: [{"condition", "d_ver"}]
   FileDigests digests;                 // every candidate's files, in order (read, or digested when not loaded)
   std::int64_t non_finite = 0;         // candidates with NaN or Inf
+  bool gt_non_finite = false;          // the ground truth itself has NaN or Inf: nothing was chosen
   std::vector<SkippedItem> rejected;   // several candidates: those refused for NaN or Inf, and why
   double read_s = 0.0, score_s = 0.0;  // time spent loading and computing d_ver
 };
 
 // Loads the candidates in order and refuses, with the reason, those with
-// NaN or Inf, too few frames for `length` kPredToGt, or another fps.
+// too few frames for `length` kPredToGt or another fps, and those with NaN or
+// Inf where it shows: in the d_ver pass when conditions are compared, in a
+// scan when a condition has several samples. A single candidate's
+// finiteness is the caller's to check in its own pass
+// (SequenceScores::finite). `gt_finite` is asked (the caller caches it) when
+// a d_ver is not finite, to tell a bad prediction from a bad ground truth.
 // Candidates of one condition (several samples) are one choice: the first
 // condition with a usable sample is chosen, unless `greedy` with several
 // conditions: then the one whose samples have the smallest mean d_ver
@@ -108,6 +115,9 @@ struct Choice {
 // Throws ShapeError naming the file when a prediction's vertex count differs
 // from the ground truth's `sequence`.
 Choice choose_prediction(const Adapter& adapter, const std::vector<PredictionKey>& cands, const VertexSequence& gt,
-                         const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver);
+                         const std::string& sequence, LengthPolicy length, bool greedy, MetricEvaluator& dver,
+                         const std::function<bool()>& gt_finite);
+// "<file>: N non-finite coordinate(s) (NaN or Inf) in frames a..b; excluded".
+std::string non_finite_reason(const PredictionKey& key, const NonFinite& bad);
 
 }  // namespace tb

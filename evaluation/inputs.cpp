@@ -78,6 +78,7 @@ void ScoreOptions::check() const {
            "score: bootstrap_resamples {}: expected 1 to {}", bootstrap_resamples, kMaxBootstrapResamples);
   if (split != "all") parse_split_part(part);
   parse_sample_choice(samples);
+  TB_CHECK(threads >= 1 && threads <= 64, ConfigError, "score: threads {}: expected 1 to 64", threads);
 }
 
 std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {

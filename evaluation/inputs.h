@@ -74,6 +74,9 @@ struct ScoreOptions {
   bool synthetic_hint = false;           // the caller knows the dataset is the synthetic corpus
   std::vector<std::string> command;      // the command line, for provenance
   bool quiet = false;                    // no stage lines on stderr (progress bars still follow TB_PROGRESS)
+  // Worker threads scoring sequences in parallel, 1 to 64; the outputs are
+  // byte-identical for any number.
+  int threads = 2;
   // Lock `out` for the run (evaluation/run_lock.h); false when the caller
   // already holds its lock (demo, score --render, ablate).
   bool lock_run_dir = true;

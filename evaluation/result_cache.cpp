@@ -121,7 +121,8 @@ std::string fingerprint_of(const json& value) { return fmt::format("{:016x}", fn
 
 void write_result(const fs::path& path, const SeqResult& r, const std::string& fingerprint, const std::string& entry,
                   const std::string& sequence) {
-  write_file_atomic(path, dump_json(seq_result_json(r, fingerprint, entry, sequence)) + "\n");
+  write_file_atomic(path, dump_json(seq_result_json(r, fingerprint, entry, sequence)) + "\n",
+                    Durability::kResumePoint);
 }
 
 std::optional<SeqResult> read_result(const fs::path& path, const std::string& fingerprint) {
@@ -145,8 +146,8 @@ std::vector<float> read_vertex_map(const fs::path& p, std::int64_t expected) {
   }
 }
 
-void write_vertex_map(const fs::path& p, const std::vector<float>& v) {
-  write_npy(p, v.data(), {static_cast<std::int64_t>(v.size())});
+void write_vertex_map(const fs::path& p, const std::vector<float>& v, Durability durability) {
+  write_npy(p, v.data(), {static_cast<std::int64_t>(v.size())}, durability);
 }
 
 }  // namespace tb

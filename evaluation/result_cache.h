@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/atomic_file.h"
 #include "datasets/dataset.h"
 #include "metrics/metric.h"
 
@@ -64,6 +65,7 @@ std::optional<SeqResult> read_result(const std::filesystem::path& path, const st
 // A per-vertex map (float32, (V,)): read back, or empty when its size is not
 // `expected` (> 0) or it is damaged; written atomically.
 std::vector<float> read_vertex_map(const std::filesystem::path& p, std::int64_t expected);
-void write_vertex_map(const std::filesystem::path& p, const std::vector<float>& v);
+void write_vertex_map(const std::filesystem::path& p, const std::vector<float>& v,
+                      Durability durability = Durability::kDurable);
 
 }  // namespace tb

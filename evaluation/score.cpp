@@ -1,6 +1,10 @@
 #include "evaluation/score.h"
 
 #include <algorithm>
+#include <atomic>
+#include <exception>
+#include <mutex>
+#include <thread>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -39,22 +43,75 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// The mean of equally long per-vertex maps (those of another length are left
-// out); empty when there is none.
-std::vector<float> mean_map(const std::vector<const std::vector<float>*>& maps) {
+// The mean of the per-vertex maps in `files` (V floats each, read back as
+// written; a missing or damaged one is left out); empty when there is none.
+std::vector<float> mean_map(const std::vector<std::filesystem::path>& files, std::int64_t V) {
   std::vector<double> sum;
   std::int64_t n = 0;
-  for (const std::vector<float>* v : maps) {
-    if (v->empty()) continue;
-    if (sum.empty()) sum.assign(v->size(), 0.0);
-    if (v->size() != sum.size()) continue;
-    for (std::size_t i = 0; i < v->size(); ++i) sum[i] += (*v)[i];
+  for (const auto& f : files) {
+    const std::vector<float> v = read_vertex_map(f, V);
+    if (v.empty()) continue;
+    if (sum.empty()) sum.assign(v.size(), 0.0);
+    if (v.size() != sum.size()) continue;
+    for (std::size_t i = 0; i < v.size(); ++i) sum[i] += v[i];
     ++n;
   }
   std::vector<float> mean(n > 0 ? sum.size() : 0);
   for (std::size_t i = 0; i < mean.size(); ++i) mean[i] = static_cast<float>(sum[i] / static_cast<double>(n));
   return mean;
 }
+
+// A per-vertex map times `scale`, as float.
+std::vector<float> scaled(const std::vector<float>& v, double scale) {
+  std::vector<float> out(v.size());
+  for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<float>(v[i] * scale);
+  return out;
+}
+
+// A count from the environment (test hooks); -1 when unset.
+long long env_count(const char* name) {
+  const char* v = std::getenv(name);
+  return v ? std::atoll(v) : -1;
+}
+
+// One method's part of the run: its keys by sequence, its entries.
+struct MethodPlan {
+  const PredSpec* spec = nullptr;
+  const Adapter* adapter = nullptr;
+  std::map<std::string, std::vector<PredictionKey>> keys_of;
+  std::vector<std::string> conditions;  // one per entry
+  std::vector<std::size_t> entries;     // indices into RunResults::entries
+  std::string fingerprint;
+};
+
+// What one (sequence, entry) came to.
+struct Outcome {
+  std::optional<SeqResult> result;    // scored now, reused, or a cached skip
+  std::vector<SkippedItem> skipped;   // in the order they arose
+  bool reused = false;
+  bool scored_now = false;
+};
+
+// A worker thread's evaluators (their scratch buffers are not shared) and timings.
+struct Worker {
+  Worker(const std::vector<std::string>& metrics, const MetricContext& ctx, const EvaluateOptions& full,
+         const EvaluateOptions& dver_only)
+      : evaluator(metrics, ctx, full), dver({"d_ver"}, ctx, dver_only) {}
+  MetricEvaluator evaluator;
+  MetricEvaluator dver;
+  double read_s = 0.0, score_s = 0.0, write_s = 0.0;
+};
+
+// What the workers share, under `mutex` where it is written.
+struct SharedState {
+  std::mutex mutex;
+  std::vector<float> template_positions;
+  std::map<std::string, std::string> alignment_errors;
+  std::exception_ptr error;
+  std::atomic<bool> stop{false};
+  std::atomic<long long> scored{0};
+  long long kill_after = -1, interrupt_after = -1;
+};
 
 json skipped_json(const std::vector<SkippedItem>& items) {
   json out = json::array();
@@ -208,13 +265,11 @@ ScoreResult score_run(const ScoreOptions& options) {
   EvaluateOptions eopt;
   eopt.length = parse_length_policy(options.length);
   eopt.mouth_series = ctx.landmarks != nullptr;
-  MetricEvaluator evaluator(metric_list, ctx, eopt);
   EvaluateOptions dver_opt = eopt;
   dver_opt.vertex_error_map = false;
   dver_opt.gt_variation_map = false;
   dver_opt.mouth_series = false;
-  MetricEvaluator dver_eval({"d_ver"}, ctx, dver_opt);
-  const std::vector<std::string> units = evaluator.unit_labels();
+  const std::vector<std::string> units = MetricEvaluator(metric_list, ctx, eopt).unit_labels();
 
   // Configuration and fingerprints.
   const std::string alignments =
@@ -259,31 +314,29 @@ ScoreResult score_run(const ScoreOptions& options) {
                     root.string(), layout, options.split, options.split == "all" ? "" : " " + options.part,
                     options.preds.size(), metric_list.size()));
 
-  // 2. Score every method.
+  // 2. Score: the sequences in parallel (each worker loads a sequence's
+  // ground truth once and scores every method on it); what each (sequence,
+  // entry) came to is assembled afterwards in the split's order, so the run
+  // is the same whatever the number of threads.
   const Identity identity = parse_identity(options.identity);
   const SampleChoice sample_choice = parse_sample_choice(options.samples);
   const bool greedy = identity.mode == Identity::Mode::kGreedy;
   RunResults rr;
-  std::int64_t sequences_done = 0;
-  const char* kill_env = std::getenv("TB_SCORE_KILL_AFTER");
-  const long long kill_after = kill_env ? std::atoll(kill_env) : -1;
-  const char* interrupt_env = std::getenv("TB_SCORE_INTERRUPT_AFTER");
-  const long long interrupt_after = interrupt_env ? std::atoll(interrupt_env) : -1;
   std::int64_t alignment_events = 0, geometry_events = 0;
   std::int64_t frames_dropped_total = 0;
-  std::vector<float> template_positions;
-  std::map<std::string, std::string> alignment_errors;  // sequence -> why its TextGrid was not used
   const RunDir run(options.out);
 
+  std::vector<MethodPlan> plans;
   for (std::size_t mi = 0; mi < options.preds.size(); ++mi) {
-    const PredSpec& spec = options.preds[mi];
-    const Adapter& adapter = *in.adapters[mi];
-    std::map<std::string, std::vector<PredictionKey>> keys_of;
-    const std::vector<PredictionKey> kept = select_samples(adapter.list(), sample_choice);
-    for (const auto& k : kept) keys_of[k.sequence].push_back(k);
+    MethodPlan plan;
+    plan.spec = &options.preds[mi];
+    plan.adapter = in.adapters[mi].get();
+    const PredSpec& spec = *plan.spec;
+    const std::vector<PredictionKey> kept = select_samples(plan.adapter->list(), sample_choice);
+    for (const auto& k : kept) plan.keys_of[k.sequence].push_back(k);
     {
       std::set<int> numbers;
-      for (const auto& k : adapter.list()) numbers.insert(k.sample);
+      for (const auto& k : plan.adapter->list()) numbers.insert(k.sample);
       if (numbers.size() > 1 || (!numbers.empty() && *numbers.begin() != 0)) {
         std::set<int> scored;
         for (const auto& k : kept) scored.insert(k.sample);
@@ -300,66 +353,76 @@ ScoreResult score_run(const ScoreOptions& options) {
     method_fp["samples"] = options.samples;
     method_fp["adapter"] = spec.adapter;
     method_fp["pred_dir"] = fs::absolute(spec.dir).lexically_normal().string();
-    const std::string fingerprint = fingerprint_of(method_fp);
-
-    // Sequences of the split that the loader skipped are skipped by every method.
-    for (const SkippedItem& sk : in.dataset_skipped)
-      rr.skipped[spec.label].push_back({sk.sequence, sk.reason.find(sk.item) != std::string::npos
-                                                         ? fmt::format("dataset: {}", sk.reason)
-                                                         : fmt::format("dataset: {}: {}", sk.item, sk.reason)});
-
-    // The entries of this method.
-    const std::vector<std::string> method_conditions = entry_conditions(identity, keys_of);
-    std::vector<std::string> entry_labels;
-    for (const auto& c : method_conditions) {
-      Entry e;
-      e.method = mi;
-      e.condition = c;
-      e.label = entry_label(identity, spec.label, c);
-      rr.entries.push_back(e);
-      entry_labels.push_back(e.label);
+    plan.fingerprint = fingerprint_of(method_fp);
+    plan.conditions = entry_conditions(identity, plan.keys_of);
+    for (const auto& c : plan.conditions) {
+      plan.entries.push_back(rr.entries.size());
+      rr.entries.push_back({entry_label(identity, spec.label, c), mi, c});
     }
+    plans.push_back(std::move(plan));
+  }
 
-    Progress progress(fmt::format("score {}", spec.label),
-                      static_cast<std::int64_t>(samples.size() * method_conditions.size()), "seq");
-    for (const SampleInfo& info : samples) {
-      const auto kit = keys_of.find(info.id);
-      std::optional<Sample> sample;  // loaded on demand, once per sequence
-      std::string load_error;        // why it could not be loaded
-      auto load_gt = [&]() -> const Sample* {
-        if (!sample && load_error.empty()) {
-          const auto t0 = Clock::now();
-          try {
-            sample = ds.load(info);
-          } catch (const Error& e) {
-            load_error = fmt::format("dataset: {}", e.what());
-          }
-          result.read_s += seconds_since(t0);
-          if (sample && template_positions.empty() && !sample->template_v3.empty())
-            template_positions = sample->template_v3;
-          if (sample && !sample->alignment_error.empty()) alignment_errors[info.id] = sample->alignment_error;
+  // outcomes[sample][entry]
+  std::vector<std::vector<Outcome>> outcomes(samples.size(), std::vector<Outcome>(rr.entries.size()));
+  SharedState shared;
+  shared.kill_after = env_count("TB_SCORE_KILL_AFTER");
+  shared.interrupt_after = env_count("TB_SCORE_INTERRUPT_AFTER");
+  Progress progress("score", static_cast<std::int64_t>(samples.size() * rr.entries.size()), "seq");
+  auto tick = [&]() {
+    std::lock_guard<std::mutex> g(shared.mutex);
+    progress.tick();
+  };
+
+  // One sequence, every entry of every method.
+  auto score_sequence = [&](std::size_t i, Worker& w) {
+    const SampleInfo& info = samples[i];
+    std::vector<Outcome>& out = outcomes[i];
+    std::optional<Sample> sample;  // loaded once, when a first entry needs it
+    std::string load_error;        // why it could not be loaded
+    std::optional<NonFinite> gt_scan;  // the ground truth scanned for NaN or Inf, only once a pass shows one
+    auto load_gt = [&]() -> const Sample* {
+      if (!sample && load_error.empty()) {
+        const auto t0 = Clock::now();
+        try {
+          sample = ds.load(info);
+        } catch (const Error& e) {
+          load_error = fmt::format("dataset: {}", e.what());
         }
-        return sample ? &*sample : nullptr;
-      };
-      for (std::size_t ci = 0; ci < method_conditions.size(); ++ci) {
-        throw_if_interrupted(fmt::format("score {}", spec.label));
-        const std::string& entry = entry_labels[ci];
-        const fs::path result_path = run.result_file(entry, info.id, result_token(identity, method_conditions[ci]));
+        w.read_s += seconds_since(t0);
+        if (sample) {
+          std::lock_guard<std::mutex> g(shared.mutex);
+          if (shared.template_positions.empty() && !sample->template_v3.empty())
+            shared.template_positions = sample->template_v3;
+          if (!sample->alignment_error.empty()) shared.alignment_errors[info.id] = sample->alignment_error;
+        }
+      }
+      return sample ? &*sample : nullptr;
+    };
+    const fs::path gtvar_path = run.gt_variation_of(info.id);
+    int gt_map = -1;  // -1 not looked at; 0 absent or damaged; 1 there
+    for (const MethodPlan& plan : plans) {
+      const PredSpec& spec = *plan.spec;
+      const Adapter& adapter = *plan.adapter;
+      const auto kit = plan.keys_of.find(info.id);
+      for (std::size_t ci = 0; ci < plan.conditions.size(); ++ci) {
+        throw_if_interrupted("score");
+        if (shared.stop) return;
+        const std::size_t ei = plan.entries[ci];
+        const std::string& entry = rr.entries[ei].label;
+        Outcome& o = out[ei];
+        const fs::path result_path = run.result_file(entry, info.id, result_token(identity, plan.conditions[ci]));
         const fs::path map_path = run.sequence_map(entry, info.id);
-        const fs::path gtvar_path = run.gt_variation_of(info.id);
-        auto& skipped = rr.skipped[entry];
 
         const std::vector<PredictionKey> cands =
-            kit == keys_of.end() ? std::vector<PredictionKey>{}
-                                 : candidates(identity, method_conditions[ci], kit->second, conditions);
+            kit == plan.keys_of.end() ? std::vector<PredictionKey>{}
+                                      : candidates(identity, plan.conditions[ci], kit->second, conditions);
         if (cands.empty()) {
-          const std::string reason =
-              kit == keys_of.end()
-                  ? fmt::format("no prediction in {} (expected {})", spec.dir.string(), adapter.pattern())
-                  : fmt::format("no prediction conditioned on {} in {} (its conditions for this sequence: {})",
-                                identity.subject, spec.dir.string(), conditions_of(kit->second));
-          skipped.push_back({info.id, reason});
-          progress.tick();
+          o.skipped.push_back(
+              {info.id, kit == plan.keys_of.end()
+                            ? fmt::format("no prediction in {} (expected {})", spec.dir.string(), adapter.pattern())
+                            : fmt::format("no prediction conditioned on {} in {} (its conditions for this sequence: {})",
+                                          identity.subject, spec.dir.string(), conditions_of(kit->second))});
+          tick();
           continue;
         }
 
@@ -368,36 +431,30 @@ ScoreResult score_run(const ScoreOptions& options) {
         // while every file it read holds the same bytes.
         const Sample* loaded = load_gt();
         if (loaded == nullptr) {  // a damaged dataset file: this sequence is skipped, the run goes on
-          skipped.push_back({info.id, load_error});
-          progress.tick();
+          o.skipped.push_back({info.id, load_error});
+          tick();
           continue;
         }
 
         // Resume.
-        if (std::optional<SeqResult> r = read_result(result_path, fingerprint)) {
+        if (std::optional<SeqResult> r = read_result(result_path, plan.fingerprint)) {
           const auto t0 = Clock::now();
           if (r->inputs != result_inputs(current_digests(adapter, cands), loaded->inputs)) r.reset();
-          result.read_s += seconds_since(t0);
           if (r && r->scored) {
-            if (fs::exists(map_path)) r->vertex_error_scaled = read_vertex_map(map_path, V);
-            if (!rr.gt_variation.count(info.id) && fs::exists(gtvar_path)) {
-              std::vector<float> g = read_vertex_map(gtvar_path, V);
-              if (!g.empty()) rr.gt_variation[info.id] = std::move(g);
-            }
-            if (!r->vertex_error_scaled.empty() && rr.gt_variation.count(info.id)) {
-              rr.non_finite[entry] += r->non_finite;
-              for (const auto& rj : r->rejected) skipped.push_back(rj);
-              rr.results[entry][info.id] = std::move(*r);
-              ++result.reused;
-              progress.tick();
-              continue;
+            if (gt_map < 0) gt_map = read_vertex_map(gtvar_path, V).empty() ? 0 : 1;
+            if (gt_map == 1 && !read_vertex_map(map_path, V).empty()) {
+              for (const auto& rj : r->rejected) o.skipped.push_back(rj);
+              o.result = std::move(*r);
+              o.reused = true;
             }
           } else if (r) {
-            rr.non_finite[entry] += r->non_finite;
-            skipped.push_back({info.id, r->reason});
-            rr.results[entry][info.id] = std::move(*r);
-            ++result.reused;
-            progress.tick();
+            o.skipped.push_back({info.id, r->reason});
+            o.result = std::move(*r);
+            o.reused = true;
+          }
+          w.read_s += seconds_since(t0);
+          if (o.reused) {
+            tick();
             continue;
           }
         }
@@ -410,86 +467,149 @@ ScoreResult score_run(const ScoreOptions& options) {
         auto skip = [&](const std::string& reason) {
           r.scored = false;
           r.reason = reason;
-          skipped.push_back({info.id, reason});
+          o.skipped.push_back({info.id, reason});
         };
-        const NonFinite gt_bad = find_non_finite(gt);
-        if (gt_bad.count > 0) {
-          skip(fmt::format("the ground truth has {} non-finite coordinate(s) (NaN or Inf) in {}", gt_bad.count,
-                           frames_text(gt_bad.frames)));
-        } else {
-          Choice choice = choose_prediction(adapter, cands, gt, info.id, eopt.length, greedy, dver_eval);
-          result.read_s += choice.read_s;
-          result.score_s += choice.score_s;
+        // NaN or Inf shows in the scoring pass itself (SequenceScores::finite);
+        // the ground truth is scanned only then, to name the frames.
+        auto gt_finite = [&]() {
+          if (!gt_scan) gt_scan = find_non_finite(gt);
+          return gt_scan->count == 0;
+        };
+        auto gt_reason = [&]() {
+          return fmt::format("the ground truth has {} non-finite coordinate(s) (NaN or Inf) in {}", gt_scan->count,
+                             frames_text(gt_scan->frames));
+        };
+        {
+          Choice choice = choose_prediction(adapter, cands, gt, info.id, eopt.length, greedy, w.dver, gt_finite);
+          w.read_s += choice.read_s;
+          w.score_s += choice.score_s;
           r.inputs = result_inputs(choice.digests, gt_sample.inputs);
           r.non_finite = choice.non_finite;
           r.rejected = choice.rejected;
           r.candidates = choice.candidates;
-          if (choice.chosen.empty()) {
-            skip(choice.reason.empty() ? "no usable prediction" : choice.reason);
-          } else {
-            // Conditions left out of the greedy choice (NaN or Inf) are listed, never silent.
-            for (const auto& rj : r.rejected) skipped.push_back(rj);
+          std::vector<SequenceScores> per_sample;
+          bool all_finite = true;
+          if (!choice.gt_non_finite && !choice.chosen.empty()) {
             const auto t1 = Clock::now();
             SequenceInput si;
             si.gt = &gt;
             si.template_v3 = gt_sample.template_v3.empty() ? nullptr : gt_sample.template_v3.data();
             si.alignment = gt_sample.alignment ? &*gt_sample.alignment : nullptr;
             // Every sample of the chosen condition (one unless --samples all).
-            std::vector<SequenceScores> per_sample;
             for (const VertexSequence& p : choice.chosen) {
               si.pred = &p;
-              per_sample.push_back(evaluator.evaluate(si));
+              per_sample.push_back(w.evaluator.evaluate(si));
+              all_finite = all_finite && per_sample.back().finite;
             }
-            SequenceScores s = combine_samples(per_sample, evaluator);
+            w.score_s += seconds_since(t1);
+          }
+          if (choice.gt_non_finite || (!all_finite && !gt_finite())) {
+            skip(gt_reason());
+          } else if (choice.chosen.empty()) {
+            skip(choice.reason.empty() ? "no usable prediction" : choice.reason);
+          } else if (!all_finite) {  // a single prediction (several samples were scanned when chosen)
+            ++r.non_finite;
+            skip(non_finite_reason(choice.chosen_keys.front(), find_non_finite(choice.chosen.front())));
+          } else {
+            // Conditions left out of the greedy choice (NaN or Inf) are listed, never silent.
+            for (const auto& rj : r.rejected) o.skipped.push_back(rj);
+            SequenceScores sc = combine_samples(per_sample, w.evaluator);
             if (per_sample.size() > 1) {
               for (const auto& k : choice.chosen_keys) r.samples.push_back(k.sample);
               r.sample_spread = sample_spread(per_sample, metric_list);
               r.sample_diversity = sample_diversity(choice.chosen) * ctx.scale;
             }
-            result.score_s += seconds_since(t1);
             r.scored = true;
             r.condition = choice.condition;
-            r.frames = s.length.frames;
+            r.frames = sc.length.frames;
             r.pred_frames = choice.chosen.front().frames();
             r.gt_frames = gt.frames();
-            r.pred_dropped = s.length.pred_dropped;
-            r.gt_dropped = s.length.gt_dropped;
-            for (std::size_t k = 0; k < metric_list.size(); ++k) r.values[metric_list[k]] = s.values[k];
-            r.events = s.events;
-            r.events_source = std::string(events_source_name(s.events_source));
-            r.mouth_pred = s.mouth_pred;
-            r.mouth_gt = s.mouth_gt;
-            r.vertex_error_scaled.resize(s.vertex_error.size());
-            for (std::size_t v = 0; v < s.vertex_error.size(); ++v)
-              r.vertex_error_scaled[v] = static_cast<float>(s.vertex_error[v] * ctx.scale);
+            r.pred_dropped = sc.length.pred_dropped;
+            r.gt_dropped = sc.length.gt_dropped;
+            for (std::size_t k = 0; k < metric_list.size(); ++k) r.values[metric_list[k]] = sc.values[k];
+            r.events = sc.events;
+            r.events_source = std::string(events_source_name(sc.events_source));
+            r.mouth_pred = sc.mouth_pred;
+            r.mouth_gt = sc.mouth_gt;
             const auto t2 = Clock::now();
-            write_vertex_map(map_path, r.vertex_error_scaled);
-            if (!rr.gt_variation.count(info.id)) {
-              std::vector<float> g(s.gt_variation.size());
-              for (std::size_t v = 0; v < g.size(); ++v) g[v] = static_cast<float>(s.gt_variation[v] * ctx.scale);
-              write_vertex_map(gtvar_path, g);
-              rr.gt_variation[info.id] = std::move(g);
+            // The maps go to disk, not into memory: the split's means are read
+            // back at the end, so memory does not grow with the split.
+            write_vertex_map(map_path, scaled(sc.vertex_error, ctx.scale), Durability::kResumePoint);
+            if (gt_map < 0) gt_map = read_vertex_map(gtvar_path, V).empty() ? 0 : 1;
+            if (gt_map == 0) {
+              write_vertex_map(gtvar_path, scaled(sc.gt_variation, ctx.scale), Durability::kResumePoint);
+              gt_map = 1;
             }
-            result.write_s += seconds_since(t2);
+            w.write_s += seconds_since(t2);
           }
         }
         const auto t3 = Clock::now();
-        write_result(result_path, r, fingerprint, entry, info.id);
-        result.write_s += seconds_since(t3);
-        rr.non_finite[entry] += r.non_finite;
-        rr.results[entry][info.id] = std::move(r);
-        ++result.scored;
-        ++sequences_done;
-        progress.tick();
-        if (kill_after >= 0 && sequences_done >= kill_after) std::raise(SIGKILL);
-        if (interrupt_after >= 0 && sequences_done == interrupt_after) std::raise(SIGINT);
+        write_result(result_path, r, plan.fingerprint, entry, info.id);
+        w.write_s += seconds_since(t3);
+        o.result = std::move(r);
+        o.scored_now = true;
+        tick();
+        const long long done = ++shared.scored;
+        if (shared.kill_after >= 0 && done >= shared.kill_after) std::raise(SIGKILL);
+        if (shared.interrupt_after >= 0 && done == shared.interrupt_after) std::raise(SIGINT);
       }
     }
-    progress.finish();
-    for (const auto& sk : adapter.skipped())
+  };
+
+  const int threads = std::max(1, std::min<int>(options.threads, static_cast<int>(samples.size())));
+  std::vector<std::unique_ptr<Worker>> workers;
+  for (int t = 0; t < threads; ++t) workers.push_back(std::make_unique<Worker>(metric_list, ctx, eopt, dver_opt));
+  {
+    std::atomic<std::size_t> next{0};
+    auto work = [&](Worker& w) {
+      try {
+        for (std::size_t i = next++; i < samples.size() && !shared.stop; i = next++) score_sequence(i, w);
+      } catch (...) {
+        std::lock_guard<std::mutex> g(shared.mutex);
+        if (!shared.error) shared.error = std::current_exception();
+        shared.stop = true;
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(work, std::ref(*workers[static_cast<std::size_t>(t)]));
+    work(*workers[0]);
+    for (auto& t : pool) t.join();
+  }
+  progress.finish();
+  if (shared.error) std::rethrow_exception(shared.error);
+  for (const auto& w : workers) {
+    result.read_s += w->read_s;
+    result.score_s += w->score_s;
+    result.write_s += w->write_s;
+  }
+
+  // The outcomes in the split's order, method by method, as one thread would have made them.
+  for (const MethodPlan& plan : plans) {
+    const PredSpec& spec = *plan.spec;
+    // Sequences of the split that the loader skipped are skipped by every method.
+    for (const SkippedItem& sk : in.dataset_skipped)
+      rr.skipped[spec.label].push_back({sk.sequence, sk.reason.find(sk.item) != std::string::npos
+                                                         ? fmt::format("dataset: {}", sk.reason)
+                                                         : fmt::format("dataset: {}: {}", sk.item, sk.reason)});
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      for (std::size_t ei : plan.entries) {
+        Outcome& o = outcomes[i][ei];
+        const std::string& entry = rr.entries[ei].label;
+        auto& skipped = rr.skipped[entry];
+        skipped.insert(skipped.end(), o.skipped.begin(), o.skipped.end());
+        if (!o.result) continue;
+        rr.non_finite[entry] += o.result->non_finite;
+        rr.results[entry][samples[i].id] = std::move(*o.result);
+        if (o.reused) ++result.reused;
+        if (o.scored_now) ++result.scored;
+      }
+    }
+    for (const auto& sk : plan.adapter->skipped())
       rr.skipped[spec.label].push_back(
           {sk.item, fmt::format("ignored by the {} adapter: {}", spec.adapter, sk.reason)});
   }
+  const std::vector<float>& template_positions = shared.template_positions;
+  const std::map<std::string, std::string>& alignment_errors = shared.alignment_errors;
 
   // 3. The common sequences and the aggregates.
   const std::vector<std::string> common = common_sequences(rr, samples);
@@ -569,18 +689,15 @@ ScoreResult score_run(const ScoreOptions& options) {
                  {"fps", ds.fps()}};
     write_file_atomic(run.maps_meta(), dump_json(meta, 2) + "\n");
     for (const auto& e : rr.entries) {
-      std::vector<const std::vector<float>*> maps;
-      for (const auto& id : common) maps.push_back(&rr.results[e.label][id].vertex_error_scaled);
-      const std::vector<float> mean = mean_map(maps);
+      std::vector<std::filesystem::path> maps;
+      for (const auto& id : common) maps.push_back(run.sequence_map(e.label, id));
+      const std::vector<float> mean = mean_map(maps, V);
       if (!mean.empty()) write_vertex_map(run.method_map(e.label), mean);
     }
     {
-      std::vector<const std::vector<float>*> maps;
-      for (const auto& id : common) {
-        auto it = rr.gt_variation.find(id);
-        if (it != rr.gt_variation.end()) maps.push_back(&it->second);
-      }
-      const std::vector<float> mean = mean_map(maps);
+      std::vector<std::filesystem::path> maps;
+      for (const auto& id : common) maps.push_back(run.gt_variation_of(id));
+      const std::vector<float> mean = mean_map(maps, V);
       if (!mean.empty()) write_vertex_map(run.gt_variation_map(), mean);
     }
     if (in.mesh) {

@@ -222,7 +222,6 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   unsigned want = 0;
   for (const MetricDecl* d : metrics_) want |= d->gathers;
   const bool want_region = (want & kGatherRegionErrors) && context_.d_ver_region != nullptr;
-  const bool want_all = (want & kGatherErrors) != 0;
   const bool want_sigma = (want & kGatherSigma) != 0;
   const bool want_fdd = (want & kGatherUpperFace) != 0;
   const bool want_lip = (want & kGatherLipMax) != 0;
@@ -234,7 +233,7 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   }
 
   VertexPassOptions vo;
-  vo.errors = want_all || want_region;
+  vo.errors = true;  // always: the finiteness of the whole overlap is read from the error sum
   vo.region = want_region ? context_.d_ver_region : nullptr;
   vo.vertex_error_map = options_.vertex_error_map;
   vo.sigma = want_sigma;
@@ -291,6 +290,7 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
     }
   }
 
+  out.finite = std::isfinite(vr.all.sum) && (!want_region || std::isfinite(vr.region.sum));
   const PassOutputs outputs{vr, lr68, out.mouth_pred, out.events, T, V, context_.d_ver_region != nullptr};
   for (const MetricDecl* d : metrics_) out.values.push_back(d->finalise(*d, outputs, unit_factor(*d, context_)));
   if (!options_.mouth_series) {

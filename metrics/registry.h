@@ -86,6 +86,11 @@ struct SequenceScores {
   std::vector<double> mouth_gt;       // T: m(G)_t
   std::vector<std::int64_t> events;   // closure events used (GT frames)
   EventsSource events_source = EventsSource::kNone;
+  // False when a coordinate of the scored frames of P or G is NaN or Inf
+  // (seen in the pass itself: the error sum over every vertex is not
+  // finite); the values are then meaningless and a caller finds the frames
+  // with a scan of its own (the rare path, so the common one reads once).
+  bool finite = true;
 };
 
 // Scores sequences on a fixed list of metrics. Holds scratch buffers reused

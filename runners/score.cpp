@@ -15,7 +15,7 @@ namespace tb {
 
 int run_score(const Args& args) {
   std::string dataset, split = "all", part = "test", metrics = "all", pool, length = "min", identity = "greedy",
-              samples = "first";
+              samples = "first", threads;
   std::string lips, upper, landmarks, mesh, alignments, scale, mm, out, seed, resamples;
   std::vector<std::string> preds;
   bool render = false;
@@ -31,6 +31,8 @@ int run_score(const Args& args) {
   p.option("--length", "min|pred_to_gt", "frame alignment of prediction and ground truth (default min)", &length);
   p.option("--identity", "greedy|fixed:SUBJECT|all", "which condition subject's prediction is scored (default greedy)",
            &identity);
+  p.option("--threads", "N", "sequences scored in parallel, 1 to 64 (default 2); the outputs do not depend on it",
+           &threads);
   p.option("--samples", "first|K|all",
            "methods with several samples per sequence (facediffuser _1 ... _N files): the first present (default), "
            "sample K, or all of them averaged, with their spread and diversity",
@@ -75,6 +77,7 @@ int run_score(const Args& args) {
   o.length = length;
   o.identity = identity;
   o.samples = samples;
+  if (!threads.empty()) o.threads = static_cast<int>(p.to_int("--threads", threads, 1, 64));
   o.lips = lips;
   o.upper_face = upper;
   o.landmarks = landmarks;

@@ -11,6 +11,7 @@
 #include <fmt/ranges.h>
 
 #include "core/atomic_file.h"
+#include "core/buffer_pool.h"
 #include "core/error.h"
 #include "datasets/formats/text_encoding.h"
 
@@ -339,7 +340,7 @@ NdArray read_npy(const std::filesystem::path& path, FileDigest* digest) {
   // One read of the whole file into a buffer that is not zero-filled; the
   // header is parsed from it and the array views it.
   const auto total = static_cast<std::size_t>(size);
-  std::shared_ptr<std::byte[]> buffer(new std::byte[total ? total : 1]);
+  std::shared_ptr<std::byte[]> buffer = pooled_buffer(total);
   if (read_at(fd.fd, buffer.get(), total, 0, name) != total) {
     throw format_error(name, "", "the file shrank while it was read");
   }
@@ -386,6 +387,38 @@ NpyRowReader::NpyRowReader(const std::filesystem::path& path) : path_(path) {
   fd_ = open_read(path, &size);
 }
 
+NdArray read_npy_every_nth(const std::filesystem::path& path, std::int64_t step, FileDigest* digest) {
+  TB_CHECK(step >= 1, ShapeError, "{}: step {} must be >= 1", path.string(), step);
+  if (step == 1) return read_npy(path, digest);
+  const NpyRowReader rows(path);
+  const NpyHeader& h = rows.header();
+  const std::int64_t kept = (rows.rows() + step - 1) / step;
+  const std::size_t row = rows.row_bytes();
+  std::shared_ptr<std::byte[]> buffer = pooled_buffer(static_cast<std::size_t>(kept) * row);
+  Xxh3 hash;
+  if (digest != nullptr) {  // the header too: a changed shape or dtype changes the digest
+    std::string head(h.data_offset, '\0');
+    std::uint64_t size = 0;
+    Fd fd{open_read(path, &size)};
+    if (read_at(fd.fd, reinterpret_cast<std::byte*>(head.data()), head.size(), 0, path.string()) != head.size())
+      throw format_error(path.string(), "", "the file shrank while it was read");
+    hash.update(head.data(), head.size());
+  }
+  for (std::int64_t k = 0; k < kept; ++k)
+    rows.read_rows(k * step, 1, buffer.get() + static_cast<std::size_t>(k) * row, digest != nullptr ? &hash : nullptr);
+  if (digest != nullptr)
+    *digest = FileDigest{fmt::format("{}[rows 0, {}, {}, ...]", path.string(), step, 2 * step), hash.bytes(), hash.value()};
+  NdArray a;
+  a.dtype = h.dtype;
+  a.shape = h.shape;
+  a.shape[0] = kept;
+  a.fortran_order = h.fortran_order;
+  a.owner = buffer;
+  a.data = buffer.get();
+  a.nbytes = static_cast<std::size_t>(kept) * row;
+  return a;
+}
+
 NpyRowReader::~NpyRowReader() {
   if (fd_ >= 0) ::close(fd_);
 }
@@ -402,7 +435,7 @@ void NpyRowReader::read_rows(std::int64_t first, std::int64_t count, std::byte* 
   if (hash != nullptr) hash->update(out, n);
 }
 
-void write_npy(const std::filesystem::path& path, const NdArray& array) {
+void write_npy(const std::filesystem::path& path, const NdArray& array, Durability durability) {
   TB_CHECK(is_supported_dtype(array.dtype), FormatError, "{}: write_npy: unsupported dtype '{}'", path.string(), array.dtype);
   const std::int64_t count = array.element_count();
   TB_CHECK(static_cast<std::size_t>(count) * array.item_size() == array.nbytes, ShapeError,
@@ -420,20 +453,22 @@ void write_npy(const std::filesystem::path& path, const NdArray& array) {
     prefix += static_cast<char>((hlen >> 16) & 0xFF);
     prefix += static_cast<char>((hlen >> 24) & 0xFF);
   }
-  AtomicFile out(path);
-  out.stream().write(prefix.data(), static_cast<std::streamsize>(prefix.size()));
-  out.stream().write(header.data(), static_cast<std::streamsize>(header.size()));
-  if (array.nbytes) out.stream().write(reinterpret_cast<const char*>(array.data), static_cast<std::streamsize>(array.nbytes));
-  out.commit();
+  std::string bytes;
+  bytes.reserve(prefix.size() + header.size() + array.nbytes);
+  bytes += prefix;
+  bytes += header;
+  if (array.nbytes) bytes.append(reinterpret_cast<const char*>(array.data), array.nbytes);
+  write_file_atomic(path, bytes, durability);
 }
 
-void write_npy(const std::filesystem::path& path, const float* data, const std::vector<std::int64_t>& shape) {
+void write_npy(const std::filesystem::path& path, const float* data, const std::vector<std::int64_t>& shape,
+               Durability durability) {
   NdArray a;
   a.dtype = "<f4";
   a.shape = shape;
   a.data = reinterpret_cast<const std::byte*>(data);
   a.nbytes = static_cast<std::size_t>(a.element_count()) * sizeof(float);
-  write_npy(path, a);
+  write_npy(path, a, durability);
 }
 
 VertexSequence to_vertex_sequence(const NdArray& array, double fps, const std::string& units, const std::string& what) {

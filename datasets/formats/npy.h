@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <string_view>
 
+#include "core/atomic_file.h"
 #include "core/digest.h"
 #include "core/vertex_sequence.h"
 #include "datasets/formats/ndarray.h"
@@ -53,6 +54,13 @@ NdArray parse_npy(std::string_view bytes, const std::string& name);
 // file's order. Throws FormatError for a numeric array ("holds a numeric
 // array (dtype '<f4', shape (2, 3)), not the pickled Python objects ...").
 Pickle read_npy_object(const std::filesystem::path& path);
+// Every `step`-th row of the first axis (rows 0, step, 2 step, ...) of a
+// C-order npy file, read with pread into a pooled buffer (core/buffer_pool.h):
+// VOCAset's 60 fps files at 30 fps read half their bytes. With `digest`, the
+// header and the rows read are hashed ("<file>[rows 0, 2, 4, ...]"). step 1 is
+// read_npy. Throws as NpyRowReader and read_rows do.
+NdArray read_npy_every_nth(const std::filesystem::path& path, std::int64_t step, FileDigest* digest = nullptr);
+
 // Rows of the first axis of a C-order npy file, read on demand with pread
 // into the caller's buffer: an 8 GB file (VOCAset's data_verts.npy) costs
 // only the rows read. Nothing is mapped, so a file that shrinks while it is
@@ -92,8 +100,9 @@ class NpyRowReader {
 // Writes an array atomically, format 1.0 (2.0 when the header needs it),
 // header padded to 64 bytes as numpy does; `fortran_order` is written as
 // given. dtype: any supported one ("<f4", "<f8", "<i8", ...).
-void write_npy(const std::filesystem::path& path, const NdArray& array);
-void write_npy(const std::filesystem::path& path, const float* data, const std::vector<std::int64_t>& shape);
+void write_npy(const std::filesystem::path& path, const NdArray& array, Durability durability = Durability::kDurable);
+void write_npy(const std::filesystem::path& path, const float* data, const std::vector<std::int64_t>& shape,
+               Durability durability = Durability::kDurable);
 
 // Interprets a float32 C-order array of shape (T, 3V) or (T, V, 3) as a
 // sequence without copying (a view sharing the array's owner); other dtypes

@@ -407,6 +407,27 @@ TEST_F(Faults, EveryInputIsCheckedBeforeAnythingIsScored) {
   }
 }
 
+// Sequences are scored in parallel; the run folder must not depend on how many.
+TEST_F(Faults, AnyNumberOfThreadsGivesTheSameRun) {
+  const fs::path a = predictions("p_thr_a", 0.001f), b = predictions("p_thr_b", 0.002f);
+  testing::write_bytes(a / "junk.txt", "x");  // an adapter skip, listed in order
+  auto run_with = [&](int threads) {
+    ScoreOptions o = options(pristine(), fmt::format("run_threads_{}", threads));
+    o.threads = threads;
+    o.preds = {pred(a, "A"), pred(b, "B")};
+    const ScoreResult r = score_run(o);
+    json s = r.summary;
+    s.erase("provenance");
+    s.at("run").erase("timing_s");
+    return std::make_pair(s.dump(), read_file(RunDir(o.out).metrics_csv()));
+  };
+  const auto one = run_with(1);
+  EXPECT_EQ(run_with(2), one);
+  EXPECT_EQ(run_with(3), one);
+  EXPECT_EQ(read_file(RunDir(dir_->path() / "run_threads_1").method_map("A")),
+            read_file(RunDir(dir_->path() / "run_threads_3").method_map("A")));
+}
+
 // Rewrites `file` with `bytes`, keeping its modification time (and checking
 // the size is kept too, unless `same_size` is false).
 void rewrite_keeping_size_and_mtime(const fs::path& file, const std::string& bytes, bool same_size = true) {

@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <thread>
@@ -363,8 +364,10 @@ TEST_F(ScoreTest, KilledRunResumes) {
   EXPECT_EQ(WTERMSIG(status), SIGKILL);
   EXPECT_FALSE(fs::exists(o.out / "summary.json"));
   const ScoreResult resumed = score_and_report(o);
-  EXPECT_EQ(resumed.reused, 3);
-  EXPECT_EQ(resumed.scored, 1);
+  // Sequences are scored two at a time: the other worker may have finished
+  // a fourth before the kill.
+  EXPECT_GE(resumed.reused, 3);
+  EXPECT_EQ(resumed.reused + resumed.scored, 4);
   EXPECT_EQ(numbers(resumed.summary), numbers(ref.summary));
 }
 
@@ -575,7 +578,14 @@ TEST_F(ScoreTest, CtrlCStopsBetweenSequencesAndTheSameCommandResumes) {
   EXPECT_FALSE(fs::exists(out / "summary.json"));
   const auto again = testing::run_command(score_command(corpus(), p, out));
   EXPECT_EQ(again.exit_code, 0) << again.out;
-  EXPECT_NE(again.out.find("(2 reused, 2 scored now"), std::string::npos) << again.out;
+  // The run stopped after the sequences in flight (two workers): at least the
+  // two before the signal are reused, and all four are there in the end.
+  int reused = -1, now = -1;
+  const auto at = again.out.find(" reused, ");
+  ASSERT_NE(at, std::string::npos) << again.out;
+  std::sscanf(again.out.c_str() + again.out.rfind('(', at), "(%d reused, %d scored now", &reused, &now);
+  EXPECT_GE(reused, 2) << again.out;
+  EXPECT_EQ(reused + now, 4) << again.out;
 }
 
 // talkbench ... | head -1: the reader goes away; the run still ends as it
