@@ -1,15 +1,39 @@
 #include "core/buffer_pool.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
+#include <cstdlib>
 #include <mutex>
+#include <new>
 #include <vector>
 
 namespace tb {
 
 namespace {
 
+// Large buffers are 2 MiB-aligned and asked for transparent huge pages: a
+// 56 MB buffer then costs 28 page faults instead of 14000 the first time.
+constexpr std::size_t kHuge = std::size_t{2} << 20;
+
+std::byte* allocate(std::size_t capacity) {
+  void* p = nullptr;
+  if (capacity >= 2 * kHuge) {
+    p = std::aligned_alloc(kHuge, (capacity + kHuge - 1) / kHuge * kHuge);
+    if (p != nullptr) ::madvise(p, capacity, MADV_HUGEPAGE);
+  } else {
+    p = std::malloc(capacity);
+  }
+  if (p == nullptr) throw std::bad_alloc();
+  return static_cast<std::byte*>(p);
+}
+
+struct Free {
+  void operator()(std::byte* p) const { std::free(p); }
+};
+
 struct Pooled {
-  std::unique_ptr<std::byte[]> data;
+  std::unique_ptr<std::byte, Free> data;
   std::size_t capacity = 0;
 };
 
@@ -27,7 +51,7 @@ void give_back(std::byte* data, std::size_t capacity) {
   Pool& p = pool();
   std::lock_guard<std::mutex> g(p.mutex);
   if (p.free.size() < kPooledBuffers) {
-    p.free.push_back({std::unique_ptr<std::byte[]>(data), capacity});
+    p.free.push_back({std::unique_ptr<std::byte, Free>(data), capacity});
     return;
   }
   // Full: keep the larger buffers, which are the costly ones to fault in.
@@ -37,7 +61,7 @@ void give_back(std::byte* data, std::size_t capacity) {
     smallest->data.reset(data);
     smallest->capacity = capacity;
   } else {
-    delete[] data;
+    std::free(data);
   }
 }
 
@@ -59,7 +83,7 @@ std::shared_ptr<std::byte[]> pooled_buffer(std::size_t bytes) {
   }
   if (!got.data) {
     got.capacity = want;
-    got.data.reset(new std::byte[want]);  // default-initialised: not zero-filled
+    got.data.reset(allocate(want));  // not zero-filled
   }
   const std::size_t capacity = got.capacity;
   std::byte* raw = got.data.release();

@@ -8,31 +8,41 @@
 #include <vector>
 
 #include <fmt/format.h>
-#include <xxhash.h>
 
+#include "core/digest_kernel.h"
 #include "core/error.h"
 
 namespace tb {
 
-std::uint64_t xxh3_64(const void* data, std::size_t size) { return XXH3_64bits(data, size); }
+namespace {
+// AVX2 where the CPU has it (about twice SSE2's speed here), chosen once.
+const detail::Xxh3Kernel& kernel() {
+  static const detail::Xxh3Kernel& k =
+      __builtin_cpu_supports("avx2") ? detail::xxh3_avx2_kernel() : detail::xxh3_sse2_kernel();
+  return k;
+}
+}  // namespace
+
+std::uint64_t xxh3_64(const void* data, std::size_t size) { return kernel().hash(data, size); }
 
 struct Xxh3::State {
-  XXH3_state_t* s = XXH3_createState();
-  ~State() { XXH3_freeState(s); }
+  void* s = kernel().create();
+  ~State() {
+    if (s != nullptr) kernel().destroy(s);
+  }
 };
 
 Xxh3::Xxh3() : state_(std::make_unique<State>()) {
   if (state_->s == nullptr) throw std::bad_alloc();
-  XXH3_64bits_reset(state_->s);
 }
 Xxh3::~Xxh3() = default;
 
 void Xxh3::update(const void* data, std::size_t size) {
-  XXH3_64bits_update(state_->s, data, size);
+  kernel().update(state_->s, data, size);
   bytes_ += size;
 }
 
-std::uint64_t Xxh3::value() const { return XXH3_64bits_digest(state_->s); }
+std::uint64_t Xxh3::value() const { return kernel().digest(state_->s); }
 
 std::string FileDigest::hex() const { return fmt::format("{:016x}", xxh3); }
 

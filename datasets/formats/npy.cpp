@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstring>
 #include <limits>
+#include <optional>
 
 #include <fmt/ranges.h>
 
@@ -341,10 +342,17 @@ NdArray read_npy(const std::filesystem::path& path, FileDigest* digest) {
   // header is parsed from it and the array views it.
   const auto total = static_cast<std::size_t>(size);
   std::shared_ptr<std::byte[]> buffer = pooled_buffer(total);
-  if (read_at(fd.fd, buffer.get(), total, 0, name) != total) {
-    throw format_error(name, "", "the file shrank while it was read");
+  // Read in 1 MiB pieces, each hashed while it is still in the cache.
+  constexpr std::size_t kPiece = std::size_t{1} << 20;
+  std::optional<Xxh3> hash;
+  if (digest != nullptr) hash.emplace();
+  for (std::size_t at = 0; at < total; at += kPiece) {
+    const std::size_t n = std::min(kPiece, total - at);
+    if (read_at(fd.fd, buffer.get() + at, n, at, name) != n)
+      throw format_error(name, "", "the file shrank while it was read");
+    if (hash) hash->update(buffer.get() + at, n);
   }
-  if (digest != nullptr) *digest = FileDigest{name, total, xxh3_64(buffer.get(), total)};
+  if (digest != nullptr) *digest = FileDigest{name, total, total ? hash->value() : xxh3_64("", 0)};
   const NpyHeader h =
       parse_header(std::string_view(reinterpret_cast<const char*>(buffer.get()), total), size, name);
   const std::size_t nbytes = total - static_cast<std::size_t>(h.data_offset);
