@@ -14,11 +14,14 @@ files). Then, with the page cache warm, medians of REPEATS runs of:
   talkbench   talkbench score --metrics lve_sq,fdd,mve --pool frames (2 threads, and 1)
   cat         cat of the files score reads, to /dev/null (every byte of them: the
               ground truth whole, although score reads every other row of VOCAset's)
+  pread       exactly the bytes score needs (every other ground-truth row of
+              VOCAset's), one pread per row into one reused buffer
   peer numpy  lve_sq, fdd and mve in the structure of CodeTalker's cal_metric.py
               (per-vertex list comprehensions, frames pooled in lists)
   vectorised  the same three with numpy fancy indexing
 
-and prints the ratios and whether the goals hold: talkbench within 1.5x of cat,
+and prints the ratios and whether the goals hold: talkbench within 1.5x of cat
+(and of the pread of the bytes needed),
 at least 5x the peer script and 2x the vectorised one. With --rss it also
 measures talkbench's peak RSS on the vocaset split and on ten times as many
 sequences (the same files linked under more subject names).
@@ -104,6 +107,41 @@ def files_read(corpus, preds):
 def cat(files):
     with open(os.devnull, "wb") as null:
         subprocess.run(["cat"] + files, stdout=null, check=True)
+
+
+def npy_data_offset(path):
+    """Where an npy file's array starts (after its header)."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+        major = head[6]
+        n = int.from_bytes(head[8:10], "little") if major == 1 else int.from_bytes(head[8:12], "little")
+        return (10 if major == 1 else 12) + n
+
+
+def exact_read(corpus, preds, cfg, buf):
+    """Reads exactly the bytes score needs, into one reused buffer: each
+    prediction whole, and of each ground truth its header and the rows used
+    (every `step`-th of `frames_disk`), one pread per row."""
+    mv = memoryview(buf)
+    for _, _, pf, gf in pairs(corpus, preds, cfg):
+        for path, step in ((pf, 1), (gf, cfg["step"])):
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                size = os.fstat(fd).st_size
+                start = npy_data_offset(path)
+                os.preadv(fd, [mv[:start]], 0)
+                if step == 1:
+                    got = 0
+                    while got < size - start:
+                        got += os.preadv(fd, [mv[: size - start - got]], start + got)
+                else:
+                    row = (size - start) // cfg["frames_disk"]
+                    for r in range(0, cfg["frames_disk"], step):
+                        os.preadv(fd, [mv[:row]], start + r * row)
+            finally:
+                os.close(fd)
+    with open(os.path.join(corpus, "templates.pkl"), "rb") as f:
+        f.read()
 
 
 def regions(corpus):
@@ -231,10 +269,14 @@ def main():
         corpus, preds = build_split(name, cfg, base)
         files = files_read(corpus, preds)
         mb = sum(os.path.getsize(f) for f in files) / 1e6
+        gt_bytes = sum(os.path.getsize(g) for _, _, _, g in pairs(corpus, preds, cfg))
+        exact_mb = mb - gt_bytes * (1 - 1 / cfg["step"]) / 1e6
         out = os.path.join(base, name, "run")
         t_tb2, all2 = timed(lambda: talkbench_score(corpus, preds, out, 2, cfg["layout"]), args.repeats)
         t_tb1, _ = timed(lambda: talkbench_score(corpus, preds, out, 1, cfg["layout"]), args.repeats)
         t_cat, _ = timed(lambda: cat(files), args.repeats)
+        buf = bytearray(max(os.path.getsize(f) for f in files))
+        t_exact, _ = timed(lambda: exact_read(corpus, preds, cfg, buf), args.repeats)
         t_peer, _ = timed(lambda: peer_script(corpus, preds, cfg), max(1, args.repeats // 2))
         t_vec, _ = timed(lambda: vectorised(corpus, preds, cfg), args.repeats)
         # The numbers agree (the scripts' against the run's summary).
@@ -247,10 +289,12 @@ def main():
         print(f"\n{name}: {n} sequences, {mb:.0f} MB read by cat; the numbers agree with numpy: {agree}")
         print(f"  talkbench score, 2 threads  {t_tb2 * 1e3:8.1f} ms  (runs: {', '.join(f'{x * 1e3:.0f}' for x in all2)})")
         print(f"  talkbench score, 1 thread   {t_tb1 * 1e3:8.1f} ms")
-        print(f"  cat of the files            {t_cat * 1e3:8.1f} ms")
+        print(f"  cat of the files            {t_cat * 1e3:8.1f} ms  (every byte, {mb:.0f} MB)")
+        print(f"  pread of the bytes needed   {t_exact * 1e3:8.1f} ms  ({exact_mb:.0f} MB, one reused buffer)")
         print(f"  peer-structured numpy       {t_peer * 1e3:8.1f} ms")
         print(f"  vectorised numpy            {t_vec * 1e3:8.1f} ms")
         print(f"  talkbench / cat             {t_tb2 / t_cat:8.2f}x   goal <= 1.5x: {'met' if t_tb2 <= 1.5 * t_cat else 'not met'}")
+        print(f"  talkbench / pread needed    {t_tb2 / t_exact:8.2f}x   goal <= 1.5x: {'met' if t_tb2 <= 1.5 * t_exact else 'not met'}")
         print(f"  peer numpy / talkbench      {t_peer / t_tb2:8.2f}x   goal >= 5x:   {'met' if t_peer >= 5 * t_tb2 else 'not met'}")
         print(f"  vectorised / talkbench      {t_vec / t_tb2:8.2f}x   goal >= 2x:   {'met' if t_vec >= 2 * t_tb2 else 'not met'}")
     if args.rss:
