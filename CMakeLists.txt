@@ -60,6 +60,17 @@ find_library(FLITE_CMULEX_LIB flite_cmulex REQUIRED)
 find_library(FLITE_SLT_LIB flite_cmu_us_slt REQUIRED)
 find_library(FLITE_RMS_LIB flite_cmu_us_rms REQUIRED)
 find_library(FLITE_AWB_LIB flite_cmu_us_awb REQUIRED)
+# The forced aligner (speech/aligner.cpp): pocketsphinx (its en-us model is data,
+# found at run time). Debian's sphinxbase.pc names /usr/include/sphinxbase, which
+# does not exist, so the pkg-config target cannot be used.
+find_path(POCKETSPHINX_INCLUDE_DIR pocketsphinx.h PATH_SUFFIXES pocketsphinx REQUIRED)
+find_path(SPHINXBASE_INCLUDE_DIR sphinxbase/fsg_model.h REQUIRED)
+find_library(POCKETSPHINX_LIB pocketsphinx REQUIRED)
+find_library(SPHINXBASE_LIB sphinxbase REQUIRED)
+add_library(tb_pocketsphinx INTERFACE IMPORTED)
+set_target_properties(tb_pocketsphinx PROPERTIES
+  INTERFACE_INCLUDE_DIRECTORIES "${POCKETSPHINX_INCLUDE_DIR};${SPHINXBASE_INCLUDE_DIR}"
+  INTERFACE_LINK_LIBRARIES "${POCKETSPHINX_LIB};${SPHINXBASE_LIB}")
 
 if(TB_BUILD_TESTS)
   enable_testing()
@@ -73,6 +84,7 @@ add_subdirectory(core)
 add_subdirectory(datasets/formats)
 add_subdirectory(datasets)
 add_subdirectory(datasets/synth)
+add_subdirectory(speech)
 add_subdirectory(metrics)
 add_subdirectory(baselines)
 add_subdirectory(evaluation)

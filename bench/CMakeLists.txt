@@ -12,3 +12,4 @@ target_compile_options(metrics_bench PRIVATE -O3)
 if(TARGET tb_render_test_support)
   tb_add_bench(render_bench SRCS render_bench.cpp DEPS tb_render tb_render_test_support)  # run under xvfb-run -a
 endif()
+tb_add_bench(mel_bench SRCS mel_bench.cpp DEPS tb_speech)

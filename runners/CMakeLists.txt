@@ -7,10 +7,13 @@ tb_add_library(tb_runners
     score.cpp                # talkbench score
     demo.cpp demo_run.cpp    # talkbench demo
     synth.cpp                # talkbench synth
+    mel.cpp                  # talkbench mel
+    g2p.cpp                  # talkbench g2p
+    align.cpp                # talkbench align
     plugin_loader.cpp        # dlopen of the plugins below
     model_loader.cpp         # libtb_model.so (libtorch)
     render_loader.cpp        # libtb_render.so (VTK)
-  DEPS tb_datasets tb_evaluation tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
+  DEPS tb_datasets tb_speech tb_evaluation tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
 # Test binaries elsewhere in the build tree find the plugins here.
 set_source_files_properties(plugin_loader.cpp PROPERTIES
   COMPILE_DEFINITIONS "TB_BUILD_DIR_COMPILED=\"${PROJECT_BINARY_DIR}\"")

@@ -22,6 +22,9 @@ const std::vector<Command>& commands() {
       {"synth", "write a synthetic corpus in a chosen dataset layout", run_synth},
       {"inspect", "print what a file or a dataset folder holds", run_inspect},
       {"render", "error heatmaps, variation maps, masks and mouth plots of a scored run", run_render},
+      {"mel", "the 80-bin log-Mel spectrum of an audio file, as the model's front end computes it", run_mel},
+      {"g2p", "words and ARPABET phones of a text (lexicon, then letter-to-sound rules)", run_g2p},
+      {"align", "forced alignment of audio and transcript to an MFA-style TextGrid; one file or a dataset", run_align},
   };
   return table;
 }

@@ -16,6 +16,9 @@ int run_render(const Args& args);
 int run_score(const Args& args);
 int run_demo(const Args& args);
 int run_synth(const Args& args);
+int run_mel(const Args& args);
+int run_g2p(const Args& args);
+int run_align(const Args& args);
 
 struct Command {
   const char* name;

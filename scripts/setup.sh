@@ -15,6 +15,8 @@ packages=(
   libsndfile1-dev libsamplerate0-dev flite1-dev libflite1 libxxhash-dev
   libvtk9-dev libtorch-dev libopenblas0-pthread
   libgtest-dev libgmock-dev libbenchmark-dev
+  # the forced aligner (speech/aligner.cpp) and its benchmark (bench/align_accuracy.py)
+  pocketsphinx pocketsphinx-en-us libpocketsphinx-dev libsphinxbase-dev espeak-ng
   # headless rendering, the report check, fixtures, fuzzing
   xvfb xauth chromium python3 python3-numpy clang-14 libclang-rt-14-dev
 )

@@ -18,12 +18,12 @@ cst_voice* register_cmu_us_awb(const char* voxdir);
 
 namespace tb {
 
-namespace {
-
 std::mutex& flite_mutex() {
   static std::mutex m;
   return m;
 }
+
+namespace {
 
 // Called with the lock held.
 cst_voice* voice_of(int voice) {

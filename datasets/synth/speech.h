@@ -20,6 +20,7 @@
 // Example: synthesize_speech("bob", 0) gives phones "", "B", "AA1", "B", "".
 
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,12 @@ struct Speech {
 Speech synthesize_speech(const std::string& text, int voice, double f0_shift = 1.0, double duration_stretch = 1.0);
 
 const char* voice_name(int voice);  // "cmu_us_slt", ...
+
+// The one process-wide lock around every flite call in talkbench: synthesis
+// here, and the lexicon look-ups of speech/g2p.cpp. flite keeps global state
+// (and its excitation noise uses rand()), so any code that calls into flite
+// must hold it for the whole call.
+std::mutex& flite_mutex();
 
 // The built-in English sentences (lower case), rich in B, P and M; includes
 // "gregory and tom chose to watch cartoons in the afternoon" and
