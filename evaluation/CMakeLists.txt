@@ -9,4 +9,4 @@ tb_add_library(tb_evaluation
     result_cache.cpp  # per-sequence results and fingerprints
     summary.cpp       # aggregates, comparisons, metrics.csv
     score.cpp         # the run
-  DEPS tb_baselines tb_datasets tb_metrics)
+  DEPS tb_baselines tb_datasets tb_metrics tb_speech)

@@ -79,6 +79,8 @@ void ScoreOptions::check() const {
   if (split != "all") parse_split_part(part);
   parse_sample_choice(samples);
   TB_CHECK(threads >= 1 && threads <= 64, ConfigError, "score: threads {}: expected 1 to 64", threads);
+  TB_CHECK(align == "given" || align == "auto", ConfigError, "score: --align {}: expected given or auto", align);
+  TB_CHECK(transcripts.empty() || align == "auto", ConfigError, "score: --transcripts is for --align auto");
 }
 
 std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {

@@ -66,6 +66,12 @@ struct ScoreOptions {
   std::string landmarks;                 // landmark embedding file (core/landmarks.h); "" = default
   std::filesystem::path mesh;            // a PLY/OBJ with the faces the maps are drawn on; "" = default
   std::filesystem::path alignments_dir;  // "" = the dataset's alignments/
+  // Where d_close_k's events come from when a sequence has no usable TextGrid
+  // in alignments_dir: "given" (its ground-truth geometry) or "auto" (align
+  // its audio and transcript with speech/align_dataset.h, once: the TextGrids
+  // are kept in OUT/alignments/ and reused by a rerun).
+  std::string align = "given";
+  std::filesystem::path transcripts;     // --align auto: a folder of <id>.txt or a TSV (VOCAset, BIWI)
   double scale = 0.0;                    // paper metrics' factor; 0 = the layout's (vocaset 100, else 1)
   double mm_per_unit = -1.0;             // mm per dataset unit; < 0 = the layout's (vocaset 1000, else 0)
   std::filesystem::path out;             // the run folder

@@ -45,4 +45,8 @@ std::filesystem::path RunDir::mouth_json(std::string_view sequence) const {
   return maps_dir() / "mouth" / (path_component(sequence) + ".json");
 }
 
+std::filesystem::path RunDir::alignment_of(std::string_view sequence) const {
+  return alignments_dir() / (std::string(sequence) + ".TextGrid");
+}
+
 }  // namespace tb

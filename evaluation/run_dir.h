@@ -66,6 +66,12 @@ class RunDir {
   // maps/mouth/<sequence>.json: inner-mouth distance per frame.
   std::filesystem::path mouth_json(std::string_view sequence) const;
 
+  // alignments/<sequence>.TextGrid: what score --align auto aligned (and
+  // align_report.json), reused by a rerun; named as a dataset's own
+  // alignments/ folder names them (the sequence id is a dataset file's name).
+  std::filesystem::path alignments_dir() const { return root_ / "alignments"; }
+  std::filesystem::path alignment_of(std::string_view sequence) const;
+
   // renders/: what render writes; index.json lists the pictures.
   std::filesystem::path renders_dir() const { return root_ / "renders"; }
   std::filesystem::path render_index() const { return renders_dir() / "index.json"; }

@@ -24,6 +24,7 @@
 #include "core/progress.h"
 #include "core/provenance.h"
 #include "datasets/formats/mesh.h"
+#include "datasets/formats/textgrid.h"
 #include "datasets/formats/wav.h"
 #include "evaluation/identity.h"
 #include "evaluation/result_cache.h"
@@ -32,6 +33,7 @@
 #include "evaluation/summary.h"
 #include "metrics/aggregate.h"
 #include "metrics/registry.h"
+#include "speech/align_dataset.h"
 
 namespace tb {
 
@@ -107,6 +109,7 @@ struct SharedState {
   std::mutex mutex;
   std::vector<float> template_positions;
   std::map<std::string, std::string> alignment_errors;
+  std::set<std::string> auto_aligned;  // sequences whose events come from OUT/alignments (--align auto)
   std::exception_ptr error;
   std::atomic<bool> stop{false};
   std::atomic<long long> scored{0};
@@ -305,6 +308,11 @@ ScoreResult score_run(const ScoreOptions& options) {
                   {"length", options.length}, {"identity", options.identity},
                   {"scale", ctx.scale},       {"mm_per_unit", ctx.mm_per_unit},
                   {"alignments", alignments}, {"conditions", conditions}};
+  if (options.align == "auto") {
+    config["align"] = "auto";
+    config["transcripts"] = options.transcripts.string();
+    base_fp["align"] = "auto";
+  }
   for (const auto& [k, v] : in.input_files.items()) {
     const FileDigest d = digest_file(v.get<std::string>());
     base_fp["inputs"][k] = {d.path, d.bytes, d.hex()};
@@ -314,6 +322,55 @@ ScoreResult score_run(const ScoreOptions& options) {
                     root.string(), layout, options.split, options.split == "all" ? "" : " " + options.part,
                     options.preds.size(), metric_list.size()));
 
+  const RunDir run(options.out);
+  // 1b. --align auto: the sequences without a usable TextGrid in the
+  // alignments folder are aligned from their audio and transcript, once
+  // (kept in OUT/alignments; a rerun keeps every valid one).
+  const bool has_close = std::any_of(metric_list.begin(), metric_list.end(),
+                                     [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
+  json align_json;
+  if (options.align == "auto" && has_close) {
+    std::vector<std::string> need;
+    for (const SampleInfo& info : samples) {
+      const fs::path tg = fs::path(alignments) / (info.id + ".TextGrid");
+      std::error_code ec;
+      bool usable = fs::is_regular_file(tg, ec);
+      if (usable) {
+        try {
+          to_alignment(read_textgrid(tg), tg.string());
+        } catch (const Error&) {
+          usable = false;
+        }
+      }
+      if (!usable) need.push_back(info.id);
+    }
+    align_json = {{"mode", "auto"}, {"dir", run.alignments_dir().string()}, {"needed", need.size()}};
+    if (!need.empty()) {
+      stage(fmt::format("score: aligning {} sequence(s) without a usable TextGrid in {} (pocketsphinx; kept in {})",
+                        need.size(), alignments, run.alignments_dir().string()));
+      AlignDatasetOptions ao;
+      ao.layout = layout;
+      ao.root = root;
+      ao.ids = need;
+      ao.transcripts = options.transcripts;
+      ao.out_dir = run.alignments_dir();
+      ao.threads = options.threads;
+      ao.progress = !options.quiet;
+      ao.command = options.command;
+      const AlignDatasetReport ar = align_dataset(ao);
+      json failed = json::array();
+      for (const AlignFailure& f : ar.failures) failed.push_back({{"item", f.id}, {"reason", f.error}});
+      align_json["aligned"] = ar.aligned;
+      align_json["kept"] = ar.kept;
+      align_json["failed"] = failed;
+      align_json["engine"] = aligner_version();
+      if (!ar.failures.empty())
+        notes.push_back(fmt::format("--align auto could not align {} of {} sequence(s) (their events come from "
+                                    "the ground-truth geometry; reasons in summary.json run.align.failed): {}",
+                                    ar.failures.size(), need.size(), ar.failures.front().error));
+    }
+  }
+
   // 2. Score: the sequences in parallel (each worker loads a sequence's
   // ground truth once and scores every method on it); what each (sequence,
   // entry) came to is assembled afterwards in the split's order, so the run
@@ -322,9 +379,8 @@ ScoreResult score_run(const ScoreOptions& options) {
   const SampleChoice sample_choice = parse_sample_choice(options.samples);
   const bool greedy = identity.mode == Identity::Mode::kGreedy;
   RunResults rr;
-  std::int64_t alignment_events = 0, geometry_events = 0;
+  std::int64_t alignment_events = 0, aligned_events = 0, geometry_events = 0;
   std::int64_t frames_dropped_total = 0;
-  const RunDir run(options.out);
 
   std::vector<MethodPlan> plans;
   for (std::size_t mi = 0; mi < options.preds.size(); ++mi) {
@@ -378,6 +434,7 @@ ScoreResult score_run(const ScoreOptions& options) {
     const SampleInfo& info = samples[i];
     std::vector<Outcome>& out = outcomes[i];
     std::optional<Sample> sample;  // loaded once, when a first entry needs it
+    bool auto_aligned = false;     // its alignment is OUT/alignments' (--align auto)
     std::string load_error;        // why it could not be loaded
     std::optional<NonFinite> gt_scan;  // the ground truth scanned for NaN or Inf, only once a pass shows one
     auto load_gt = [&]() -> const Sample* {
@@ -394,6 +451,25 @@ ScoreResult score_run(const ScoreOptions& options) {
           if (shared.template_positions.empty() && !sample->template_v3.empty())
             shared.template_positions = sample->template_v3;
           if (!sample->alignment_error.empty()) shared.alignment_errors[info.id] = sample->alignment_error;
+        }
+        if (sample && !sample->alignment && !align_json.is_null()) {
+          const fs::path tg = run.alignment_of(info.id);
+          std::error_code ec;
+          if (fs::is_regular_file(tg, ec)) {
+            try {
+              FileDigest d;
+              const std::string bytes = read_file(tg, &d);
+              sample->alignment = to_alignment(parse_textgrid(bytes, tg.string()), tg.string());
+              sample->inputs.push_back(d);
+              auto_aligned = true;
+              std::lock_guard<std::mutex> g(shared.mutex);
+              shared.auto_aligned.insert(info.id);
+              shared.alignment_errors.erase(info.id);
+            } catch (const Error& e) {
+              std::lock_guard<std::mutex> g(shared.mutex);
+              shared.alignment_errors[info.id] = e.what();
+            }
+          }
         }
       }
       return sample ? &*sample : nullptr;
@@ -529,6 +605,8 @@ ScoreResult score_run(const ScoreOptions& options) {
             for (std::size_t k = 0; k < metric_list.size(); ++k) r.values[metric_list[k]] = sc.values[k];
             r.events = sc.events;
             r.events_source = std::string(events_source_name(sc.events_source));
+            // "aligned": events from talkbench's own alignment (--align auto).
+            if (auto_aligned && r.events_source == "alignment") r.events_source = "aligned";
             r.mouth_pred = sc.mouth_pred;
             r.mouth_gt = sc.mouth_gt;
             const auto t2 = Clock::now();
@@ -627,17 +705,28 @@ ScoreResult score_run(const ScoreOptions& options) {
       const SeqResult& r = rr.results[e.label][id];
       frames_dropped_total += r.pred_dropped + r.gt_dropped;
       if (r.events_source == "alignment") ++alignment_events;
+      if (r.events_source == "aligned") ++aligned_events;
       if (r.events_source == "geometry") ++geometry_events;
     }
   }
-  const bool has_close = std::any_of(metric_list.begin(), metric_list.end(),
-                                     [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
+  // Per sequence (the events come from the ground truth, the same for every entry).
+  const std::int64_t n_entries = std::max<std::int64_t>(1, static_cast<std::int64_t>(rr.entries.size()));
+  json events_sources = {{"alignment", alignment_events / n_entries},
+                         {"aligned", aligned_events / n_entries},
+                         {"geometry", geometry_events / n_entries}};
+  if (has_close && aligned_events > 0) {
+    notes.push_back(fmt::format(
+        "closure events of {} of {} scored sequences come from talkbench's own forced alignment (--align auto, {}; "
+        "TextGrids in {}), {} from the dataset's TextGrids in {}",
+        aligned_events / n_entries, common.size(), aligner_version(), run.alignments_dir().string(),
+        alignment_events / n_entries, alignments));
+  }
   if (has_close && geometry_events > 0) {
     notes.push_back(fmt::format(
         "closure events of {} of {} scored sequences come from the ground-truth geometry (no usable alignment TextGrid "
-        "in {}): d_close_k is then measured at the local minima of the ground truth's mouth opening",
-        geometry_events / std::max<std::int64_t>(1, static_cast<std::int64_t>(rr.entries.size())), common.size(),
-        alignments));
+        "in {}{}): d_close_k is then measured at the local minima of the ground truth's mouth opening",
+        geometry_events / n_entries, common.size(), alignments,
+        options.align == "auto" ? " and none from --align auto" : "; --align auto aligns their audio and transcript"));
   }
   if (has_close && !alignment_errors.empty()) {
     std::vector<std::string> which;
@@ -723,7 +812,9 @@ ScoreResult score_run(const ScoreOptions& options) {
         }
         mj["methods"] = per;
         mj["events"] = first.events;
-        mj["events_source"] = first.events_source == "alignment" ? "alignment" : "geometry";
+        mj["events_source"] = first.events_source == "alignment" || first.events_source == "aligned"
+                                  ? first.events_source
+                                  : "geometry";
         write_file_atomic(run.mouth_json(id), dump_json(mj) + "\n");
       }
     }
@@ -766,6 +857,10 @@ ScoreResult score_run(const ScoreOptions& options) {
         {"write_results", result.write_s},
         {"total_before_summary", result.total_s}}},
       {"resume", {{"reused", result.reused}, {"scored", result.scored}}}};
+  // Where each scored sequence's closure events came from: the dataset's
+  // TextGrids, talkbench's own alignment (--align auto) or the geometry.
+  if (has_close) run_json["closure_events"] = events_sources;
+  if (!align_json.is_null()) run_json["align"] = align_json;
   json summary = {{"methods", methods},
                   {"method_order", order},
                   {"comparisons", comparisons},

@@ -16,7 +16,7 @@ namespace tb {
 int run_score(const Args& args) {
   std::string dataset, split = "all", part = "test", metrics = "all", pool, length = "min", identity = "greedy",
               samples = "first", threads;
-  std::string lips, upper, landmarks, mesh, alignments, scale, mm, out, seed, resamples;
+  std::string lips, upper, landmarks, mesh, alignments, align, transcripts, scale, mm, out, seed, resamples;
   std::vector<std::string> preds;
   bool render = false;
   ArgParser p("score", "Score methods' predictions against a dataset split; write tables and report.html into --out.");
@@ -43,6 +43,11 @@ int run_score(const Args& args) {
            &landmarks);
   p.option("--mesh", "FILE", "PLY/OBJ with the faces the error maps are drawn on", &mesh);
   p.option("--alignments", "DIR", "<sequence>.TextGrid files for d_close (default DIR/alignments)", &alignments);
+  p.option("--align", "given|auto",
+           "given: sequences without a TextGrid take d_close's events from geometry (default); auto: align their "
+           "audio and transcript first (pocketsphinx), once, kept in OUT/alignments", &align);
+  p.option("--transcripts", "DIR|FILE.tsv", "--align auto: transcripts kept apart (<id>.txt, or id TAB text lines)",
+           &transcripts);
   p.option("--scale", "X", "factor of the paper metrics, in (0, 1e6] (default vocaset 100, else 1)", &scale);
   p.option("--mm-per-unit", "Y", "millimetres per dataset unit, in (0, 1e9] (default vocaset 1000, else unknown)",
            &mm);
@@ -83,6 +88,11 @@ int run_score(const Args& args) {
   o.landmarks = landmarks;
   o.mesh = mesh;
   o.alignments_dir = alignments;
+  if (!align.empty()) {
+    if (align != "given" && align != "auto") throw UsageError(fmt::format("score: --align {}: expected given or auto", align));
+    o.align = align;
+  }
+  o.transcripts = transcripts;
   if (!scale.empty()) o.scale = p.to_double("--scale", scale, 0.0, 1e6, /*lo_open=*/true);
   if (!mm.empty()) o.mm_per_unit = p.to_double("--mm-per-unit", mm, 0.0, 1e9, /*lo_open=*/true);
   if (!seed.empty()) o.seed = p.to_seed("--seed", seed);

@@ -156,7 +156,9 @@ TEST_F(Faults, AMetricWithoutAnyEventHasNoValueAndIsNeverBest) {
   EXPECT_TRUE(c.at("mean").is_null());
   EXPECT_TRUE(c.at("ci95")[0].is_null());
   for (const auto& cmp : r.summary.at("comparisons"))
-    if (cmp.at("metric") == "d_close_2") EXPECT_TRUE(cmp.at("diff_mean").is_null()) << cmp.dump();
+    if (cmp.at("metric") == "d_close_2") {
+      EXPECT_TRUE(cmp.at("diff_mean").is_null()) << cmp.dump();
+    }
   write_run_reports(o.out, r.summary);
   EXPECT_NE(read_file(RunDir(o.out).tables_tex()).find("& --"), std::string::npos);
   const std::string md = read_file(RunDir(o.out).tables_md());
@@ -320,7 +322,7 @@ TEST_F(Faults, PathsAndNamesOfAnyBytesSurvive) {
   // (not UTF-8), and conditions that a lossy file name would merge (é, ü) or
   // that break a naive CSV (a comma, a quote, a newline).
   const fs::path corpus = corpus_copy("caf\xE9");
-  const fs::path preds = dir_->path() / "pr\xFFd";
+  const fs::path preds = dir_->path() / "pr\xFF" "d";
   fs::create_directories(preds);
   const std::vector<std::pair<std::string, float>> conds = {
       {"\xC3\xA9", 0.001f}, {"\xC3\xBC", 0.002f}, {"a,b \"q\"\nc", 0.003f}};
@@ -433,7 +435,9 @@ TEST_F(Faults, AnyNumberOfThreadsGivesTheSameRun) {
 void rewrite_keeping_size_and_mtime(const fs::path& file, const std::string& bytes, bool same_size = true) {
   const auto size = fs::file_size(file);
   const auto mtime = fs::last_write_time(file);
-  if (same_size) ASSERT_EQ(bytes.size(), size);
+  if (same_size) {
+    ASSERT_EQ(bytes.size(), size);
+  }
   testing::write_bytes(file, bytes);
   fs::last_write_time(file, mtime);
 }
