@@ -1,8 +1,11 @@
 #include "speech/g2p.h"
 
 #include <algorithm>
+#include <fstream>
 #include <memory>
 #include <mutex>
+#include <string>
+#include <unordered_map>
 
 extern "C" {
 #include <flite/flite.h>
@@ -41,6 +44,28 @@ std::string arpabet(std::string_view flite_phone) {
   return p;
 }
 
+// CMUdict as Debian's pocketsphinx-en-us ships it ("word PH PH ..." and
+// "word(2) ..." lines, no stress): word -> its pronunciations, phones joined
+// by spaces. Read once; empty when the file is absent.
+const std::unordered_map<std::string, std::vector<std::string>>& cmudict() {
+  static const auto dict = [] {
+    std::unordered_map<std::string, std::vector<std::string>> d;
+    std::ifstream in(kCmuDictPath);
+    std::string line;
+    while (std::getline(in, line)) {
+      const std::size_t space = line.find(' ');
+      if (space == std::string::npos || space == 0) continue;
+      std::string word = line.substr(0, space);
+      if (const std::size_t paren = word.find('('); paren != std::string::npos) word.resize(paren);
+      std::string phones = line.substr(space + 1);
+      while (!phones.empty() && (phones.back() == '\r' || phones.back() == ' ')) phones.pop_back();
+      d[word].push_back(std::move(phones));
+    }
+    return d;
+  }();
+  return dict;
+}
+
 // flite's entry for `key` (letters, or a clitic such as "'ll"), holding the
 // flite lock for the calls.
 Looked lookup(const std::string& key) {
@@ -57,6 +82,20 @@ Looked lookup(const std::string& key) {
   Looked out;
   out.in_lexicon = in_lexicon;
   for (const auto& p : raw) out.phones.push_back(arpabet(p));
+  if (!out.in_lexicon && !out.phones.empty() && key.front() != '\'') {
+    // A word flite pruned from its lexicon because its rules say it as
+    // CMUdict does: the rules' phones are a dictionary pronunciation.
+    const auto& dict = cmudict();
+    if (const auto it = dict.find(key); it != dict.end()) {
+      std::string bare;
+      for (const auto& p : out.phones) {
+        std::string b = p;
+        while (!b.empty() && b.back() >= '0' && b.back() <= '9') b.pop_back();
+        bare += (bare.empty() ? "" : " ") + b;
+      }
+      out.in_lexicon = std::find(it->second.begin(), it->second.end(), bare) != it->second.end();
+    }
+  }
   return out;
 }
 

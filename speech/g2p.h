@@ -11,12 +11,15 @@
 // lexicon), so digits are 0 or 1; a vowel without a digit (flite's addenda,
 // e.g. "in" -> ih n) gets 0, as flite's syllables do.
 //
-// in_lexicon: true when flite's lexicon (or its addenda) holds the word,
-// false when its phones come from the letter-to-sound rules. flite ships a
+// in_lexicon: whether the phones are a dictionary pronunciation. flite ships a
 // PRUNED CMU lexicon: it left out every word that is not a homograph and that
-// its letter-to-sound rules pronounce exactly as CMUdict does. So false does
-// not mean unknown to CMUdict: "the", "and", "experiment" are false and their
-// phones are still CMUdict's; a made-up word ("zzyzx") is false too.
+// its letter-to-sound rules pronounce exactly as CMUdict does ("the", "and",
+// "experiment"). So a word is in_lexicon when flite's lexicon (or its
+// addenda) holds it, or when the rules' phones, stress aside, are one of the
+// word's pronunciations in the full CMUdict of Debian's pocketsphinx-en-us
+// (kCmuDictPath, read once on first need; without that file only flite's
+// lexicon counts). false: the rules guessed ("zzyzx", or a word the
+// dictionary says otherwise) - `talkbench g2p` marks it with *.
 //
 // Words: pronounce() takes one word of normalise_text (speech/text_norm.h):
 //   - clitics as flite splits them: "'s" "'ll" "'ve" "'d" at the end are a
@@ -46,7 +49,7 @@
 // number of threads at once, also while another thread synthesises.
 //
 // Example: g2p("Bob's 2 maps") gives
-//   bob's  B AA1 B Z        (in_lexicon false: flite's rules)
+//   bob's  B AA1 B Z        (in_lexicon true: flite's rules, CMUdict's phones)
 //   two    T UW1            (in_lexicon true)
 //   maps   M AE1 P S
 // and pronounce("experiment") gives IH0 K S P EH1 R AH0 M AH0 N T.
@@ -57,10 +60,13 @@
 
 namespace tb {
 
+// The full CMUdict (no stress) that pocketsphinx-en-us installs.
+inline constexpr const char* kCmuDictPath = "/usr/share/pocketsphinx/model/en-us/cmudict-en-us.dict";
+
 struct Pronunciation {
   std::string word;                 // as normalise_text writes it
   std::vector<std::string> phones;  // ARPABET, upper case, stress digit on vowels; never empty
-  bool in_lexicon = true;           // false: from flite's letter-to-sound rules (see above)
+  bool in_lexicon = true;           // false: guessed by flite's letter-to-sound rules (see above)
 };
 
 // normalise_text(text), then each word; "the" before a vowel as DH IY0.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <set>
+#include <filesystem>
 #include <string>
 #include <thread>
 #include <vector>
@@ -73,13 +74,16 @@ TEST(G2p, LexiconWordsAndLetterToSoundWords) {
   const Pronunciation bob = pronounce("bob");
   EXPECT_EQ(bob.phones, (Phones{"B", "AA1", "B"}));
   // flite's lexicon is pruned of the words its rules get right: "experiment"
-  // and "the" come from the rules and still are CMUdict's pronunciations.
+  // and "the" come from the rules and are CMUdict's pronunciations, so they
+  // count as in the lexicon where pocketsphinx's full CMUdict is there.
+  const bool full_dict = std::filesystem::is_regular_file(kCmuDictPath);
   const Pronunciation exp = pronounce("experiment");
   EXPECT_EQ(exp.phones, (Phones{"IH0", "K", "S", "P", "EH1", "R", "AH0", "M", "AH0", "N", "T"}));
-  EXPECT_FALSE(exp.in_lexicon);
+  EXPECT_EQ(exp.in_lexicon, full_dict);
   const Pronunciation the = pronounce("the");
   EXPECT_EQ(the.phones, (Phones{"DH", "AH0"}));
-  EXPECT_FALSE(the.in_lexicon);
+  EXPECT_EQ(the.in_lexicon, full_dict);
+  EXPECT_EQ(pronounce("smith").in_lexicon, full_dict);
   // In the lexicon proper (or its addenda, whose vowels carry no digit: 0).
   EXPECT_TRUE(pronounce("a").in_lexicon);
   EXPECT_EQ(pronounce("a").phones, (Phones{"AH0"}));
@@ -287,14 +291,18 @@ CliRun talkbench(const std::vector<std::string>& argv) {
 }
 
 TEST(G2pCommand, PrintsOneWordPerLine) {
-  const CliRun r = talkbench({"g2p", "Bob's 2 maps, the experiment."});
+  const CliRun r = talkbench({"g2p", "Bob's 2 maps, the experiment: zzyzx."});
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(r.out,
-            "bob's       B AA1 B Z  *\n"
-            "two         T UW1\n"
-            "maps        M AE1 P S  *\n"
-            "the         DH IY0  *\n"
-            "experiment  IH0 K S P EH1 R AH0 M AH0 N T  *\n");
+  // * marks a word whose phones the rules guessed (not a dictionary
+  // pronunciation); with pocketsphinx's full CMUdict absent, every word
+  // flite pruned from its lexicon is marked too.
+  const std::string pruned = std::filesystem::is_regular_file(kCmuDictPath) ? "" : "  *";
+  EXPECT_EQ(r.out, "bob's       B AA1 B Z" + pruned + "\n" +
+                       "two         T UW1\n"
+                       "maps        M AE1 P S" + pruned + "\n" +
+                       "the         DH IY0" + pruned + "\n" +
+                       "experiment  IH0 K S P EH1 R AH0 M AH0 N T" + pruned + "\n" +
+                       "zzyzx       Z IH0 Z K S  *\n");
   EXPECT_EQ(r.err, "");
 }
 
@@ -322,7 +330,8 @@ TEST(G2pCommand, ReadsAFile) {
                        "apple\xE2\x80\x9D\n");
   const CliRun r = talkbench({"g2p", "--file", (dir / "t.txt").string()});
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(r.out, "the    DH IY0  *\napple  AE1 P AH0 L  *\n");
+  const std::string pruned = std::filesystem::is_regular_file(kCmuDictPath) ? "" : "  *";
+  EXPECT_EQ(r.out, "the    DH IY0" + pruned + "\napple  AE1 P AH0 L" + pruned + "\n");
   testing::write_bytes(dir / "bad.txt", "ok \xC3");
   const CliRun bad = talkbench({"g2p", "--file", (dir / "bad.txt").string()});
   EXPECT_EQ(bad.code, 1);
