@@ -6,7 +6,7 @@
 #   scripts/fuzz.sh TARGET [SECONDS] [extra libFuzzer flags...]
 #   scripts/fuzz.sh npy 60
 #
-# TARGET: npy pickle mesh textgrid wav vl index_list (the fuzz_<TARGET> targets
+# TARGET: npy pickle mesh textgrid wav wav_info vl index_list text (the fuzz_<TARGET> targets
 # of fuzz/CMakeLists.txt). Prints the executions, the rate and the findings;
 # crashing inputs are kept in build-fuzz/findings/TARGET/. Exits 1 on a finding.
 set -euo pipefail
@@ -27,7 +27,8 @@ case "$target" in
   wav_info) patterns=("*.wav") ;;
   vl) patterns=("*.vl") ;;
   index_list) patterns=("*.txt") ;;
-  *) echo "fuzz.sh: unknown target '$target' (npy pickle mesh textgrid wav wav_info vl index_list)" >&2; exit 2 ;;
+  text) patterns=("*.txt" "*.lab" "*.tsv") ;;
+  *) echo "fuzz.sh: unknown target '$target' (npy pickle mesh textgrid wav wav_info vl index_list text)" >&2; exit 2 ;;
 esac
 
 if [[ ! -f "$build/build.ninja" ]]; then
