@@ -11,6 +11,7 @@ tb_add_library(tb_formats
     wav.cpp
     vl.cpp
     index_list.cpp
+    safetensors.cpp   # checkpoints (Hugging Face's format)
     # UTF-8, UTF-16 and latin-1 for the readers above
     text_encoding.cpp
   DEPS tb_core

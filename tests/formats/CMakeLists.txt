@@ -10,6 +10,7 @@ tb_add_test(formats_tests
     wav_test.cpp
     vl_test.cpp
     index_list_test.cpp
+    safetensors_test.cpp  # checkpoints
     # UTF-8, UTF-16 and latin-1
     text_encoding_test.cpp
   DEPS tb_formats OpenMeshCore)
