@@ -162,14 +162,17 @@ struct Aligner::Impl {
   ps_decoder_t* make_decoder(double beam_prob) const {
     std::string dict;
     for (const std::string& p : kPhones) dict += p + " " + p + "\n";
-    char tmpl[] = "/tmp/tb_align_dict_XXXXXX";
+    // In the temporary folder ($TMPDIR, else /tmp).
+    const std::filesystem::path tmp_dir = std::filesystem::temp_directory_path();
+    std::string tmpl_text = (tmp_dir / "tb_align_dict_XXXXXX").string();
+    char* tmpl = tmpl_text.data();
     const int fd = ::mkstemp(tmpl);
-    TB_CHECK(fd >= 0, IoError, "aligner: cannot create a temporary dictionary file in /tmp");
+    TB_CHECK(fd >= 0, IoError, "aligner: cannot create a temporary dictionary file in {}", tmp_dir.string());
     const bool wrote = ::write(fd, dict.data(), dict.size()) == static_cast<ssize_t>(dict.size());
     ::close(fd);
     if (!wrote) {
       ::unlink(tmpl);
-      throw IoError("aligner: cannot write a temporary dictionary file in /tmp");
+      throw IoError(fmt::format("aligner: cannot write a temporary dictionary file in {}", tmp_dir.string()));
     }
     const std::string hmm = options.model_dir.string();
     const std::string fdict = (options.model_dir / "noisedict").string();
