@@ -172,9 +172,9 @@ std::optional<Alignment> DatasetBase::read_alignment(const std::string& id, std:
   if (!fs::is_regular_file(p, ec)) return std::nullopt;
   try {
     FileDigest d;
-    const std::string bytes = read_file(p, &d);
+    Alignment a = read_textgrid_alignment(p, &d);
     if (inputs) inputs->push_back(d);
-    return to_alignment(parse_textgrid(bytes, p.string()), p.string());
+    return a;
   } catch (const Error& e) {
     if (error) *error = e.what();
     return std::nullopt;

@@ -337,7 +337,7 @@ ScoreResult score_run(const ScoreOptions& options) {
       bool usable = fs::is_regular_file(tg, ec);
       if (usable) {
         try {
-          to_alignment(read_textgrid(tg), tg.string());
+          read_textgrid_alignment(tg);
         } catch (const Error&) {
           usable = false;
         }
@@ -458,8 +458,7 @@ ScoreResult score_run(const ScoreOptions& options) {
           if (fs::is_regular_file(tg, ec)) {
             try {
               FileDigest d;
-              const std::string bytes = read_file(tg, &d);
-              sample->alignment = to_alignment(parse_textgrid(bytes, tg.string()), tg.string());
+              sample->alignment = read_textgrid_alignment(tg, &d);
               sample->inputs.push_back(d);
               auto_aligned = true;
               std::lock_guard<std::mutex> g(shared.mutex);

@@ -7,6 +7,7 @@
 #include <string>
 #include <string_view>
 
+#include "core/alignment.h"
 #include "core/error.h"
 #include "speech/g2p.h"
 
@@ -19,8 +20,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       for (char c : p.word)
         if (!((c >= 'a' && c <= 'z') || c == '\'')) std::abort();
       for (const auto& ph : p.phones) {
-        std::string base = ph;
-        while (!base.empty() && base.back() >= '0' && base.back() <= '9') base.pop_back();
+        const std::string base = tb::phone_base(ph);
         bool known = false;
         for (const auto& a : tb::arpabet_phones()) known = known || a == base;
         if (!known) std::abort();

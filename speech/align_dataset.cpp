@@ -161,7 +161,7 @@ AlignFileResult align_file(const Aligner& aligner, const AlignFileOptions& optio
   const std::string name = options.audio.string();
   std::vector<Pronunciation> words;
   if (!options.phones_from.empty()) {
-    words = pronunciations_of(to_alignment(read_textgrid(options.phones_from), options.phones_from.string()));
+    words = pronunciations_of(read_textgrid_alignment(options.phones_from));
   } else {
     const std::string text = options.text.empty() ? read_transcript(options.transcript) : options.text;
     words = pronunciations_of_text(text, options.text.empty() ? options.transcript.string() : name);
@@ -255,7 +255,7 @@ class Job {
     std::vector<Pronunciation> words;
     if (!o_.phones_from.empty()) {
       const std::filesystem::path tg = o_.phones_from / (info.id + ".TextGrid");
-      words = pronunciations_of(to_alignment(read_textgrid(tg), tg.string()));
+      words = pronunciations_of(read_textgrid_alignment(tg));
     } else {
       if (!transcripts_.empty()) transcript = transcripts_.find(info.id);
       if (transcript.empty() && synthetic_) transcript = synthetic_text(info.id);
@@ -280,7 +280,7 @@ class Job {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(tg, ec)) return "";
     std::string text;
-    for (const Interval& w : to_alignment(read_textgrid(tg), tg.string()).words) {
+    for (const Interval& w : read_textgrid_alignment(tg).words) {
       if (is_silence(w.label)) continue;
       if (!text.empty()) text += ' ';
       text += w.label;

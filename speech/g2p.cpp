@@ -14,6 +14,7 @@ cst_lexicon* cmu_lex_init(void);
 
 #include <fmt/format.h>
 
+#include "core/alignment.h"
 #include "core/error.h"
 #include "core/strings.h"
 #include "datasets/synth/speech.h"  // flite_mutex
@@ -88,11 +89,7 @@ Looked lookup(const std::string& key) {
     const auto& dict = cmudict();
     if (const auto it = dict.find(key); it != dict.end()) {
       std::string bare;
-      for (const auto& p : out.phones) {
-        std::string b = p;
-        while (!b.empty() && b.back() >= '0' && b.back() <= '9') b.pop_back();
-        bare += (bare.empty() ? "" : " ") + b;
-      }
+      for (const auto& p : out.phones) bare += (bare.empty() ? "" : " ") + phone_base(p);
       out.in_lexicon = std::find(it->second.begin(), it->second.end(), bare) != it->second.end();
     }
   }
@@ -105,12 +102,6 @@ bool is_normalised_word(std::string_view w) {
     if (!((c >= 'a' && c <= 'z') || c == '\'')) return false;
   }
   return true;
-}
-
-std::string base_of(const std::string& phone) {
-  std::string b = phone;
-  while (!b.empty() && b.back() >= '0' && b.back() <= '9') b.pop_back();
-  return b;
 }
 
 Pronunciation pronounce_word(const std::string& word, bool spelled_letter) {
@@ -134,7 +125,7 @@ Pronunciation pronounce_word(const std::string& word, bool spelled_letter) {
       const Pronunciation b = pronounce_word(base, spelled_letter);  // "a's" of "U.S.A.'s": the letter
       out.phones = b.phones;
       out.in_lexicon = b.in_lexicon;
-      const std::string last = base_of(b.phones.back());
+      const std::string last = phone_base(b.phones.back());
       static const std::vector<std::string> kSibilant = {"S", "Z", "SH", "ZH", "CH", "JH"};
       static const std::vector<std::string> kVoiceless = {"P", "T", "K", "F", "TH", "HH"};
       auto among = [&](const std::vector<std::string>& set) {

@@ -324,6 +324,10 @@ std::string textgrid_text(const TextGrid& grid) {
 
 void write_textgrid(const std::filesystem::path& path, const TextGrid& grid) { write_file_atomic(path, textgrid_text(grid)); }
 
+Alignment read_textgrid_alignment(const std::filesystem::path& path, FileDigest* digest) {
+  return to_alignment(read_textgrid(path, digest), path.string());
+}
+
 Alignment to_alignment(const TextGrid& grid, const std::string& name) {
   const TextGridTier* phones = find_mfa_tier(grid, "phones");
   if (phones == nullptr || phones->tier_class != "IntervalTier") {

@@ -54,6 +54,9 @@ std::string textgrid_text(const TextGrid& grid);
 // Words and phones by the MFA conventions. Throws FormatError naming `name`
 // when no phone tier is found.
 Alignment to_alignment(const TextGrid& grid, const std::string& name);
+// to_alignment(read_textgrid(path, digest), path): a TextGrid file's words and
+// phones. Throws what the two throw.
+Alignment read_textgrid_alignment(const std::filesystem::path& path, FileDigest* digest = nullptr);
 // A two-tier (words, phones) TextGrid from an alignment, spanning
 // [0, max(duration_s, alignment end)]; gaps become empty-label intervals, as
 // Praat requires interval tiers to cover their span.
