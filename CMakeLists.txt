@@ -72,6 +72,12 @@ set_target_properties(tb_pocketsphinx PROPERTIES
   INTERFACE_INCLUDE_DIRECTORIES "${POCKETSPHINX_INCLUDE_DIR};${SPHINXBASE_INCLUDE_DIR}"
   INTERFACE_LINK_LIBRARIES "${POCKETSPHINX_LIB};${SPHINXBASE_LIB}")
 
+# libtorch (CPU), for the model layer only (model/CMakeLists.txt). Found here
+# so that its imported targets are visible to the model tests too.
+if(TB_BUILD_MODEL)
+  find_package(Torch REQUIRED)
+endif()
+
 if(TB_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -90,9 +96,7 @@ add_subdirectory(baselines)
 add_subdirectory(evaluation)
 add_subdirectory(reports)
 add_subdirectory(reports/render)
-if(TB_BUILD_MODEL)
-  add_subdirectory(model)
-endif()
+add_subdirectory(model)
 add_subdirectory(runners)
 if(TB_BUILD_TESTS)
   add_subdirectory(tests)

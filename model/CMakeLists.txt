@@ -1,9 +1,38 @@
-# The reference model layer: the only library that links libtorch. It is a
-# shared plugin that talkbench opens with dlopen on demand (runners/model_loader.h).
-find_package(Torch REQUIRED)
-tb_add_library(tb_model SHARED
-  SRCS plugin.cpp
-  DEPS tb_core
-  PRIVATE_DEPS ${TORCH_LIBRARIES})
-target_include_directories(tb_model PRIVATE ${TORCH_INCLUDE_DIRS})
-set_target_properties(tb_model PROPERTIES CXX_VISIBILITY_PRESET hidden)
+# The reference model (DESIGN.md section 7).
+#
+# tb_model_core: the parts that need no libtorch (the configuration schema, the
+# phone vocabulary, the spline resampling operator, phone tracks and content
+# edits). The runners link it; so does the plugin.
+tb_add_library(tb_model_core
+  SRCS
+    config.cpp           # ModelConfig: the paper and small configurations, checked
+    phones.cpp           # the phone vocabulary (ARPABET with stress, silence, padding)
+    spline.cpp           # natural cubic spline resampling as a fixed linear operator
+    content.cpp          # alignments to phone ids and frame durations; word replacement and muting
+  DEPS tb_speech nlohmann_json::nlohmann_json
+  PRIVATE_DEPS ${FLITE_USENGLISH_LIB} ${FLITE_LIB})  # content.cpp: flite's per-phone durations (us_dur_stats)
+target_include_directories(tb_model_core PRIVATE ${FLITE_INCLUDE_DIR})
+
+# tb_model: the network in libtorch, a shared plugin that talkbench opens with
+# dlopen on demand (runners/model_loader.h). The only library that links libtorch.
+if(TB_BUILD_MODEL)
+  # The network and its files, static so that the model tests reach its C++;
+  # the plugin (a shared library with hidden symbols) exports only the C ABI.
+  tb_add_library(tb_model_impl
+    SRCS
+      network.cpp        # the network: FFT blocks, Wav2Vec2, style encoder, heads
+      checkpoint.cpp     # checkpoints; Hugging Face Wav2Vec2 weights
+      torchscript.cpp    # a user's TorchScript model (torch/script.h only here)
+    DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES})
+  target_include_directories(tb_model_impl SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
+  set_target_properties(tb_model_impl PROPERTIES CXX_VISIBILITY_PRESET hidden)
+  # <torch/torch.h> costs about 18 s per translation unit: parse it once.
+  target_precompile_headers(tb_model_impl PRIVATE <torch/torch.h>)
+
+  tb_add_library(tb_model SHARED
+    SRCS plugin.cpp      # the C ABI (model/plugin.h)
+    DEPS tb_core
+    PRIVATE_DEPS tb_model_impl)
+  set_target_properties(tb_model PROPERTIES CXX_VISIBILITY_PRESET hidden)
+  target_precompile_headers(tb_model REUSE_FROM tb_model_impl)
+endif()

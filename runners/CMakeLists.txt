@@ -10,10 +10,12 @@ tb_add_library(tb_runners
     mel.cpp                  # talkbench mel
     g2p.cpp                  # talkbench g2p
     align.cpp                # talkbench align
+    model_commands.cpp       # talkbench checkpoint, infer, edit, w2v2
+    model_run.cpp            # the model plugin's C ABI as C++; one item's inputs
     plugin_loader.cpp        # dlopen of the plugins below
     model_loader.cpp         # libtb_model.so (libtorch)
     render_loader.cpp        # libtb_render.so (VTK)
-  DEPS tb_datasets tb_speech tb_evaluation tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
+  DEPS tb_datasets tb_speech tb_model_core tb_evaluation tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
 # Test binaries elsewhere in the build tree find the plugins here.
 set_source_files_properties(plugin_loader.cpp PROPERTIES
   COMPILE_DEFINITIONS "TB_BUILD_DIR_COMPILED=\"${PROJECT_BINARY_DIR}\"")

@@ -25,6 +25,10 @@ const std::vector<Command>& commands() {
       {"mel", "the 80-bin log-Mel spectrum of an audio file, as the model's front end computes it", run_mel},
       {"g2p", "words and ARPABET phones of a text (lexicon, then letter-to-sound rules)", run_g2p},
       {"align", "forced alignment of audio and transcript to an MFA-style TextGrid; one file or a dataset", run_align},
+      {"checkpoint", "an untrained checkpoint of the reference model (paper or small; Wav2Vec2 weights)", run_checkpoint},
+      {"infer", "animate audio with a checkpoint: its content in the style of a reference audio", run_infer},
+      {"edit", "animate audio with words of its content replaced or muted", run_edit},
+      {"w2v2", "every hidden state of a Hugging Face Wav2Vec2 checkpoint on audio, as npy", run_w2v2},
   };
   return table;
 }
@@ -38,7 +42,7 @@ std::string top_help() {
       "       talkbench <command> --help\n"
       "       talkbench --version\n\ncommands:\n",
       version());
-  for (const auto& c : commands()) out += fmt::format("  {:<10}{}\n", c.name, c.summary);
+  for (const auto& c : commands()) out += fmt::format("  {:<12}{}\n", c.name, c.summary);
   out +=
       "\nExit codes: 0 success, 1 a user error (one line on stderr), 2 bad usage.\n"
       "Paper: Liu, Kim, Bharaj, \"Content and Style Aware Audio-Driven Facial Animation\", BMVC 2024.\n";

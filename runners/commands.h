@@ -19,6 +19,10 @@ int run_synth(const Args& args);
 int run_mel(const Args& args);
 int run_g2p(const Args& args);
 int run_align(const Args& args);
+int run_checkpoint(const Args& args);
+int run_infer(const Args& args);
+int run_edit(const Args& args);
+int run_w2v2(const Args& args);
 
 struct Command {
   const char* name;

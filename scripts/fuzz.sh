@@ -6,7 +6,7 @@
 #   scripts/fuzz.sh TARGET [SECONDS] [extra libFuzzer flags...]
 #   scripts/fuzz.sh npy 60
 #
-# TARGET: npy pickle mesh textgrid wav wav_info vl index_list text safetensors (the fuzz_<TARGET> targets
+# TARGET: npy pickle mesh textgrid wav wav_info vl index_list text safetensors torch_bin (the fuzz_<TARGET> targets
 # of fuzz/CMakeLists.txt). Prints the executions, the rate and the findings;
 # crashing inputs are kept in build-fuzz/findings/TARGET/. Exits 1 on a finding.
 set -euo pipefail
@@ -29,7 +29,8 @@ case "$target" in
   index_list) patterns=("*.txt") ;;
   text) patterns=("*.txt" "*.lab" "*.tsv") ;;
   safetensors) patterns=("*.safetensors") ;;
-  *) echo "fuzz.sh: unknown target '$target' (npy pickle mesh textgrid wav wav_info vl index_list text safetensors)" >&2; exit 2 ;;
+  torch_bin) patterns=("*.bin") ;;
+  *) echo "fuzz.sh: unknown target '$target' (npy pickle mesh textgrid wav wav_info vl index_list text safetensors torch_bin)" >&2; exit 2 ;;
 esac
 
 if [[ ! -f "$build/build.ninja" ]]; then

@@ -12,9 +12,7 @@ add_subdirectory(evaluation)
 add_subdirectory(reports)
 add_subdirectory(render)
 add_subdirectory(runners)
-if(TB_BUILD_MODEL)
-  add_subdirectory(model)
-endif()
+add_subdirectory(model)
 
 # docs/faults.md: every row names a test, and every test it names exists.
 add_test(NAME docs.FaultsCatalogue COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_faults_catalogue.sh)

@@ -12,6 +12,7 @@ tb_add_library(tb_formats
     vl.cpp
     index_list.cpp
     safetensors.cpp   # checkpoints (Hugging Face's format)
+    torch_bin.cpp     # checkpoints (torch.save's zip format, pytorch_model.bin)
     # UTF-8, UTF-16 and latin-1 for the readers above
     text_encoding.cpp
   DEPS tb_core

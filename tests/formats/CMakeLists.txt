@@ -11,6 +11,7 @@ tb_add_test(formats_tests
     vl_test.cpp
     index_list_test.cpp
     safetensors_test.cpp  # checkpoints
+    torch_bin_test.cpp    # checkpoints (torch.save)
     # UTF-8, UTF-16 and latin-1
     text_encoding_test.cpp
   DEPS tb_formats OpenMeshCore)

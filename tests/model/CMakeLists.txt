@@ -1,2 +1,22 @@
-# The only test binary that links libtorch (through the plugin).
-tb_add_test(model_tests SRCS plugin_test.cpp DEPS tb_model)
+# tb_model_core (no libtorch): configuration, phones, spline, content edits.
+tb_add_test(model_core_tests
+  SRCS
+    config_test.cpp
+    phones_test.cpp
+    spline_test.cpp
+    content_test.cpp
+    fixture_weights_test.cpp
+    fixture_weights.cpp
+  DEPS tb_model_core)
+
+# The only test binary that links libtorch: the network, checkpoints and the plugin.
+if(TB_BUILD_MODEL)
+  tb_add_test(model_tests
+    SRCS
+      plugin_test.cpp
+      network_test.cpp     # shapes, masks, length regulation, determinism, checkpoints
+      parity_test.cpp      # Wav2Vec2 base and an FFT block against PyTorch (tests/fixtures/model)
+      fixture_weights.cpp
+    DEPS tb_model tb_model_impl)
+  target_precompile_headers(model_tests PRIVATE <torch/torch.h>)  # its own: an executable is -fPIE
+endif()

@@ -1,0 +1,337 @@
+#include "model/network.h"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "model/phones.h"
+#include "model/spline.h"
+
+namespace tb::nn {
+
+namespace {
+
+// Mel frames are 256 samples at 16 kHz.
+constexpr double kFrameS = 256.0 / 16000.0;
+
+std::shared_ptr<torch::nn::Module> container(torch::nn::Module& parent, const std::string& name) {
+  return parent.register_module(name, std::make_shared<torch::nn::Module>());
+}
+
+torch::nn::LayerNorm layer_norm(std::int64_t n, double eps) {
+  return torch::nn::LayerNorm(torch::nn::LayerNormOptions({n}).eps(eps));
+}
+
+}  // namespace
+
+torch::Tensor sinusoid_table(std::int64_t n, std::int64_t d) {
+  const auto pos = torch::arange(n, torch::kFloat64).unsqueeze(1);
+  const auto i = torch::arange(d, torch::kInt64);
+  const auto expo = (torch::div(i, 2, "floor") * 2).to(torch::kFloat64) / static_cast<double>(d);
+  const auto angle = pos / torch::pow(10000.0, expo).unsqueeze(0);
+  auto table = torch::empty({n, d}, torch::kFloat64);
+  const auto even = torch::remainder(i, 2).eq(0);
+  table = torch::where(even.unsqueeze(0), torch::sin(angle), torch::cos(angle));
+  return table.to(torch::kFloat32);
+}
+
+MultiHeadAttentionImpl::MultiHeadAttentionImpl(int hidden, int heads_, double p) : heads(heads_) {
+  w_qs = register_module("w_qs", torch::nn::Linear(hidden, hidden));
+  w_ks = register_module("w_ks", torch::nn::Linear(hidden, hidden));
+  w_vs = register_module("w_vs", torch::nn::Linear(hidden, hidden));
+  fc = register_module("fc", torch::nn::Linear(hidden, hidden));
+  layer_norm = register_module("layer_norm", nn::layer_norm(hidden, 1e-5));
+  dropout = register_module("dropout", torch::nn::Dropout(p));
+}
+
+torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torch::Tensor& pad) {
+  const auto b = x.size(0), t = x.size(1), h = x.size(2);
+  const auto dk = h / heads;
+  auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };  // [B, h, T, dk]
+  const auto q = split(w_qs(x)), k = split(w_ks(x)), v = split(w_vs(x));
+  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dk));
+  scores = scores.masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity());
+  const auto attn = dropout(torch::softmax(scores, -1));
+  const auto out = torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h});
+  return layer_norm(dropout(fc(out)) + x);
+}
+
+PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int hidden, int filter, std::array<int, 2> k, double p) {
+  w_1 = register_module("w_1", torch::nn::Conv1d(torch::nn::Conv1dOptions(hidden, filter, k[0]).padding((k[0] - 1) / 2)));
+  w_2 = register_module("w_2", torch::nn::Conv1d(torch::nn::Conv1dOptions(filter, hidden, k[1]).padding((k[1] - 1) / 2)));
+  layer_norm = register_module("layer_norm", nn::layer_norm(hidden, 1e-5));
+  dropout = register_module("dropout", torch::nn::Dropout(p));
+}
+
+torch::Tensor PositionwiseFeedForwardImpl::forward(const torch::Tensor& x) {
+  const auto y = w_2(torch::relu(w_1(x.transpose(1, 2)))).transpose(1, 2);
+  return layer_norm(dropout(y) + x);
+}
+
+FftBlockImpl::FftBlockImpl(int hidden, int heads, int filter, std::array<int, 2> kernels, double p) {
+  slf_attn = register_module("slf_attn", MultiHeadAttention(hidden, heads, p));
+  pos_ffn = register_module("pos_ffn", PositionwiseFeedForward(hidden, filter, kernels, p));
+}
+
+torch::Tensor FftBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& pad) {
+  const auto keep = pad.unsqueeze(-1);
+  auto y = slf_attn(x, pad).masked_fill(keep, 0.0);
+  return pos_ffn(y).masked_fill(keep, 0.0);
+}
+
+FftStackImpl::FftStackImpl(const FftStackConfig& c) : hidden(c.hidden) {
+  auto stack = container(*this, "layer_stack");
+  for (int i = 0; i < c.layers; ++i) {
+    blocks.push_back(stack->register_module(std::to_string(i), FftBlock(c.hidden, c.heads, c.filter, c.kernels, c.dropout)));
+  }
+}
+
+torch::Tensor FftStackImpl::forward(const torch::Tensor& x, const torch::Tensor& pad) {
+  const auto t = x.size(1);
+  if (!positions.defined() || positions.size(0) < t) {
+    positions = sinusoid_table(std::max<std::int64_t>(t, 1024), hidden).to(x.device());
+  }
+  auto y = x + positions.slice(0, 0, t).unsqueeze(0);
+  for (auto& block : blocks) y = block(y, pad);
+  return y;
+}
+
+Wav2Vec2Impl::Wav2Vec2Impl(const Wav2Vec2Config& c) : config(c) {
+  c.check("Wav2Vec2");
+  auto fe = container(*this, "feature_extractor");
+  auto conv_layers = container(*fe, "conv_layers");
+  std::int64_t in = 1;
+  for (std::size_t i = 0; i < c.conv_dim.size(); ++i) {
+    auto layer = container(*conv_layers, std::to_string(i));
+    convs.push_back(layer->register_module(
+        "conv", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, c.conv_dim[i], c.conv_kernel[i])
+                                      .stride(c.conv_stride[i])
+                                      .bias(c.conv_bias))));
+    if (i == 0) {
+      group_norm = layer->register_module(
+          "layer_norm", torch::nn::GroupNorm(torch::nn::GroupNormOptions(c.conv_dim[0], c.conv_dim[0]).eps(1e-5)));
+    }
+    in = c.conv_dim[i];
+  }
+  auto fp = container(*this, "feature_projection");
+  projection_norm = fp->register_module("layer_norm", layer_norm(in, c.layer_norm_eps));
+  projection = fp->register_module("projection", torch::nn::Linear(in, c.hidden_size));
+  auto encoder = container(*this, "encoder");
+  auto pos = container(*container(*encoder, "pos_conv_embed"), "conv");
+  const std::int64_t h = c.hidden_size, k = c.num_conv_pos_embeddings, g = c.num_conv_pos_embedding_groups;
+  // Initialised as torch's Conv1d and weight_norm(dim=2) would be.
+  auto v = torch::empty({h, h / g, k});
+  torch::nn::init::kaiming_uniform_(v, std::sqrt(5.0));
+  pos_weight_v = pos->register_parameter("weight_v", v);
+  pos_weight_g = pos->register_parameter("weight_g", at::norm_except_dim(v, 2, 2).clone());
+  const double bound = 1.0 / std::sqrt(static_cast<double>((h / g) * k));
+  pos_bias = pos->register_parameter("bias", torch::empty({h}).uniform_(-bound, bound));
+  encoder_norm = encoder->register_module("layer_norm", layer_norm(h, c.layer_norm_eps));
+  auto layer_list = container(*encoder, "layers");
+  for (int i = 0; i < c.num_hidden_layers; ++i) {
+    auto l = container(*layer_list, std::to_string(i));
+    auto attention = container(*l, "attention");
+    Layer layer;
+    layer.q = attention->register_module("q_proj", torch::nn::Linear(h, h));
+    layer.k = attention->register_module("k_proj", torch::nn::Linear(h, h));
+    layer.v = attention->register_module("v_proj", torch::nn::Linear(h, h));
+    layer.out = attention->register_module("out_proj", torch::nn::Linear(h, h));
+    layer.norm = l->register_module("layer_norm", layer_norm(h, c.layer_norm_eps));
+    auto ff = container(*l, "feed_forward");
+    layer.inner = ff->register_module("intermediate_dense", torch::nn::Linear(h, c.intermediate_size));
+    layer.outer = ff->register_module("output_dense", torch::nn::Linear(c.intermediate_size, h));
+    layer.final_norm = l->register_module("final_layer_norm", layer_norm(h, c.layer_norm_eps));
+    layers.push_back(layer);
+  }
+}
+
+Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states) {
+  TB_CHECK(audio.dim() == 2, ShapeError, "Wav2Vec2: audio must be [B, S], not {} dimensions", audio.dim());
+  TB_CHECK(audio.size(1) >= config.receptive_field(), ShapeError,
+           "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", audio.size(1),
+           config.receptive_field());
+  auto x = audio.unsqueeze(1);  // [B, 1, S]
+  for (std::size_t i = 0; i < convs.size(); ++i) {
+    x = convs[i](x);
+    if (i == 0) x = group_norm(x);
+    x = torch::gelu(x);
+  }
+  Wav2Vec2Output out;
+  out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
+  auto hs = projection(out.extract_features);
+  // The position convolution: weight norm over dim 2, same padding, the last
+  // frame dropped when the kernel is even, GELU.
+  const auto w = at::_weight_norm(pos_weight_v, pos_weight_g, 2);
+  const std::int64_t k = config.num_conv_pos_embeddings;
+  auto p = torch::conv1d(hs.transpose(1, 2), w, pos_bias, 1, k / 2, 1, config.num_conv_pos_embedding_groups);
+  if (k % 2 == 0) p = p.slice(2, 0, p.size(2) - 1);
+  hs = encoder_norm(hs + torch::gelu(p).transpose(1, 2));
+  const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
+  const std::int64_t heads = config.num_attention_heads, dk = h / heads;
+  const double scale = 1.0 / std::sqrt(static_cast<double>(dk));
+  if (all_states) out.hidden_states.push_back(hs);
+  for (auto& l : layers) {
+    auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };
+    const auto q = split(l.q(hs) * scale), kk = split(l.k(hs)), v = split(l.v(hs));
+    const auto attn = torch::softmax(torch::matmul(q, kk.transpose(-2, -1)), -1);
+    const auto a = l.out(torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h}));
+    hs = l.norm(hs + a);
+    hs = l.final_norm(hs + l.outer(torch::gelu(l.inner(hs))));
+    if (all_states) out.hidden_states.push_back(hs);
+  }
+  out.last = hs;
+  return out;
+}
+
+StyleEncoderImpl::StyleEncoderImpl(const ModelConfig& c) {
+  speaker = register_module("speaker", Wav2Vec2(c.speaker));
+  emotion = register_module("emotion", Wav2Vec2(c.emotion));
+  const int pooled = (c.speaker.hidden_size + c.emotion.hidden_size) / 2;
+  proj1 = register_module("proj1", torch::nn::Linear(pooled, c.style_hidden));
+  proj2 = register_module("proj2", torch::nn::Linear(c.style_hidden, c.style_dim));
+  dropout = register_module("dropout", torch::nn::Dropout(c.style_dropout));
+}
+
+namespace {
+// Mean over each item's valid frames: x [B, F, H], samples [B].
+torch::Tensor pooled(const Wav2Vec2& net, const torch::Tensor& x, const torch::Tensor& samples) {
+  const auto b = x.size(0), f = x.size(1);
+  std::vector<std::int64_t> valid(b);
+  const auto s = samples.to(torch::kCPU);
+  for (std::int64_t i = 0; i < b; ++i) {
+    valid[i] = std::clamp<std::int64_t>(net->config.frames(s[i].item<std::int64_t>()), 1, f);
+  }
+  const auto v = torch::tensor(valid, torch::kInt64).to(x.device());
+  const auto mask = torch::arange(f, torch::TensorOptions().dtype(torch::kInt64).device(x.device())).unsqueeze(0) <
+                    v.unsqueeze(1);
+  return (x * mask.unsqueeze(-1).to(x.dtype())).sum(1) / v.unsqueeze(1).to(x.dtype());
+}
+}  // namespace
+
+torch::Tensor StyleEncoderImpl::forward(const torch::Tensor& audio, const torch::Tensor& samples) {
+  TB_CHECK(audio.dim() == 2 && samples.dim() == 1 && samples.size(0) == audio.size(0), ShapeError,
+           "the style encoder: audio [B, S] and lengths [B] do not agree");
+  // Wav2Vec2's group norm and attention see every sample given, so padding
+  // would change an item's style: items shorter than the batch run alone.
+  const auto lengths = samples.to(torch::kCPU).to(torch::kInt64);
+  const std::int64_t width = audio.size(1);
+  bool ragged = false;
+  for (std::int64_t i = 0; i < lengths.size(0); ++i) {
+    const std::int64_t n = lengths[i].item<std::int64_t>();
+    TB_CHECK(n >= 1 && n <= width, ShapeError, "the style encoder: item {} has length {}, outside [1, {}]", i, n, width);
+    ragged = ragged || n != width;
+  }
+  if (ragged) {
+    std::vector<torch::Tensor> items;
+    for (std::int64_t i = 0; i < lengths.size(0); ++i) {
+      const std::int64_t n = lengths[i].item<std::int64_t>();
+      items.push_back(forward(audio[i].slice(0, 0, n).unsqueeze(0), lengths.slice(0, i, i + 1)));
+    }
+    return torch::cat(items);
+  }
+  const auto a = pooled(speaker, speaker(audio, false).last, samples);
+  const auto e = pooled(emotion, emotion(audio, false).last, samples);
+  auto z = torch::max_pool1d(torch::cat({a, e}, 1).unsqueeze(1), 2, 2).squeeze(1);  // [B, (Ha + He) / 2]
+  z = dropout(torch::relu(proj1(z)));
+  return torch::tanh(proj2(z));
+}
+
+torch::Tensor length_regulate(const torch::Tensor& x, const torch::Tensor& durations) {
+  TB_CHECK(x.dim() == 3 && durations.dim() == 2 && x.size(0) == durations.size(0) && x.size(1) == durations.size(1),
+           ShapeError, "length regulation: phones [B, P, H] and durations [B, P] do not agree");
+  const auto b = x.size(0);
+  const auto d = durations.to(torch::kCPU).to(torch::kInt64).contiguous();
+  TB_CHECK(d.numel() == 0 || d.min().item<std::int64_t>() >= 0, ShapeError,
+           "length regulation: a duration is negative");
+  const auto sums = d.sum(1);
+  const std::int64_t t = b == 0 ? 0 : sums.max().item<std::int64_t>();
+  // Each frame's phone index; frames past an item's sum gather row 0 and are zeroed.
+  auto index = torch::zeros({b, t}, torch::kInt64);
+  auto valid = torch::zeros({b, t}, torch::kBool);
+  const auto* dp = d.data_ptr<std::int64_t>();
+  auto* ip = index.data_ptr<std::int64_t>();
+  auto* vp = valid.data_ptr<bool>();
+  const auto p = d.size(1);
+  for (std::int64_t i = 0; i < b; ++i) {
+    std::int64_t f = 0;
+    for (std::int64_t j = 0; j < p; ++j) {
+      for (std::int64_t r = 0; r < dp[i * p + j]; ++r, ++f) {
+        ip[i * t + f] = j;
+        vp[i * t + f] = true;
+      }
+    }
+  }
+  const auto idx = index.to(x.device()).unsqueeze(-1).expand({b, t, x.size(2)});
+  return torch::gather(x, 1, idx) * valid.to(x.device()).unsqueeze(-1).to(x.dtype());
+}
+
+NetworkImpl::NetworkImpl(const ModelConfig& c) : config(c) {
+  c.check("model configuration");
+  encoder = register_module("encoder", FftStack(c.encoder));
+  src_word_emb = encoder->register_module(
+      "src_word_emb",
+      torch::nn::Embedding(torch::nn::EmbeddingOptions(phone_vocabulary_size(), c.encoder.hidden).padding_idx(0)));
+  decoder = register_module("decoder", FftStack(c.decoder));
+  style = register_module("style", StyleEncoder(c));
+  mel_linear = register_module("mel_linear", torch::nn::Linear(c.decoder.hidden, c.mel_bins));
+  auto head = container(*this, "vertex_head");
+  vertex_hidden = head->register_module("hidden", torch::nn::Linear(c.decoder.hidden, c.vertex_hidden));
+  vertex_out = head->register_module("out", torch::nn::Linear(c.vertex_hidden, 3 * static_cast<std::int64_t>(c.vertices)));
+}
+
+DecodeOutput NetworkImpl::decode(const torch::Tensor& phone_ids, const torch::Tensor& durations,
+                                 const torch::Tensor& style_vec) {
+  TB_CHECK(phone_ids.dim() == 2 && durations.sizes() == phone_ids.sizes(), ShapeError,
+           "the network: phone ids [B, P] and durations [B, P] do not agree");
+  TB_CHECK(style_vec.dim() == 2 && style_vec.size(0) == phone_ids.size(0) && style_vec.size(1) == config.style_dim,
+           ShapeError, "the network: the style must be [B, {}]", config.style_dim);
+  const auto phone_pad = phone_ids.eq(0);
+  const auto enc = encoder(src_word_emb(phone_ids), phone_pad);
+  DecodeOutput out;
+  out.frames = durations.to(torch::kInt64).sum(1);
+  auto x = length_regulate(enc, durations);
+  const auto t = x.size(1);
+  out.pad = torch::arange(t, torch::TensorOptions().dtype(torch::kInt64).device(x.device())).unsqueeze(0) >=
+            out.frames.to(x.device()).unsqueeze(1);
+  x = (x + style_vec.unsqueeze(1)).masked_fill(out.pad.unsqueeze(-1), 0.0);
+  out.hidden = decoder(x, out.pad);
+  return out;
+}
+
+torch::Tensor NetworkImpl::mel(const DecodeOutput& d) { return mel_linear(d.hidden).masked_fill(d.pad.unsqueeze(-1), 0.0); }
+
+torch::Tensor NetworkImpl::spline(std::int64_t t_frames, std::int64_t out_frames) {
+  const auto key = std::make_pair(t_frames, out_frames);
+  if (const auto it = spline_cache.find(key); it != spline_cache.end()) return it->second;
+  std::vector<float> m = spline_resample_matrix(t_frames, kFrameS, out_frames, 1.0 / config.fps);
+  auto tensor = torch::from_blob(m.data(), {out_frames, t_frames}, torch::kFloat32).clone();
+  if (spline_cache.size() > 64) spline_cache.clear();
+  spline_cache.emplace(key, tensor);
+  return tensor;
+}
+
+torch::Tensor NetworkImpl::vertices(const DecodeOutput& d, const std::vector<std::int64_t>& out_frames) {
+  const auto b = d.hidden.size(0);
+  TB_CHECK(static_cast<std::int64_t>(out_frames.size()) == b, ShapeError,
+           "the network: {} output lengths for a batch of {}", out_frames.size(), b);
+  const auto h = torch::tanh(vertex_hidden(d.hidden));  // [B, T, D]
+  const auto frames = d.frames.to(torch::kCPU);
+  const std::int64_t f_max = b == 0 ? 0 : *std::max_element(out_frames.begin(), out_frames.end());
+  std::vector<torch::Tensor> items;
+  for (std::int64_t i = 0; i < b; ++i) {
+    const std::int64_t t = frames[i].item<std::int64_t>();
+    const auto m = spline(t, out_frames[i]).to(h.device());
+    auto r = torch::matmul(m, h[i].slice(0, 0, t));  // [F_i, D]
+    items.push_back(torch::constant_pad_nd(r, {0, 0, 0, f_max - out_frames[i]}));
+  }
+  auto resampled = torch::stack(items);  // [B, F, D]
+  auto v = vertex_out(resampled);
+  std::vector<std::int64_t> of(out_frames);
+  const auto lengths = torch::tensor(of, torch::kInt64).to(v.device());
+  const auto pad = torch::arange(f_max, torch::TensorOptions().dtype(torch::kInt64).device(v.device())).unsqueeze(0) >=
+                   lengths.unsqueeze(1);
+  return v.masked_fill(pad.unsqueeze(-1), 0.0);
+}
+
+}  // namespace tb::nn

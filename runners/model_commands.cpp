@@ -1,0 +1,281 @@
+// The commands that run the reference model (model/, through the plugin):
+//   talkbench checkpoint  an untrained checkpoint of a configuration (optionally with Wav2Vec2 weights)
+//   talkbench infer       vertices for driving audio + its content + a style's reference audio
+//   talkbench edit        the same with words of the content replaced or muted
+//   talkbench w2v2        every hidden state of a Hugging Face Wav2Vec2 weights file, as npy
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "core/atomic_file.h"
+#include "core/digest.h"
+#include "core/error.h"
+#include "core/json_text.h"
+#include "core/provenance.h"
+#include "core/strings.h"
+#include "datasets/formats/mesh.h"
+#include "datasets/formats/npy.h"
+#include "datasets/formats/textgrid.h"
+#include "model/content.h"
+#include "model/phones.h"
+#include "runners/cli.h"
+#include "runners/commands.h"
+#include "runners/model_run.h"
+#include "speech/align_dataset.h"
+#include "speech/aligner.h"
+
+namespace tb {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string read_text_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  TB_CHECK(in.good(), IoError, "{}: cannot open", p.string());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The file name part of a condition label: letters, digits and . _ + - kept.
+std::string label_of(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) out += (std::isalnum(c) || c == '.' || c == '_' || c == '+' || c == '-') ? char(c) : '-';
+  return out.empty() ? std::string("style") : out;
+}
+
+int threads_of(const ArgParser& p, const std::string& v) {
+  return v.empty() ? 2 : static_cast<int>(p.to_int("--threads", v, 1, 64));
+}
+
+}  // namespace
+
+int run_checkpoint(const Args& args) {
+  std::string config = "small", out, spk, emo, seed_text, vertices, fps;
+  ArgParser p("checkpoint", "Write an untrained checkpoint of a model configuration (the start of training).");
+  p.option("--config", "paper|small|FILE.json", "the configuration (model/config.h; default small)", &config);
+  p.option("--out", "FILE.safetensors", "the checkpoint to write", &out, /*required=*/true);
+  p.option("--speaker-weights", "FILE", "Hugging Face Wav2Vec2 weights for the speaker network (model.safetensors "
+           "or pytorch_model.bin)", &spk);
+  p.option("--emotion-weights", "FILE", "the same for the emotion network", &emo);
+  p.option("--vertices", "N", "N_v of the head topology (default the configuration's; 5023 VOCAset, 23370 BIWI)",
+           &vertices);
+  p.option("--fps", "F", "the dataset's frame rate (default the configuration's; 30 VOCAset, 25 BIWI)", &fps);
+  p.option("--seed", "N", "the parameters' random seed (default 0)", &seed_text);
+  p.epilog(
+      "The checkpoint is a safetensors file with the configuration and provenance in its metadata.\n"
+      "Wav2Vec2 weights: the SUPERB speaker-identification and emotion-recognition models the paper\n"
+      "uses (their classifier heads are ignored and listed); their architecture must match the\n"
+      "configuration's style networks (paper: Wav2Vec2 base).\n"
+      "Example:\n"
+      "  talkbench checkpoint --config small --out untrained.safetensors\n");
+  if (!p.parse(args)) return 0;
+  ModelConfig c = ModelConfig::from_spec(config);
+  if (!vertices.empty()) c.vertices = static_cast<int>(p.to_int("--vertices", vertices, 1, 10000000));
+  if (!fps.empty()) c.fps = p.to_double("--fps", fps, 0.0, 1000.0, /*lo_open=*/true);
+  c.check(config);
+  const std::uint64_t seed = seed_text.empty() ? 0 : p.to_seed("--seed", seed_text);
+  std::vector<std::string> command = {"talkbench", "checkpoint"};
+  command.insert(command.end(), args.begin(), args.end());
+  const nlohmann::json prov = Provenance::capture(command, seed).to_json();
+  const nlohmann::json rep = create_checkpoint(c, seed, spk, emo, out, prov);
+  std::string line = fmt::format("{}: untrained '{}' checkpoint, {} parameters, {} vertices at {:g} fps", out, c.name,
+                                 rep.value("parameters", 0LL), c.vertices, c.fps);
+  for (const char* net : {"speaker", "emotion"}) {
+    if (!rep.contains(net)) continue;
+    line += fmt::format("; {} network from {} ({} tensors, {} unused: {})", net, rep[net].value("file", ""),
+                        rep[net].value("tensors_used", 0LL), rep[net]["unused"].size(),
+                        rep[net]["unused"].empty() ? std::string("none") : rep[net]["unused"].dump());
+  }
+  std::fputs((line + "\n").c_str(), stdout);
+  return 0;
+}
+
+namespace {
+
+int run_model(const Args& args, bool edit) {
+  const std::string cmd = edit ? "edit" : "infer";
+  std::string checkpoint, audio_path, text, alignment_path, style_path, out, threads_text, condition, mesh_path;
+  std::vector<std::string> replaces, mutes;
+  bool ply = false;
+  ArgParser p(cmd, edit ? "Animate audio with words of its content replaced or muted (optionally in another style)."
+                        : "Animate driving audio: its content (aligned phones) in the style of a reference audio.");
+  p.option("--checkpoint", "FILE", "a model checkpoint (talkbench checkpoint, or training)", &checkpoint, true);
+  p.option("--audio", "FILE", "the driving audio (any file libsndfile reads)", &audio_path, true);
+  p.option("--text", "\"...\"", "its transcript: aligned to the audio here (speech/aligner.h)", &text);
+  p.option("--alignment", "FILE.TextGrid", "its MFA-style alignment (instead of --text)", &alignment_path);
+  p.option("--style-audio", "FILE", "the style's reference audio (default: the driving audio itself)", &style_path);
+  if (edit) {
+    p.multi("--replace", "\"WORDS=NEW WORDS\"", "replace words of the content (repeatable)", &replaces);
+    p.multi("--mute", "\"WORDS\"", "turn words of the content into silence (repeatable)", &mutes);
+  }
+  p.option("--out", "DIR", "where the outputs go", &out, true);
+  p.option("--condition", "NAME", "the condition part of the output's name (default: the style audio's name)",
+           &condition);
+  p.flag("--ply", "also write every frame as a PLY (faces from --mesh when given)", &ply);
+  p.option("--mesh", "FILE", "a PLY/OBJ of the head topology, for --ply faces", &mesh_path);
+  p.option("--threads", "N", "libtorch threads, 1 to 64 (default 2)", &threads_text);
+  p.epilog(
+      "Outputs in DIR (FaceFormer's layout, so 'score --pred faceformer:DIR' reads them):\n"
+      "  <audio>_condition_<style>.npy   vertices (T, 3 N_v) float32 at the checkpoint's fps\n"
+      "  <audio>_style.npy               the style vector\n"
+      "  <audio>.TextGrid                the alignment used (after the edits for 'edit')\n"
+      "  <audio>_" + cmd + ".json          what was run: checkpoint, inputs and their digests, spans, timing\n"
+      "  frames/<audio>_NNNNN.ply        with --ply\n"
+      "Examples:\n" +
+      (edit ? std::string("  talkbench edit --checkpoint ck.safetensors --audio s.wav --alignment s.TextGrid \\\n"
+                          "    --replace \"watch cartoons=read books\" --style-audio other.wav --out edited/\n")
+            : std::string("  talkbench infer --checkpoint ck.safetensors --audio s.wav --text \"we watch cartoons\" "
+                          "--out out/\n")));
+  if (!p.parse(args)) return 0;
+  if (text.empty() == alignment_path.empty())
+    throw UsageError(fmt::format("{}: give the content as exactly one of --text or --alignment", cmd));
+  if (edit && replaces.empty() && mutes.empty())
+    throw UsageError("edit: give at least one --replace \"WORDS=NEW WORDS\" or --mute \"WORDS\"");
+  const int threads = threads_of(p, threads_text);
+  const auto t0 = std::chrono::steady_clock::now();
+
+  const SpeechAudio driving = load_speech_audio(audio_path);
+  const SpeechAudio style = style_path.empty() ? driving : load_speech_audio(style_path);
+  Alignment alignment;
+  nlohmann::json content;
+  if (!alignment_path.empty()) {
+    FileDigest d;
+    alignment = read_textgrid_alignment(alignment_path, &d);
+    content = {{"alignment", alignment_path}, {"xxh3", d.hex()}};
+  } else {
+    const Aligner aligner;
+    alignment = aligner.align(driving.samples, pronunciations_of_text(text, "--text"), audio_path);
+    content = {{"text", text}, {"aligner", aligner_version()}};
+  }
+  nlohmann::json edits = nlohmann::json::array();
+  if (edit) {
+    std::vector<ContentEdit> list;
+    for (const auto& r : replaces) list.push_back(parse_replace(r));
+    for (const auto& m : mutes) list.push_back(parse_mute(m));
+    const std::string src = alignment_path.empty() ? audio_path : alignment_path;
+    EditResult er = apply_edits(alignment, list, src);
+    alignment = std::move(er.alignment);
+    for (const auto& s : er.spans) edits.push_back({{"start_s", s.start_s}, {"end_s", s.end_s}, {"edit", s.description}});
+  }
+
+  ModelSession model = ModelSession::open(checkpoint, threads);
+  const ModelConfig& c = model.config();
+  const InferInputs in = prepare_inputs(driving, alignment, style, c.fps,
+                                        alignment_path.empty() ? audio_path : alignment_path);
+  const auto t1 = std::chrono::steady_clock::now();
+  const auto outputs = model.infer(in);
+  const auto t2 = std::chrono::steady_clock::now();
+  const FloatArray& v = outputs.at("vertices");
+  const FloatArray& s = outputs.at("style");
+
+  fs::create_directories(out);
+  const std::string stem = fs::path(audio_path).stem().string();
+  const std::string cond = label_of(condition.empty() ? (style_path.empty() ? stem : fs::path(style_path).stem().string())
+                                                      : condition);
+  const fs::path vfile = fs::path(out) / fmt::format("{}_condition_{}.npy", stem, cond);
+  write_npy(vfile, v.values.data(), v.shape);
+  write_npy(fs::path(out) / (stem + "_style.npy"), s.values.data(), s.shape);
+  write_alignment(fs::path(out) / (stem + ".TextGrid"), alignment, driving.duration_s());
+  std::int64_t ply_frames = 0;
+  if (ply) {
+    Topology topo;
+    if (!mesh_path.empty()) {
+      const Mesh m = read_mesh(mesh_path);
+      TB_CHECK(m.num_vertices() == c.vertices, ShapeError, "{}: has {} vertices; the checkpoint animates {}", mesh_path,
+               m.num_vertices(), c.vertices);
+      topo = m.topology;
+    }
+    const fs::path dir = fs::path(out) / "frames";
+    fs::create_directories(dir);
+    const std::size_t n = static_cast<std::size_t>(v.shape[1]);
+    for (std::int64_t t = 0; t < v.shape[0]; ++t) {
+      std::vector<float> frame(v.values.begin() + t * n, v.values.begin() + (t + 1) * n);
+      write_ply(dir / fmt::format("{}_{:05d}.ply", stem, t), frame, topo);
+      ++ply_frames;
+    }
+  }
+  std::vector<std::string> command = {"talkbench", cmd};
+  command.insert(command.end(), args.begin(), args.end());
+  nlohmann::json record = {
+      {"command", command},
+      {"checkpoint", {{"file", checkpoint}, {"xxh3", digest_file(checkpoint).hex()}, {"config", c.name}}},
+      {"audio", driving.to_json()},
+      {"style_audio", style.to_json()},
+      {"content", content},
+      {"phones", in.track.ids.size()},
+      {"mel_frames", in.track.total_frames},
+      {"frames", v.shape[0]},
+      {"fps", c.fps},
+      {"vertices_file", vfile.filename().string()},
+      {"model_s", std::chrono::duration<double>(t2 - t1).count()},
+      {"total_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()},
+      {"threads", threads}};
+  if (edit) record["edits"] = edits;
+  write_file_atomic(fs::path(out) / fmt::format("{}_{}.json", stem, cmd), dump_json(record, 2) + "\n");
+  std::string line = fmt::format("{}: {} frames at {:g} fps ({} vertices) from {:.2f} s of audio, {} phones; model {:.0f} ms",
+                                 vfile.string(), v.shape[0], c.fps, v.shape[1] / 3, driving.duration_s(),
+                                 in.track.ids.size(), 1000.0 * std::chrono::duration<double>(t2 - t1).count());
+  if (edit) line += fmt::format("; {} edit{}", edits.size(), edits.size() == 1 ? "" : "s");
+  if (ply) line += fmt::format("; {} PLY frames", ply_frames);
+  std::fputs((line + "\n").c_str(), stdout);
+  return 0;
+}
+
+}  // namespace
+
+int run_infer(const Args& args) { return run_model(args, false); }
+int run_edit(const Args& args) { return run_model(args, true); }
+
+int run_w2v2(const Args& args) {
+  std::string weights, config, audio_path, out;
+  ArgParser p("w2v2", "Run a Hugging Face Wav2Vec2 weights file on audio; write every hidden state as npy.");
+  p.option("--weights", "FILE", "model.safetensors or pytorch_model.bin (Wav2Vec2Model or Wav2Vec2For*)", &weights,
+           true);
+  p.option("--config", "config.json", "its Hugging Face config.json (default: config.json beside the weights, "
+           "else Wav2Vec2 base)", &config);
+  p.option("--audio", "FILE", "the audio (mixed to mono, resampled to 16 kHz, peak 1)", &audio_path, true);
+  p.option("--out", "DIR", "where the npy files go", &out, true);
+  p.epilog(
+      "Writes extract_features.npy (F, C): the convolutions' output after feature_projection.layer_norm,\n"
+      "as Hugging Face's Wav2Vec2Model returns it, and hidden_state_00.npy .. hidden_state_NN.npy (F, H),\n"
+      "numbered as its hidden_states (00: the transformer's input; NN: the last layer's output), and\n"
+      "w2v2.json (the tensors used, those ignored, the configuration). Compare them with\n"
+      "  model(wav, output_hidden_states=True) in PyTorch to check that a checkpoint loads as it should.\n"
+      "Example:\n"
+      "  talkbench w2v2 --weights superb-er/pytorch_model.bin --audio s.wav --out w2v2_out/\n");
+  if (!p.parse(args)) return 0;
+  std::string config_json, config_used = "Wav2Vec2 base (default)";
+  fs::path cfg = config;
+  if (cfg.empty() && fs::exists(fs::path(weights).parent_path() / "config.json"))
+    cfg = fs::path(weights).parent_path() / "config.json";
+  if (!cfg.empty()) {
+    config_json = read_text_file(cfg);
+    config_used = cfg.string();
+  }
+  const SpeechAudio audio = load_speech_audio(audio_path);
+  nlohmann::json report;
+  const auto arrays = run_wav2vec2(weights, config_json, audio.samples, &report);
+  fs::create_directories(out);
+  for (const auto& [name, a] : arrays) write_npy(fs::path(out) / (name + ".npy"), a.values.data(), a.shape);
+  report["config_file"] = config_used;
+  report["audio"] = audio.to_json();
+  write_file_atomic(fs::path(out) / "w2v2.json", dump_json(report, 2) + "\n");
+  const auto& last = arrays.rbegin()->second;
+  std::fputs(fmt::format("{}: {} hidden states of {} frames x {} from {:.2f} s of audio ({} tensors used, {} unused; "
+                         "config {})\n",
+                         out, arrays.size() - 1, last.shape[0], last.shape[1], audio.duration_s(),
+                         report.value("tensors_used", 0LL), report["unused"].size(), config_used)
+                 .c_str(),
+             stdout);
+  return 0;
+}
+
+}  // namespace tb

@@ -1,0 +1,170 @@
+#include "runners/model_run.h"
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "model/spline.h"
+#include "runners/model_loader.h"
+
+namespace tb {
+
+namespace {
+
+constexpr double kMelFrameS = 256.0 / 16000.0;
+constexpr std::size_t kErrSize = 4096;
+constexpr std::size_t kInfoSize = 1 << 20;
+
+const TbModelPlugin& plugin() { return *load_model_plugin().plugin; }
+
+// rc 1: the user's one line; rc 2: an internal error.
+void check_rc(int rc, const char* err) {
+  if (rc == 0) return;
+  if (rc == 1) throw ModelError(err);
+  throw InternalError(fmt::format("the model plugin: {}", err));
+}
+
+void collect(void* context, const TbArray* a) {
+  auto* out = static_cast<std::map<std::string, FloatArray>*>(context);
+  FloatArray f;
+  f.shape.assign(a->shape, a->shape + a->ndim);
+  std::int64_t n = 1;
+  for (auto s : f.shape) n *= s;
+  f.values.assign(a->data, a->data + n);
+  (*out)[a->name] = std::move(f);
+}
+
+nlohmann::json parse_info(const std::string& text) {
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw InternalError(fmt::format("the model plugin returned invalid JSON: {}", e.what()));
+  }
+}
+
+}  // namespace
+
+InferInputs prepare_inputs(const SpeechAudio& driving, const Alignment& alignment, const SpeechAudio& style, double fps,
+                           const std::string& name) {
+  InferInputs in;
+  const auto samples = static_cast<std::int64_t>(driving.samples.size());
+  const std::int64_t mel_frames = 1 + samples / 256;
+  in.track = phone_track(alignment, mel_frames, kMelFrameS, name);
+  in.out_frames = resampled_frames(mel_frames, kMelFrameS, fps);
+  in.style_audio = style.samples;
+  in.driving_duration_s = driving.duration_s();
+  return in;
+}
+
+ModelSession ModelSession::open(const std::filesystem::path& checkpoint, int threads) {
+  const auto& p = plugin();
+  p.set_threads(threads);
+  ModelSession s;
+  std::string info(kInfoSize, '\0');
+  char err[kErrSize] = {0};
+  check_rc(p.open_checkpoint(checkpoint.c_str(), &s.handle_, info.data(), info.size(), err, sizeof err), err);
+  s.info_ = parse_info(info.c_str());
+  s.config_ = ModelConfig::from_json(s.info_.at("config"), checkpoint.string());
+  s.path_ = checkpoint;
+  return s;
+}
+
+ModelSession::ModelSession(ModelSession&& o) noexcept
+    : handle_(o.handle_), config_(std::move(o.config_)), info_(std::move(o.info_)), path_(std::move(o.path_)) {
+  o.handle_ = nullptr;
+}
+
+ModelSession& ModelSession::operator=(ModelSession&& o) noexcept {
+  std::swap(handle_, o.handle_);
+  std::swap(config_, o.config_);
+  std::swap(info_, o.info_);
+  std::swap(path_, o.path_);
+  return *this;
+}
+
+ModelSession::~ModelSession() {
+  if (handle_ != nullptr) plugin().close_model(handle_);
+}
+
+std::map<std::string, FloatArray> ModelSession::infer(const InferInputs& in, bool want_mel) const {
+  TbInferRequest r{};
+  r.phone_ids = in.track.ids.data();
+  r.durations = in.track.frames.data();
+  r.n_phones = static_cast<std::int64_t>(in.track.ids.size());
+  r.style_audio = in.style_audio.data();
+  r.n_style = static_cast<std::int64_t>(in.style_audio.size());
+  r.out_frames = in.out_frames;
+  std::map<std::string, FloatArray> out;
+  char err[kErrSize] = {0};
+  check_rc(plugin().infer(handle_, &r, want_mel ? 1 : 0, collect, &out, err, sizeof err), err);
+  return out;
+}
+
+TorchScriptSession TorchScriptSession::open(const std::filesystem::path& file, int threads) {
+  const auto& p = plugin();
+  p.set_threads(threads);
+  TorchScriptSession s;
+  std::string info(kInfoSize, '\0');
+  char err[kErrSize] = {0};
+  check_rc(p.open_torchscript(file.c_str(), &s.handle_, info.data(), info.size(), err, sizeof err), err);
+  s.schema_ = parse_info(info.c_str()).value("schema", "");
+  s.path_ = file;
+  return s;
+}
+
+TorchScriptSession::TorchScriptSession(TorchScriptSession&& o) noexcept
+    : handle_(o.handle_), schema_(std::move(o.schema_)), path_(std::move(o.path_)) {
+  o.handle_ = nullptr;
+}
+
+TorchScriptSession& TorchScriptSession::operator=(TorchScriptSession&& o) noexcept {
+  std::swap(handle_, o.handle_);
+  std::swap(schema_, o.schema_);
+  std::swap(path_, o.path_);
+  return *this;
+}
+
+TorchScriptSession::~TorchScriptSession() {
+  if (handle_ != nullptr) plugin().close_torchscript(handle_);
+}
+
+FloatArray TorchScriptSession::run(const std::vector<float>& audio, const PhoneTrack* track) const {
+  std::map<std::string, FloatArray> out;
+  char err[kErrSize] = {0};
+  const std::int64_t* ids = track ? track->ids.data() : nullptr;
+  const std::int64_t* durs = track ? track->frames.data() : nullptr;
+  const std::int64_t n = track ? static_cast<std::int64_t>(track->ids.size()) : 0;
+  check_rc(plugin().run_torchscript(handle_, audio.data(), static_cast<std::int64_t>(audio.size()), ids, durs, n,
+                                    collect, &out, err, sizeof err),
+           err);
+  TB_CHECK(out.count("vertices") == 1, InternalError, "{}: the plugin returned no vertices", path_.string());
+  return std::move(out["vertices"]);
+}
+
+nlohmann::json create_checkpoint(const ModelConfig& config, std::uint64_t seed,
+                                 const std::filesystem::path& speaker_weights,
+                                 const std::filesystem::path& emotion_weights, const std::filesystem::path& out,
+                                 const nlohmann::json& provenance) {
+  std::string report(kInfoSize, '\0');
+  char err[kErrSize] = {0};
+  const std::string cfg = config.to_json().dump();
+  const std::string prov = provenance.dump();
+  check_rc(plugin().create_checkpoint(cfg.c_str(), seed, speaker_weights.c_str(), emotion_weights.c_str(), out.c_str(),
+                                      prov.c_str(), report.data(), report.size(), err, sizeof err),
+           err);
+  return parse_info(report.c_str());
+}
+
+std::map<std::string, FloatArray> run_wav2vec2(const std::filesystem::path& weights, const std::string& config_json,
+                                               const std::vector<float>& audio, nlohmann::json* report) {
+  std::string rep(kInfoSize, '\0');
+  char err[kErrSize] = {0};
+  std::map<std::string, FloatArray> out;
+  check_rc(plugin().run_wav2vec2(weights.c_str(), config_json.c_str(), audio.data(),
+                                 static_cast<std::int64_t>(audio.size()), collect, &out, rep.data(), rep.size(), err,
+                                 sizeof err),
+           err);
+  if (report != nullptr) *report = parse_info(rep.c_str());
+  return out;
+}
+
+}  // namespace tb

@@ -1,0 +1,257 @@
+// The network's shapes, masks, length regulation, resampling, determinism
+// and checkpoints (model/network.h, model/checkpoint.h), on the small
+// configuration.
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "datasets/formats/safetensors.h"
+#include "model/checkpoint.h"
+#include "model/network.h"
+#include "model/phones.h"
+#include "model/spline.h"
+#include "tests/support/test_support.h"
+
+namespace tb {
+namespace {
+
+ModelConfig small() {
+  ModelConfig c = ModelConfig::preset("small");
+  c.vertices = 50;  // a tiny head keeps the test fast; the structure is the same
+  return c;
+}
+
+nn::Network make(std::uint64_t seed, const ModelConfig& c = small()) {
+  torch::manual_seed(seed);
+  nn::Network net(c);
+  net->eval();
+  return net;
+}
+
+torch::Tensor ids_of(const std::vector<std::string>& labels) {
+  std::vector<std::int64_t> ids;
+  for (const auto& l : labels) ids.push_back(phone_id(l));
+  return torch::tensor(ids, torch::kInt64).unsqueeze(0);
+}
+
+TEST(LengthRegulate, ExpandsByHandMadeDurations) {
+  // Two items: phones [a, b, c] with durations [2, 0, 3]; [d, pad] with [1, 0].
+  const auto x = torch::tensor({1.0f, 2.0f, 3.0f, 4.0f, 0.0f, 0.0f}).view({2, 3, 1});
+  const auto d = torch::tensor({2, 0, 3, 1, 0, 0}, torch::kInt64).view({2, 3});
+  const auto y = nn::length_regulate(x, d);
+  ASSERT_EQ(y.sizes(), (std::vector<std::int64_t>{2, 5, 1}));
+  const std::vector<float> expected = {1, 1, 3, 3, 3, 4, 0, 0, 0, 0};
+  const auto flat = y.flatten().contiguous();
+  EXPECT_EQ(std::vector<float>(flat.data_ptr<float>(), flat.data_ptr<float>() + 10), expected);
+  EXPECT_THROW(nn::length_regulate(x, torch::tensor({-1, 0, 0, 0, 0, 0}, torch::kInt64).view({2, 3})), ShapeError);
+}
+
+TEST(LengthRegulate, GradientsReachEveryPhoneThatHasFrames) {
+  auto x = torch::ones({1, 3, 2}, torch::requires_grad());
+  const auto d = torch::tensor({2, 0, 3}, torch::kInt64).view({1, 3});
+  nn::length_regulate(x, d).sum().backward();
+  const auto g = x.grad()[0].select(1, 0);
+  EXPECT_FLOAT_EQ(g[0].item<float>(), 2.0f);
+  EXPECT_FLOAT_EQ(g[1].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(g[2].item<float>(), 3.0f);
+}
+
+TEST(Sinusoid, TableFollowsFastSpeech2) {
+  const auto t = nn::sinusoid_table(5, 4);
+  EXPECT_FLOAT_EQ(t[0][0].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(t[0][1].item<float>(), 1.0f);
+  EXPECT_NEAR(t[3][0].item<float>(), std::sin(3.0), 1e-6);
+  EXPECT_NEAR(t[3][3].item<float>(), std::cos(3.0 / 100.0), 1e-6);  // 10000^(2/4) = 100
+}
+
+TEST(Network, ParameterNamesAndCountsFollowTheConfiguration) {
+  const ModelConfig paper = ModelConfig::preset("paper");
+  nn::Network net = make(0, paper);
+  std::int64_t total = 0, speaker = 0;
+  bool has_w = false;
+  for (const auto& p : net->named_parameters()) {
+    total += p.value().numel();
+    if (p.key().rfind("style.speaker.", 0) == 0) speaker += p.value().numel();
+    if (p.key() == "vertex_head.out.weight") {
+      has_w = true;
+      EXPECT_EQ(p.value().sizes(), (std::vector<std::int64_t>{3 * 5023, 100}));
+    }
+  }
+  EXPECT_TRUE(has_w);
+  EXPECT_EQ(speaker, wav2vec2_parameter_count(paper.speaker));
+  EXPECT_TRUE(net->named_parameters().contains("encoder.layer_stack.3.pos_ffn.w_1.weight"));
+  EXPECT_FALSE(net->named_parameters().contains("encoder.layer_stack.4.pos_ffn.w_1.weight"));
+  EXPECT_TRUE(net->named_parameters().contains("decoder.layer_stack.5.slf_attn.w_qs.weight"));
+  EXPECT_TRUE(net->named_parameters().contains("style.emotion.encoder.pos_conv_embed.conv.weight_g"));
+  EXPECT_EQ(net->named_parameters()["encoder.layer_stack.0.pos_ffn.w_1.weight"].sizes(),
+            (std::vector<std::int64_t>{1024, 256, 9}));
+  EXPECT_GT(total, 2 * speaker);
+}
+
+TEST(Network, PaddedBatchGivesTheSameOutputAsEachItemAlone) {
+  nn::Network net = make(1);
+  torch::NoGradGuard no_grad;
+  const auto a_ids = ids_of({"<sil>", "W", "AA1", "CH", "<sil>"});
+  const auto a_d = torch::tensor({3, 4, 6, 5, 2}, torch::kInt64).unsqueeze(0);
+  const auto b_ids = ids_of({"B", "AA1", "B"});
+  const auto b_d = torch::tensor({5, 7, 4}, torch::kInt64).unsqueeze(0);
+  const auto style_a = torch::randn({1, 2400}), style_b = torch::randn({1, 1600});
+  const auto sa = net->style(style_a, torch::tensor({2400}, torch::kInt64));
+  const auto sb = net->style(style_b, torch::tensor({1600}, torch::kInt64));
+  const auto fa = resampled_frames(20, 0.016, 30), fb = resampled_frames(16, 0.016, 30);
+  const auto va = net->vertices(net->decode(a_ids, a_d, sa), {fa});
+  const auto vb = net->vertices(net->decode(b_ids, b_d, sb), {fb});
+  // The batch: b padded to 5 phones, its style audio zero-padded to 2400 samples.
+  const auto ids = torch::cat({a_ids, torch::constant_pad_nd(b_ids, {0, 2})});
+  const auto d = torch::cat({a_d, torch::constant_pad_nd(b_d, {0, 2})});
+  const auto audio = torch::cat({style_a, torch::constant_pad_nd(style_b, {0, 800})});
+  const auto s = net->style(audio, torch::tensor({2400, 1600}, torch::kInt64));
+  EXPECT_LT((s[0] - sa[0]).abs().max().item<float>(), 1e-5);
+  EXPECT_LT((s[1] - sb[0]).abs().max().item<float>(), 1e-5);
+  const auto dec = net->decode(ids, d, s);
+  EXPECT_EQ(dec.hidden.size(1), 20);
+  EXPECT_TRUE(dec.pad[1].slice(0, 16).all().item<bool>());
+  const auto v = net->vertices(dec, {fa, fb});
+  ASSERT_EQ(v.sizes(), (std::vector<std::int64_t>{2, fa, 150}));
+  EXPECT_LT((v[0] - va[0]).abs().max().item<float>(), 1e-5);
+  EXPECT_LT((v[1].slice(0, 0, fb) - vb[0]).abs().max().item<float>(), 1e-5);
+  EXPECT_EQ(v[1].slice(0, fb).abs().max().item<float>(), 0.0f);
+  const auto mel = net->mel(dec);
+  EXPECT_EQ(mel.sizes(), (std::vector<std::int64_t>{2, 20, 80}));
+  EXPECT_EQ(mel[1].slice(0, 16).abs().max().item<float>(), 0.0f);
+}
+
+TEST(Network, ResamplingCommutesWithTheLastLayer) {
+  // vertices() applies the spline before the last Linear; applying it after
+  // (to every 16 ms frame's vertices) gives the same result.
+  nn::Network net = make(2);
+  torch::NoGradGuard no_grad;
+  const auto ids = ids_of({"<sil>", "M", "AA1", "M", "<sil>"});
+  const auto d = torch::tensor({4, 6, 9, 5, 7}, torch::kInt64).unsqueeze(0);
+  const auto s = net->style(torch::randn({1, 2000}), torch::tensor({2000}, torch::kInt64));
+  const auto dec = net->decode(ids, d, s);
+  const std::int64_t f = resampled_frames(31, 0.016, 30);
+  const auto v = net->vertices(dec, {f});
+  const auto per_frame = net->vertex_out(torch::tanh(net->vertex_hidden(dec.hidden)))[0];  // [31, 150]
+  const std::vector<float> m = spline_resample_matrix(31, 0.016, f, 1.0 / 30);
+  const auto mt = torch::from_blob(const_cast<float*>(m.data()), {f, 31}, torch::kFloat32);
+  EXPECT_LT((torch::matmul(mt, per_frame) - v[0]).abs().max().item<float>(), 1e-4);
+}
+
+TEST(Network, SameSeedSameNetworkAndOutputs) {
+  nn::Network a = make(7), b = make(7), c = make(8);
+  const auto pa = a->named_parameters(), pb = b->named_parameters(), pc = c->named_parameters();
+  bool all_equal = true, any_differs = false;
+  for (const auto& p : pa) {
+    all_equal = all_equal && torch::equal(p.value(), pb[p.key()]);
+    any_differs = any_differs || !torch::equal(p.value(), pc[p.key()]);
+  }
+  EXPECT_TRUE(all_equal);
+  EXPECT_TRUE(any_differs);
+  torch::NoGradGuard no_grad;
+  const auto ids = ids_of({"HH", "AH0", "L", "OW1"});
+  const auto d = torch::tensor({3, 3, 4, 8}, torch::kInt64).unsqueeze(0);
+  const auto audio = torch::sin(torch::arange(3200).to(torch::kFloat32) * 0.05).unsqueeze(0);
+  auto run = [&](nn::Network& n) {
+    const auto s = n->style(audio, torch::tensor({3200}, torch::kInt64));
+    return n->vertices(n->decode(ids, d, s), {9});
+  };
+  EXPECT_TRUE(torch::equal(run(a), run(b)));
+}
+
+TEST(Checkpoint, RoundTripsAndRefusesAMismatchNamingTheFirstTensor) {
+  testing::TempDir dir;
+  nn::Network net = make(3);
+  save_checkpoint(dir / "ck.safetensors", net, {{"talkbench.provenance", "{\"stage\": \"test\"}"}});
+  const LoadedCheckpoint ck = load_checkpoint(dir / "ck.safetensors");
+  EXPECT_EQ(ck.net->config, net->config);
+  EXPECT_EQ(ck.metadata.at("format"), kCheckpointFormat);
+  EXPECT_EQ(ck.metadata.at("talkbench.provenance"), "{\"stage\": \"test\"}");
+  for (const auto& p : net->named_parameters()) {
+    EXPECT_TRUE(torch::equal(p.value(), ck.net->named_parameters()[p.key()])) << p.key();
+  }
+  // The same tensors under a config with another head size.
+  const SafeTensors st = SafeTensors::read(dir / "ck.safetensors");
+  std::vector<std::pair<std::string, NdArray>> tensors;
+  for (const auto& info : st.tensors()) tensors.emplace_back(info.name, st.tensor(info.name));
+  ModelConfig other = net->config;
+  other.vertices = 51;
+  auto meta = st.metadata();
+  meta["talkbench.config"] = other.to_json().dump();
+  write_safetensors(dir / "bad.safetensors", tensors, meta);
+  try {
+    load_checkpoint(dir / "bad.safetensors");
+    FAIL();
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("the first mismatching tensor is 'vertex_head.out.weight', [150, 64] in the "
+                                         "file and [153, 64] in the network"),
+              std::string::npos)
+        << e.what();
+  }
+  // A tensor missing from the file, and one the network lacks.
+  auto fewer = tensors;
+  fewer.erase(fewer.begin());
+  write_safetensors(dir / "fewer.safetensors", fewer, st.metadata());
+  EXPECT_THROW(load_checkpoint(dir / "fewer.safetensors"), ModelError);
+  auto more = tensors;
+  more.emplace_back("extra.weight", NdArray::from_vector<float>({1.0f}, {1}));
+  write_safetensors(dir / "more.safetensors", more, st.metadata());
+  try {
+    load_checkpoint(dir / "more.safetensors");
+    FAIL();
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("'extra.weight' ([1]), which the file has and the network lacks"),
+              std::string::npos)
+        << e.what();
+  }
+  // Hugging Face weights given as a checkpoint say what they are.
+  write_safetensors(dir / "hf.safetensors",
+                    {{"wav2vec2.encoder.pos_conv_embed.conv.weight_g", NdArray::from_vector<float>({1.0f}, {1})}});
+  try {
+    load_checkpoint(dir / "hf.safetensors");
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("not a talkbench checkpoint"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("Hugging Face Wav2Vec2 weights"), std::string::npos) << e.what();
+  }
+}
+
+// Editing changes the decoder's input only inside the edited span; through
+// the decoder's attention and convolutions the output changes everywhere,
+// but the change decays away from the span. Measured on the small
+// configuration (seed 4): outside the span widened by the convolutions'
+// reach (decoder layers x (kernel - 1) / 2 frames each side) the largest
+// change is below a fixed fraction of the largest change inside.
+TEST(Network, AnEditChangesFramesMostlyInsideItsSpanPlusTheReceptiveField) {
+  nn::Network net = make(4);
+  torch::NoGradGuard no_grad;
+  const auto s = net->style(torch::randn({1, 4000}), torch::tensor({4000}, torch::kInt64));
+  const std::vector<std::string> before = {"<sil>", "W", "IY1", "W", "AA1", "CH", "K", "AA0", "R", "T",
+                                           "UW1", "N", "Z", "T", "AH0", "D", "EY1", "<sil>"};
+  std::vector<std::string> after = before;
+  // "watch cartoons" (phones 3..12) -> "read books" in the same frames.
+  const std::vector<std::string> edit = {"R", "IY1", "D", "B", "UH1", "K", "S", "S", "S", "S"};
+  for (std::size_t i = 0; i < edit.size(); ++i) after[3 + i] = edit[i];
+  std::vector<std::int64_t> d(before.size(), 6);
+  d.front() = d.back() = 20;
+  const auto dur = torch::tensor(d, torch::kInt64).unsqueeze(0);
+  const auto x0 = net->decode(ids_of(before), dur, s).hidden[0];
+  const auto x1 = net->decode(ids_of(after), dur, s).hidden[0];
+  const std::int64_t span_begin = 20 + 6 * 2, span_end = span_begin + 6 * 10;
+  const auto change = (x1 - x0).abs().amax(1);  // per frame
+  const std::int64_t reach = net->config.decoder.layers * (net->config.decoder.kernels[0] - 1) / 2;
+  const double inside = change.slice(0, span_begin, span_end).max().item<double>();
+  const double outside = std::max(change.slice(0, 0, span_begin - reach).max().item<double>(),
+                                  change.slice(0, span_end + reach).max().item<double>());
+  RecordProperty("inside", std::to_string(inside));
+  RecordProperty("outside", std::to_string(outside));
+  EXPECT_GT(inside, 0.0);
+  EXPECT_LT(outside, 0.5 * inside) << "inside " << inside << " outside " << outside;
+}
+
+}  // namespace
+}  // namespace tb
