@@ -12,6 +12,7 @@ tb_add_library(tb_runners
     align.cpp                # talkbench align
     model_commands.cpp       # talkbench checkpoint, infer, edit, w2v2
     model_run.cpp            # the model plugin's C ABI as C++; one item's inputs
+    model_predictions.cpp    # score --pred model:CKPT / torchscript:FILE
     plugin_loader.cpp        # dlopen of the plugins below
     model_loader.cpp         # libtb_model.so (libtorch)
     render_loader.cpp        # libtb_render.so (VTK)

@@ -1,4 +1,5 @@
 #include <cstdio>
+#include <optional>
 #include <string>
 
 #include <fmt/format.h>
@@ -8,6 +9,7 @@
 #include "evaluation/score.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
+#include "runners/model_predictions.h"
 #include "runners/commands.h"
 #include "runners/render_loader.h"
 
@@ -18,6 +20,7 @@ int run_score(const Args& args) {
               samples = "first", threads;
   std::string lips, upper, landmarks, mesh, alignments, align, transcripts, scale, mm, out, seed, resamples;
   std::vector<std::string> preds;
+  std::string style_audio = "self";
   bool render = false;
   ArgParser p("score", "Score methods' predictions against a dataset split; write tables and report.html into --out.");
   p.option("--dataset", "LAYOUT:DIR", "the dataset (layouts: vocaset, vocaset-original, biwi, biwi-raw; LAYOUT may be "
@@ -25,7 +28,10 @@ int run_score(const Args& args) {
   p.option("--split", "NAME|all", "split name (vocaset-faceformer, biwi-test-a, ratio:80-10-10, ...) or all (default)",
            &split);
   p.option("--part", "train|val|test", "which part of the split (default test)", &part);
-  p.multi("--pred", "ADAPTER:DIR[=LABEL]", "a method's predictions (repeat for several methods)", &preds);
+  p.multi("--pred", "ADAPTER:DIR[=LABEL]", "a method's predictions (repeat for several methods); model:CKPT[=LABEL] "
+          "runs a talkbench checkpoint, torchscript:FILE.pt[=LABEL] a TorchScript model, on every sequence", &preds);
+  p.option("--style-audio", "self|SUBJECT:SENTENCE", "model: and torchscript: methods: the style's reference audio "
+           "(default self: each sequence's own)", &style_audio);
   p.option("--metrics", "a,b,..", "metrics to compute (default all that the inputs allow)", &metrics);
   p.option("--pool", "sequences|frames", "pooling of per-frame items (default: each metric's own)", &pool);
   p.option("--length", "min|pred_to_gt", "frame alignment of prediction and ground truth (default min)", &length);
@@ -75,7 +81,12 @@ int run_score(const Args& args) {
   }
   o.split = split;
   o.part = part;
-  for (const auto& v : preds) o.preds.push_back(parse_pred_spec(v));
+  // Methods in the order given; a model's PredSpec is filled in once it has run.
+  std::vector<std::optional<ModelPredSpec>> model_preds;
+  for (const auto& v : preds) {
+    model_preds.push_back(parse_model_pred(v));
+    o.preds.push_back(model_preds.back() ? PredSpec{} : parse_pred_spec(v));
+  }
   if (o.preds.empty()) throw UsageError("score: give at least one --pred ADAPTER:DIR[=LABEL]");
   o.metrics = metrics;
   o.pooling = pool;
@@ -105,6 +116,9 @@ int run_score(const Args& args) {
   if (render) render_plugin::require_display();
   const RunLock lock(o.out, "score");  // held through the renders too
   o.lock_run_dir = false;
+  for (std::size_t i = 0; i < model_preds.size(); ++i) {
+    if (model_preds[i]) o.preds[i] = write_model_predictions(o, *model_preds[i], style_audio, o.threads);
+  }
   const ScoreResult r = score_run(o);
   write_run_reports(o.out, r.summary);
   std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());
