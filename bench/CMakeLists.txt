@@ -13,3 +13,7 @@ if(TARGET tb_render_test_support)
   tb_add_bench(render_bench SRCS render_bench.cpp DEPS tb_render tb_render_test_support)  # run under xvfb-run -a
 endif()
 tb_add_bench(mel_bench SRCS mel_bench.cpp DEPS tb_speech)
+# The reference model's inference (libtorch): small and paper configurations.
+if(TARGET tb_model_impl)
+  tb_add_bench(model_bench SRCS model_bench.cpp DEPS tb_model_impl)
+endif()

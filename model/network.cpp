@@ -1,6 +1,12 @@
 #include "model/network.h"
 
+#include <algorithm>
 #include <cmath>
+
+#include <dlfcn.h>
+#include <malloc.h>
+
+#include <ATen/Parallel.h>
 
 #include <fmt/format.h>
 
@@ -151,12 +157,17 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   TB_CHECK(audio.size(1) >= config.receptive_field(), ShapeError,
            "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", audio.size(1),
            config.receptive_field());
-  auto x = audio.unsqueeze(1);  // [B, 1, S]
-  for (std::size_t i = 0; i < convs.size(); ++i) {
-    x = convs[i](x);
-    if (i == 0) x = group_norm(x);
-    x = torch::gelu(x);
-  }
+  // The first convolution has one input channel, where libtorch's conv1d
+  // is slow (about 10x a matrix product here): it is computed as the product
+  // of the strided windows [B, F, K] and the kernels [K, C]. Same sums.
+  const auto a = audio.contiguous();
+  const std::int64_t k0 = config.conv_kernel[0], s0 = config.conv_stride[0];
+  const std::int64_t f0 = (a.size(1) - k0) / s0 + 1;
+  const auto windows = a.as_strided({a.size(0), f0, k0}, {a.stride(0), s0, 1});
+  auto x = torch::matmul(windows, convs[0]->weight.view({config.conv_dim[0], k0}).t()).transpose(1, 2);  // [B, C, F]
+  if (config.conv_bias) x = x + convs[0]->bias.view({1, -1, 1});
+  x = torch::gelu(group_norm(x));
+  for (std::size_t i = 1; i < convs.size(); ++i) x = torch::gelu(convs[i](x));
   Wav2Vec2Output out;
   out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
   auto hs = projection(out.extract_features);
@@ -235,6 +246,19 @@ torch::Tensor StyleEncoderImpl::forward(const torch::Tensor& audio, const torch:
   auto z = torch::max_pool1d(torch::cat({a, e}, 1).unsqueeze(1), 2, 2).squeeze(1);  // [B, (Ha + He) / 2]
   z = dropout(torch::relu(proj1(z)));
   return torch::tanh(proj2(z));
+}
+
+void tune_cpu_runtime(int threads) {
+  static const bool once = [] {
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);  // blocks up to 1 GiB from the heap, reused after free
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);  // and not trimmed back below 1 GiB of free memory
+    return true;
+  }();
+  (void)once;
+  at::set_num_threads(threads);
+  // Debian's libtorch calls OpenBLAS, which has its own pool.
+  using SetThreads = void (*)(int);
+  if (auto* f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(threads);
 }
 
 torch::Tensor length_regulate(const torch::Tensor& x, const torch::Tensor& durations) {
@@ -323,10 +347,11 @@ torch::Tensor NetworkImpl::vertices(const DecodeOutput& d, const std::vector<std
     const std::int64_t t = frames[i].item<std::int64_t>();
     const auto m = spline(t, out_frames[i]).to(h.device());
     auto r = torch::matmul(m, h[i].slice(0, 0, t));  // [F_i, D]
-    items.push_back(torch::constant_pad_nd(r, {0, 0, 0, f_max - out_frames[i]}));
+    items.push_back(out_frames[i] == f_max ? r : torch::constant_pad_nd(r, {0, 0, 0, f_max - out_frames[i]}));
   }
-  auto resampled = torch::stack(items);  // [B, F, D]
+  auto resampled = b == 1 ? items[0].unsqueeze(0) : torch::stack(items);  // [B, F, D]
   auto v = vertex_out(resampled);
+  if (std::all_of(out_frames.begin(), out_frames.end(), [&](std::int64_t f) { return f == f_max; })) return v;
   std::vector<std::int64_t> of(out_frames);
   const auto lengths = torch::tensor(of, torch::kInt64).to(v.device());
   const auto pad = torch::arange(f_max, torch::TensorOptions().dtype(torch::kInt64).device(v.device())).unsqueeze(0) >=

@@ -154,6 +154,15 @@ struct NetworkImpl : torch::nn::Module {
 };
 TORCH_MODULE(Network);
 
+// Makes glibc keep the large blocks libtorch frees for reuse instead of
+// returning them to the kernel: every output of a few MB would otherwise be a
+// fresh mmap whose pages the kernel zeroes on first touch (measured: 60 of
+// the 70 ms of the small configuration's decoder for 5 s on this VM). Also
+// sets OpenBLAS's own thread count to libtorch's (its idle threads otherwise
+// spin in sched_yield beside libtorch's). Called by the plugin when loaded
+// and by set_threads; idempotent.
+void tune_cpu_runtime(int threads);
+
 // Expands encoder outputs [B, P, H] by durations [B, P] into [B, T, H]
 // (T = the largest sum; zero past each item's sum). Gradients flow to x.
 torch::Tensor length_regulate(const torch::Tensor& x, const torch::Tensor& durations);

@@ -80,7 +80,7 @@ int self_test(char* buf, std::size_t size) {
   }
 }
 
-void set_threads(int threads) { at::set_num_threads(std::clamp(threads, 1, 64)); }
+void set_threads(int threads) { tb::nn::tune_cpu_runtime(std::clamp(threads, 1, 64)); }
 
 tb::ModelConfig parse_config(const char* config_json, const std::string& what) {
   nlohmann::json j;
