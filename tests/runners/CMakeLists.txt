@@ -2,6 +2,7 @@ tb_add_test(runners_tests
   SRCS
     cli_test.cpp
     score_test.cpp demo_test.cpp  # talkbench score and demo
+    model_commands_test.cpp       # checkpoint, infer, edit, w2v2, score --pred model:/torchscript:
   DEPS tb_runners)
 # The CLI tests run the real binary: exit codes, one-line errors, no libtorch at link time.
 add_dependencies(runners_tests talkbench)
