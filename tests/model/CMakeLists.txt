@@ -7,7 +7,7 @@ tb_add_test(model_core_tests
     content_test.cpp
     fixture_weights_test.cpp
     fixture_weights.cpp
-  DEPS tb_model_core)
+  DEPS tb_model_core tb_metrics)  # tb_metrics: closure events of edited alignments
 
 # The only test binary that links libtorch: the network, checkpoints and the plugin.
 if(TB_BUILD_MODEL)

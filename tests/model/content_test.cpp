@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "metrics/closure.h"
 #include "model/phones.h"
 #include "speech/g2p.h"
 
@@ -362,6 +363,52 @@ TEST(ContentEdits, MalformedEditsAndTiersAreConfigErrors) {
   std::swap(unsorted.words[1], unsorted.words[2]);
   EXPECT_TRUE(contains(config_error([&] { apply_edits(unsorted, {parse_mute("we")}, "we"); }), "out of order"));
   EXPECT_EQ(apply_edits(a, {}, "we").alignment.phones.size(), a.phones.size());
+}
+
+}  // namespace
+}  // namespace tb
+
+namespace tb {
+namespace {
+
+// "bob made my map": bilabials in every word, so every word has a closure.
+Alignment bob_made_my_map() {
+  Alignment a;
+  a.words = {{0.0, 0.2, ""}, {0.2, 0.6, "bob"}, {0.6, 1.0, "made"}, {1.0, 1.3, "my"}, {1.3, 1.8, "map"}, {1.8, 2.0, ""}};
+  a.phones = {{0.0, 0.2, "sil"}, {0.2, 0.3, "B"},   {0.3, 0.5, "AA1"}, {0.5, 0.6, "B"}, {0.6, 0.7, "M"},
+              {0.7, 0.9, "EY1"}, {0.9, 1.0, "D"},   {1.0, 1.1, "M"},   {1.1, 1.3, "AY1"}, {1.3, 1.4, "M"},
+              {1.4, 1.6, "AE1"}, {1.6, 1.8, "P"},   {1.8, 2.0, "sil"}};
+  return a;
+}
+
+// Muting never adds a closure: the closure events the metrics take from the
+// alignment (metrics/closure.h) after muting are those before it minus the
+// ones inside the muted span, and the muted span's phones are silence only.
+TEST(ContentEdits, MutingNeverForcesAClosureTheAudioDidNotHave) {
+  const Alignment before = bob_made_my_map();
+  const auto events_before = closure_events_from_alignment(before, 30.0, 60);
+  ASSERT_EQ(events_before.size(), 6u);
+  for (const std::string phrase : {"made my", "bob", "map", "bob made my map"}) {
+    const EditResult r = apply_edits(before, {parse_mute(phrase)}, "b.TextGrid");
+    ASSERT_EQ(r.spans.size(), 1u);
+    const auto events_after = closure_events_from_alignment(r.alignment, 30.0, 60);
+    std::vector<std::int64_t> expected;
+    for (auto e : events_before) {
+      const double t = e / 30.0;
+      if (t < r.spans[0].start_s - 1e-9 || t > r.spans[0].end_s + 1e-9) expected.push_back(e);
+    }
+    EXPECT_EQ(events_after, expected) << phrase;
+    EXPECT_LT(events_after.size(), events_before.size()) << phrase;
+    const PhoneTrack track = phone_track(r.alignment, 126, 0.016, "b.TextGrid");
+    std::int64_t frame = 0;
+    for (std::size_t i = 0; i < track.ids.size(); ++i) {
+      const double mid_s = (frame + 0.5 * track.frames[i]) * 0.016;
+      if (track.frames[i] > 0 && mid_s > r.spans[0].start_s && mid_s < r.spans[0].end_s) {
+        EXPECT_EQ(track.ids[i], phone_id("sil")) << phrase << ": " << track.labels[i];
+      }
+      frame += track.frames[i];
+    }
+  }
 }
 
 }  // namespace
