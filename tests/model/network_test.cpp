@@ -225,7 +225,8 @@ TEST(Checkpoint, RoundTripsAndRefusesAMismatchNamingTheFirstTensor) {
 // but the change decays away from the span. Measured on the small
 // configuration (seed 4): outside the span widened by the convolutions'
 // reach (decoder layers x (kernel - 1) / 2 frames each side) the largest
-// change is below a fixed fraction of the largest change inside.
+// change is 0.21 of the largest change inside (global attention carries it
+// there); asserted below 0.3.
 TEST(Network, AnEditChangesFramesMostlyInsideItsSpanPlusTheReceptiveField) {
   nn::Network net = make(4);
   torch::NoGradGuard no_grad;
@@ -250,7 +251,7 @@ TEST(Network, AnEditChangesFramesMostlyInsideItsSpanPlusTheReceptiveField) {
   RecordProperty("inside", std::to_string(inside));
   RecordProperty("outside", std::to_string(outside));
   EXPECT_GT(inside, 0.0);
-  EXPECT_LT(outside, 0.5 * inside) << "inside " << inside << " outside " << outside;
+  EXPECT_LT(outside, 0.3 * inside) << "inside " << inside << " outside " << outside;
 }
 
 }  // namespace
