@@ -45,12 +45,19 @@ Item make_item() {
   return it;
 }
 
-void BM_Infer5s(benchmark::State& state) {
+// The configuration of range(0) (0 small, 1 paper) on range(1) threads.
+tb::nn::Network bench_network(benchmark::State& state) {
   const bool paper = state.range(0) == 1;
   tb::nn::tune_cpu_runtime(static_cast<int>(state.range(1)));
   torch::manual_seed(0);
   tb::nn::Network net(tb::ModelConfig::preset(paper ? "paper" : "small"));
   net->eval();
+  state.SetLabel(paper ? "paper" : "small");
+  return net;
+}
+
+void BM_Infer5s(benchmark::State& state) {
+  tb::nn::Network net = bench_network(state);
   const Item it = make_item();
   torch::NoGradGuard no_grad;
   for (auto _ : state) {
@@ -59,7 +66,6 @@ void BM_Infer5s(benchmark::State& state) {
     auto v = net->vertices(d, {it.out_frames});
     benchmark::DoNotOptimize(v.data_ptr<float>());
   }
-  state.SetLabel(paper ? "paper" : "small");
 }
 BENCHMARK(BM_Infer5s)->ArgsProduct({{0}, {1, 2}})->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
 BENCHMARK(BM_Infer5s)->ArgsProduct({{1}, {1, 2}})->Unit(benchmark::kMillisecond)->MinTime(5.0)->UseRealTime();
@@ -67,11 +73,7 @@ BENCHMARK(BM_Infer5s)->ArgsProduct({{1}, {1, 2}})->Unit(benchmark::kMillisecond)
 // The same without the style encoder (the style vector given), to show where
 // the time goes.
 void BM_Decode5s(benchmark::State& state) {
-  const bool paper = state.range(0) == 1;
-  tb::nn::tune_cpu_runtime(static_cast<int>(state.range(1)));
-  torch::manual_seed(0);
-  tb::nn::Network net(tb::ModelConfig::preset(paper ? "paper" : "small"));
-  net->eval();
+  tb::nn::Network net = bench_network(state);
   const Item it = make_item();
   torch::NoGradGuard no_grad;
   const auto style = torch::zeros({1, net->config.style_dim});
@@ -80,7 +82,6 @@ void BM_Decode5s(benchmark::State& state) {
     auto v = net->vertices(d, {it.out_frames});
     benchmark::DoNotOptimize(v.data_ptr<float>());
   }
-  state.SetLabel(paper ? "paper" : "small");
 }
 BENCHMARK(BM_Decode5s)->ArgsProduct({{0, 1}, {1, 2}})->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
 

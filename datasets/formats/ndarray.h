@@ -53,4 +53,19 @@ bool is_supported_dtype(const std::string& dtype);
 // unsupported).
 std::string normalise_dtype(const std::string& descr);
 
+// The float an IEEE 754 half (binary16: 1 sign, 5 exponent, 10 mantissa bits;
+// float16 of torch and safetensors' F16) stands for, exactly:
+//   e = bits 14..10, m = bits 9..0, s = (-1)^bit 15
+//   e = 0:       s * m * 2^-24                  (zero and subnormals)
+//   e = 31:      s * infinity (m = 0), NaN otherwise
+//   otherwise:   s * (1024 + m) * 2^(e - 25)
+// Example: half_to_float(0x3C00) == 1.0f, half_to_float(0x7BFF) == 65504.0f,
+// half_to_float(0x0001) == 2^-24, half_to_float(0xC000) == -2.0f.
+float half_to_float(std::uint16_t h);
+// The float a bfloat16 (the top 16 bits of a float: 1 sign, 8 exponent, 7
+// mantissa bits; torch's BFloat16, safetensors' BF16) stands for, exactly:
+// the float whose bits are b << 16.
+// Example: bf16_to_float(0x3F80) == 1.0f, bf16_to_float(0xC040) == -3.0f.
+float bf16_to_float(std::uint16_t b);
+
 }  // namespace tb

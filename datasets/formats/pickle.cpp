@@ -11,6 +11,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "datasets/formats/pickle_stack.h"
 #include "datasets/formats/text_encoding.h"
 
 namespace tb {
@@ -178,6 +179,8 @@ std::string printable(std::string_view s) {
 class Unpickler {
  public:
   Unpickler(std::string_view data, const std::string& name) : data_(data), name_(name) {}
+  Unpickler(const Unpickler&) = delete;  // stack_'s callback holds `this`
+  Unpickler& operator=(const Unpickler&) = delete;
 
   Pickle run() {
     Pickle result;
@@ -242,32 +245,8 @@ class Unpickler {
     nodes_.back().type = t;
     return &nodes_.back();
   }
-  std::size_t base() const { return marks_.empty() ? 0 : marks_.back(); }
-  void push(Node* n) { stack_.push_back(n); }
-  Node* pop() {
-    if (stack_.size() <= base()) fail(op_at_, "stack underflow (an opcode needs a value the stack does not hold)");
-    Node* n = stack_.back();
-    stack_.pop_back();
-    return n;
-  }
-  Node* top() {
-    if (stack_.size() <= base()) fail(op_at_, "stack underflow (an opcode needs a value the stack does not hold)");
-    return stack_.back();
-  }
-  std::vector<Node*> pop_mark() {
-    if (marks_.empty()) fail(op_at_, "no MARK on the stack");
-    const std::size_t m = marks_.back();
-    marks_.pop_back();
-    std::vector<Node*> items(stack_.begin() + static_cast<std::ptrdiff_t>(m), stack_.end());
-    stack_.resize(m);
-    return items;
-  }
-  Node* memo_get(std::uint64_t key) {
-    const auto it = memo_.find(key);
-    if (it == memo_.end()) fail(op_at_, fmt::format("memo key {} was never stored", key));
-    return it->second;
-  }
-  void memo_put(std::uint64_t key) { memo_[key] = top(); }
+  // PUT, BINPUT, LONG_BINPUT, MEMOIZE: the key (read first), then the top value.
+  void memo_put(std::uint64_t key) { stack_.memo_put(key, stack_.top()); }
 
   Node* int_node(std::int64_t v) {
     Node* n = make(NodeType::kInt);
@@ -701,18 +680,18 @@ class Unpickler {
         length(8);
         return;
       case '(':  // MARK
-        if (marks_.size() >= kMaxDepth) fail(op_at_, fmt::format("nesting deeper than {} marks", kMaxDepth));
-        marks_.push_back(stack_.size());
+        if (stack_.mark_count() >= kMaxDepth) fail(op_at_, fmt::format("nesting deeper than {} marks", kMaxDepth));
+        stack_.mark();
         return;
-      case '0': pop(); return;                  // POP
-      case '1': pop_mark(); return;             // POP_MARK
-      case '2': push(top()); return;            // DUP
-      case 'N': push(make(NodeType::kNone)); return;
+      case '0': stack_.pop(); return;                // POP
+      case '1': stack_.pop_mark(); return;           // POP_MARK
+      case '2': stack_.push(stack_.top()); return;   // DUP
+      case 'N': stack_.push(make(NodeType::kNone)); return;
       case 0x88:
       case 0x89: {
         Node* n = make(NodeType::kBool);
         n->b = op == 0x88;
-        push(n);
+        stack_.push(n);
         return;
       }
       case 'I': {  // INT
@@ -720,18 +699,18 @@ class Unpickler {
         if (text == "00" || text == "01") {
           Node* n = make(NodeType::kBool);
           n->b = text == "01";
-          push(n);
+          stack_.push(n);
         } else {
-          push(int_node(parse_decimal(text)));
+          stack_.push(int_node(parse_decimal(text)));
         }
         return;
       }
-      case 'J': push(int_node(static_cast<std::int32_t>(static_cast<std::uint32_t>(uint_le(4))))); return;
-      case 'K': push(int_node(static_cast<std::int64_t>(uint_le(1)))); return;
-      case 'M': push(int_node(static_cast<std::int64_t>(uint_le(2)))); return;
-      case 'L': push(int_node(parse_decimal(line()))); return;
-      case 0x8a: push(int_node(long_bytes(take(length(1))))); return;
-      case 0x8b: push(int_node(long_bytes(take(length(4))))); return;
+      case 'J': stack_.push(int_node(static_cast<std::int32_t>(static_cast<std::uint32_t>(uint_le(4))))); return;
+      case 'K': stack_.push(int_node(static_cast<std::int64_t>(uint_le(1)))); return;
+      case 'M': stack_.push(int_node(static_cast<std::int64_t>(uint_le(2)))); return;
+      case 'L': stack_.push(int_node(parse_decimal(line()))); return;
+      case 0x8a: stack_.push(int_node(long_bytes(take(length(1))))); return;
+      case 0x8b: stack_.push(int_node(long_bytes(take(length(4))))); return;
       case 'F': {
         std::string_view text = line();
         while (!text.empty() && (text.back() == ' ' || text.back() == '\r')) text.remove_suffix(1);
@@ -745,7 +724,7 @@ class Unpickler {
             fail(op_at_, fmt::format("FLOAT: expected a number, got '{}'", printable(text)));
           }
         }
-        push(n);
+        stack_.push(n);
         return;
       }
       case 'G': {
@@ -754,98 +733,98 @@ class Unpickler {
         for (const char c : b) bits = (bits << 8) | static_cast<unsigned char>(c);
         Node* n = make(NodeType::kFloat);
         std::memcpy(&n->f, &bits, 8);
-        push(n);
+        stack_.push(n);
         return;
       }
-      case 'S': push(str_node(latin1_to_utf8(py2_string_literal(line())))); return;
-      case 'T': push(str_node(latin1_to_utf8(take(length(4))))); return;
-      case 'U': push(str_node(latin1_to_utf8(take(length(1))))); return;
-      case 'V': push(str_node(raw_unicode_escape(line()))); return;
-      case 'X': push(utf8_node(take(length(4)))); return;
-      case 0x8c: push(utf8_node(take(length(1)))); return;
-      case 0x8d: push(utf8_node(take(length(8)))); return;
-      case 'B': push(bytes_node(std::string(take(length(4))))); return;
-      case 'C': push(bytes_node(std::string(take(length(1))))); return;
-      case 0x8e: push(bytes_node(std::string(take(length(8))))); return;
-      case 0x96: push(bytes_node(std::string(take(length(8))))); return;  // BYTEARRAY8
+      case 'S': stack_.push(str_node(latin1_to_utf8(py2_string_literal(line())))); return;
+      case 'T': stack_.push(str_node(latin1_to_utf8(take(length(4))))); return;
+      case 'U': stack_.push(str_node(latin1_to_utf8(take(length(1))))); return;
+      case 'V': stack_.push(str_node(raw_unicode_escape(line()))); return;
+      case 'X': stack_.push(utf8_node(take(length(4)))); return;
+      case 0x8c: stack_.push(utf8_node(take(length(1)))); return;
+      case 0x8d: stack_.push(utf8_node(take(length(8)))); return;
+      case 'B': stack_.push(bytes_node(std::string(take(length(4))))); return;
+      case 'C': stack_.push(bytes_node(std::string(take(length(1))))); return;
+      case 0x8e: stack_.push(bytes_node(std::string(take(length(8))))); return;
+      case 0x96: stack_.push(bytes_node(std::string(take(length(8))))); return;  // BYTEARRAY8
       case 0x97:
         fail(op_at_, "NEXT_BUFFER: protocol 5 out-of-band buffers are not supported (none are supplied)");
       case 0x98:
         fail(op_at_, "READONLY_BUFFER: protocol 5 out-of-band buffers are not supported (none are supplied)");
-      case ']': push(make(NodeType::kList)); return;
-      case '}': push(make(NodeType::kDict)); return;
-      case ')': push(tuple_node({})); return;
-      case 0x8f: push(make(NodeType::kSet)); return;
+      case ']': stack_.push(make(NodeType::kList)); return;
+      case '}': stack_.push(make(NodeType::kDict)); return;
+      case ')': stack_.push(tuple_node({})); return;
+      case 0x8f: stack_.push(make(NodeType::kSet)); return;
       case 'l': {
         Node* n = make(NodeType::kList);
-        n->items = pop_mark();
-        push(n);
+        n->items = stack_.pop_mark();
+        stack_.push(n);
         return;
       }
-      case 't': push(tuple_node(pop_mark())); return;
+      case 't': stack_.push(tuple_node(stack_.pop_mark())); return;
       case 0x85: {
-        Node* a = pop();
-        push(tuple_node({a}));
+        Node* a = stack_.pop();
+        stack_.push(tuple_node({a}));
         return;
       }
       case 0x86: {
-        Node* b = pop();
-        Node* a = pop();
-        push(tuple_node({a, b}));
+        Node* b = stack_.pop();
+        Node* a = stack_.pop();
+        stack_.push(tuple_node({a, b}));
         return;
       }
       case 0x87: {
-        Node* c = pop();
-        Node* b = pop();
-        Node* a = pop();
-        push(tuple_node({a, b, c}));
+        Node* c = stack_.pop();
+        Node* b = stack_.pop();
+        Node* a = stack_.pop();
+        stack_.push(tuple_node({a, b, c}));
         return;
       }
       case 'd': {
-        std::vector<Node*> items = pop_mark();
+        std::vector<Node*> items = stack_.pop_mark();
         if (items.size() % 2) fail(op_at_, "DICT with an odd number of items");
         Node* d = make(NodeType::kDict);
         for (std::size_t k = 0; k < items.size(); k += 2) set_item(d, items[k], items[k + 1]);
-        push(d);
+        stack_.push(d);
         return;
       }
       case 0x91: {
         Node* n = make(NodeType::kSet);
-        n->items = pop_mark();
-        push(n);
+        n->items = stack_.pop_mark();
+        stack_.push(n);
         return;
       }
       case 'a': {
-        Node* v = pop();
-        Node* list = top();
+        Node* v = stack_.pop();
+        Node* list = stack_.top();
         if (list->type != NodeType::kList) fail(op_at_, fmt::format("APPEND to a {}, not a list", node_type_name(list->type)));
         list->items.push_back(v);
         return;
       }
       case 'e': {
-        std::vector<Node*> items = pop_mark();
-        Node* list = top();
+        std::vector<Node*> items = stack_.pop_mark();
+        Node* list = stack_.top();
         if (list->type != NodeType::kList) fail(op_at_, fmt::format("APPENDS to a {}, not a list", node_type_name(list->type)));
         list->items.insert(list->items.end(), items.begin(), items.end());
         return;
       }
       case 0x90: {
-        std::vector<Node*> items = pop_mark();
-        Node* set = top();
+        std::vector<Node*> items = stack_.pop_mark();
+        Node* set = stack_.top();
         if (set->type != NodeType::kSet) fail(op_at_, fmt::format("ADDITEMS to a {}, not a set", node_type_name(set->type)));
         set->items.insert(set->items.end(), items.begin(), items.end());
         return;
       }
       case 's': {
-        Node* v = pop();
-        Node* k = pop();
-        set_item(top(), k, v);
+        Node* v = stack_.pop();
+        Node* k = stack_.pop();
+        set_item(stack_.top(), k, v);
         return;
       }
       case 'u': {
-        std::vector<Node*> items = pop_mark();
+        std::vector<Node*> items = stack_.pop_mark();
         if (items.size() % 2) fail(op_at_, "SETITEMS with an odd number of items");
-        Node* d = top();
+        Node* d = stack_.top();
         for (std::size_t k = 0; k < items.size(); k += 2) set_item(d, items[k], items[k + 1]);
         return;
       }
@@ -855,51 +834,51 @@ class Unpickler {
       case 'p': memo_put(static_cast<std::uint64_t>(parse_decimal(line()))); return;
       case 'q': memo_put(uint_le(1)); return;
       case 'r': memo_put(uint_le(4)); return;
-      case 0x94: memo_put(memo_.size()); return;
+      case 0x94: memo_put(stack_.memo_size()); return;
       case 'c': {
         const std::string module(line());
         const std::string name(line());
-        push(global(module, name));
+        stack_.push(global(module, name));
         return;
       }
       case 0x93: {
-        Node* name = pop();
-        Node* module = pop();
+        Node* name = stack_.pop();
+        Node* module = stack_.pop();
         if (name->type != NodeType::kStr || module->type != NodeType::kStr) fail(op_at_, "STACK_GLOBAL needs two str");
-        push(global(module->s, name->s));
+        stack_.push(global(module->s, name->s));
         return;
       }
       case 'R': {
-        Node* args = pop();
-        Node* callable = pop();
-        push(call(callable, args, "REDUCE"));
+        Node* args = stack_.pop();
+        Node* callable = stack_.pop();
+        stack_.push(call(callable, args, "REDUCE"));
         return;
       }
       case 'b': {
-        Node* state = pop();
-        build(top(), state);
+        Node* state = stack_.pop();
+        build(stack_.top(), state);
         return;
       }
       case 'i': {
         const std::string module(line());
         const std::string name(line());
         Node* callable = global(module, name);
-        push(call(callable, tuple_node(pop_mark()), "INST"));
+        stack_.push(call(callable, tuple_node(stack_.pop_mark()), "INST"));
         return;
       }
       case 'o': {
-        std::vector<Node*> items = pop_mark();
+        std::vector<Node*> items = stack_.pop_mark();
         if (items.empty()) fail(op_at_, "OBJ without a class");
         Node* callable = items.front();
         items.erase(items.begin());
-        push(call(callable, tuple_node(std::move(items)), "OBJ"));
+        stack_.push(call(callable, tuple_node(std::move(items)), "OBJ"));
         return;
       }
       case 0x81:
       case 0x92: {
-        if (op == 0x92) pop();  // kwargs
-        pop();
-        Node* cls = pop();
+        if (op == 0x92) stack_.pop();  // kwargs
+        stack_.pop();
+        Node* cls = stack_.pop();
         fail(op_at_, fmt::format("NEWOBJ of {} is not supported", cls->type == NodeType::kGlobal ? cls->s : node_type_name(cls->type)));
       }
       case 'P':
@@ -914,7 +893,7 @@ class Unpickler {
     }
   }
 
-  void memo_get_push(std::uint64_t key) { push(memo_get(key)); }
+  void memo_get_push(std::uint64_t key) { stack_.push(stack_.memo_get(key)); }
 
   // -- the Python value
   void charge_bytes(std::size_t n) {
@@ -986,9 +965,7 @@ class Unpickler {
   std::size_t op_at_ = 0;
   int protocol_ = 0;
   std::deque<Node> nodes_;
-  std::vector<Node*> stack_;
-  std::vector<std::size_t> marks_;
-  std::unordered_map<std::uint64_t, Node*> memo_;
+  PickleStack<Node*> stack_{[this](const std::string& what) { fail(op_at_, what); }};
   std::size_t budget_ = 0;
   std::size_t byte_budget_ = 0;
 };

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <deque>
@@ -19,6 +18,8 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/strings.h"
+#include "datasets/formats/ndarray.h"
+#include "datasets/formats/pickle_stack.h"
 
 namespace tb {
 
@@ -311,31 +312,6 @@ constexpr StorageType kStorageTypes[] = {
     {"Byte", "|u1", 1, 0},  {"Bool", "|b1", 1, 0},
 };
 
-float half_to_float(std::uint16_t h) {
-  const std::uint32_t sign = static_cast<std::uint32_t>(h & 0x8000u) << 16;
-  const std::uint32_t exp = (h >> 10) & 0x1Fu, mant = h & 0x3FFu;
-  float f;
-  if (exp == 0) {
-    f = std::ldexp(static_cast<float>(mant), -24);  // zero and subnormals
-  } else if (exp == 31) {
-    f = mant == 0 ? std::numeric_limits<float>::infinity() : std::numeric_limits<float>::quiet_NaN();
-  } else {
-    f = std::ldexp(static_cast<float>(mant | 0x400u), static_cast<int>(exp) - 25);
-  }
-  std::uint32_t bits;
-  std::memcpy(&bits, &f, 4);
-  bits |= sign;
-  std::memcpy(&f, &bits, 4);
-  return f;
-}
-
-float bf16_to_float(std::uint16_t b) {
-  const std::uint32_t bits = static_cast<std::uint32_t>(b) << 16;
-  float f;
-  std::memcpy(&f, &bits, 4);
-  return f;
-}
-
 struct Storage {
   std::string key;
   const StorageType* type = nullptr;
@@ -421,6 +397,8 @@ class WeightsUnpickler {
 
   WeightsUnpickler(std::string_view data, const std::string& file, const std::string& entry, StorageLookup lookup)
       : d_(data), file_(file), entry_(entry), lookup_(std::move(lookup)) {}
+  WeightsUnpickler(const WeightsUnpickler&) = delete;  // stack_'s callback holds `this`
+  WeightsUnpickler& operator=(const WeightsUnpickler&) = delete;
 
   // The value STOP returns.
   Node* run() {
@@ -428,7 +406,7 @@ class WeightsUnpickler {
       if (pos_ >= d_.size()) fail(pos_, "cut short: no STOP opcode");
       at_ = pos_;
       const auto op = static_cast<unsigned char>(d_[pos_++]);
-      if (op == '.') return pop();
+      if (op == '.') return stack_.pop();
       step(op);
     }
   }
@@ -468,31 +446,12 @@ class WeightsUnpickler {
     nodes_.back().kind = k;
     return &nodes_.back();
   }
-  std::size_t base() const { return marks_.empty() ? 0 : marks_.back(); }
   // Every value pushed counts (a memo reference too), which bounds the memory.
   void push(Node* n) {
     if (++pushed_ > kMaxValues)
       fail(at_, fmt::format("the pickle makes more than {} values (a state dict makes about 25 per tensor)",
                             kMaxValues));
-    stack_.push_back(n);
-  }
-  Node* pop() {
-    if (stack_.size() <= base()) fail(at_, "stack underflow (an opcode needs a value the stack does not hold)");
-    Node* n = stack_.back();
-    stack_.pop_back();
-    return n;
-  }
-  Node* top() {
-    if (stack_.size() <= base()) fail(at_, "stack underflow (an opcode needs a value the stack does not hold)");
-    return stack_.back();
-  }
-  std::vector<Node*> pop_mark() {
-    if (marks_.empty()) fail(at_, "no MARK on the stack");
-    const std::size_t m = marks_.back();
-    marks_.pop_back();
-    std::vector<Node*> items(stack_.begin() + static_cast<std::ptrdiff_t>(m), stack_.end());
-    stack_.resize(m);
-    return items;
+    stack_.push(n);
   }
   Node* int_node(std::int64_t v) {
     Node* n = make(Kind::kInt);
@@ -720,8 +679,8 @@ class WeightsUnpickler {
         return;
       }
       case 0x81: {  // NEWOBJ: torch.nn.Parameter(*args) only
-        Node* args = pop();
-        Node* cls = pop();
+        Node* args = stack_.pop();
+        Node* cls = stack_.pop();
         if (cls->kind != Kind::kGlobal || static_cast<Global>(cls->i) != Global::kParameter)
           fail(at_, fmt::format("NEWOBJ of {}: only torch.nn.Parameter is instantiated",
                                 cls->kind == Kind::kGlobal ? cls->s : kind_name(cls->kind)));
@@ -729,63 +688,63 @@ class WeightsUnpickler {
         return;
       }
       case 'R': {
-        Node* args = pop();
-        Node* f = pop();
+        Node* args = stack_.pop();
+        Node* f = stack_.pop();
         push(call(f, args, "REDUCE"));
         return;
       }
       case 'b': {
-        Node* state = pop();
-        build(top(), state);
+        Node* state = stack_.pop();
+        build(stack_.top(), state);
         return;
       }
       case 'a': {
-        Node* item = pop();
-        Node* list = top();
+        Node* item = stack_.pop();
+        Node* list = stack_.top();
         if (list->kind != Kind::kList) fail(at_, fmt::format("APPEND to {}, not a list", kind_name(list->kind)));
         list->items.push_back(item);
         return;
       }
       case 'e': {
-        std::vector<Node*> items = pop_mark();
-        Node* list = top();
+        std::vector<Node*> items = stack_.pop_mark();
+        Node* list = stack_.top();
         if (list->kind != Kind::kList) fail(at_, fmt::format("APPENDS to {}, not a list", kind_name(list->kind)));
         list->items.insert(list->items.end(), items.begin(), items.end());
         return;
       }
       case 's': {
-        Node* v = pop();
-        Node* k = pop();
-        set_item(top(), k, v);
+        Node* v = stack_.pop();
+        Node* k = stack_.pop();
+        set_item(stack_.top(), k, v);
         return;
       }
       case 'u': {
-        std::vector<Node*> items = pop_mark();
+        std::vector<Node*> items = stack_.pop_mark();
         if (items.size() % 2) fail(at_, "SETITEMS with an odd number of items");
-        Node* d = top();
+        Node* d = stack_.top();
         for (std::size_t k = 0; k < items.size(); k += 2) set_item(d, items[k], items[k + 1]);
         return;
       }
       case '(':
-        if (marks_.size() >= kMaxValues) fail(at_, fmt::format("more than {} MARKs open", kMaxValues));
-        marks_.push_back(stack_.size());
+        if (stack_.mark_count() >= kMaxValues) fail(at_, fmt::format("more than {} MARKs open", kMaxValues));
+        stack_.mark();
         return;
-      case 't': push(tuple_node(pop_mark())); return;
+      case 't': push(tuple_node(stack_.pop_mark())); return;
       case 0x85: {
-        Node* a = pop();
+        Node* a = stack_.pop();
         push(tuple_node({a}));
         return;
       }
       case 0x86: {
-        Node* b = pop();
-        Node* a = pop();
+        Node* b = stack_.pop();
+        Node* a = stack_.pop();
         push(tuple_node({a, b}));
         return;
       }
       case 0x87: {
-        Node* c = pop();
-        Node* b = pop();
-        Node* a = pop();
+        Node* c = stack_.pop();
+        Node* b = stack_.pop();
+        Node* a = stack_.pop();
         push(tuple_node({a, b, c}));
         return;
       }
@@ -814,11 +773,15 @@ class WeightsUnpickler {
         push(str_node(utf8(take(n))));
         return;
       }
-      case 'Q': push(persistent_load(pop())); return;
-      case 'h': push(memo_get(uint(1))); return;
-      case 'j': push(memo_get(uint(4))); return;
-      case 'q': memo_[uint(1)] = top(); return;
-      case 'r': memo_[uint(4)] = top(); return;
+      case 'Q': push(persistent_load(stack_.pop())); return;
+      case 'h': push(stack_.memo_get(uint(1))); return;
+      case 'j': push(stack_.memo_get(uint(4))); return;
+      case 'q':
+      case 'r': {  // the top value first: an empty stack is named before a cut-short key
+        Node* n = stack_.top();
+        stack_.memo_put(uint(op == 'q' ? 1 : 4), n);
+        return;
+      }
       case 0x8a: {  // LONG1
         const std::size_t n = static_cast<std::size_t>(uint(1));
         push(int_node(long_bytes(take(n))));
@@ -827,12 +790,6 @@ class WeightsUnpickler {
       default:
         fail(at_, fmt::format("opcode 0x{:02x} is not one torch.load(weights_only=True) reads", op));
     }
-  }
-
-  Node* memo_get(std::uint64_t key) {
-    const auto it = memo_.find(key);
-    if (it == memo_.end()) fail(at_, fmt::format("memo key {} was never stored", key));
-    return it->second;
   }
 
   // Two's complement little-endian, at most 64 bits.
@@ -855,9 +812,7 @@ class WeightsUnpickler {
   StorageLookup lookup_;
   std::size_t pos_ = 0, at_ = 0, pushed_ = 0;
   std::deque<Node> nodes_;
-  std::vector<Node*> stack_;
-  std::vector<std::size_t> marks_;
-  std::unordered_map<std::uint64_t, Node*> memo_;
+  PickleStack<Node*> stack_{[this](const std::string& what) { fail(at_, what); }};
 };
 
 // ---------------------------------------------------------------------------

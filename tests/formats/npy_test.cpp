@@ -3,8 +3,10 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -12,6 +14,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "datasets/formats/ndarray.h"
 #include "tests/formats/format_error_of.h"
 #include "tests/support/test_support.h"
 
@@ -371,6 +374,34 @@ TEST(Npy, ReadNpyDigestsWhatItRead) {
   EXPECT_EQ(d, digest_file(fixture("npy/f4_c.npy")));
   EXPECT_EQ(d.bytes, std::filesystem::file_size(fixture("npy/f4_c.npy")));
   EXPECT_EQ(d.path, fixture("npy/f4_c.npy").string());
+}
+
+TEST(NdArray, HalfToFloatIsExact) {
+  // Values as numpy reads them: np.array([h], np.uint16).view(np.float16).
+  EXPECT_EQ(half_to_float(0x0000), 0.0f);
+  EXPECT_FALSE(std::signbit(half_to_float(0x0000)));
+  EXPECT_EQ(half_to_float(0x8000), 0.0f);
+  EXPECT_TRUE(std::signbit(half_to_float(0x8000)));                       // -0
+  EXPECT_EQ(half_to_float(0x0001), 5.9604644775390625e-08f);              // 2^-24, the smallest subnormal
+  EXPECT_EQ(half_to_float(0x03FF), 6.097555160522461e-05f);               // 1023 * 2^-24, the largest
+  EXPECT_EQ(half_to_float(0x0400), 6.103515625e-05f);                     // 2^-14, the smallest normal
+  EXPECT_EQ(half_to_float(0x3C00), 1.0f);
+  EXPECT_EQ(half_to_float(0x3555), 0.333251953125f);                      // float16(1/3)
+  EXPECT_EQ(half_to_float(0x7BFF), 65504.0f);                             // the largest finite
+  EXPECT_EQ(half_to_float(0xFBFF), -65504.0f);
+  EXPECT_EQ(half_to_float(0xC000), -2.0f);
+  EXPECT_EQ(half_to_float(0x7C00), std::numeric_limits<float>::infinity());
+  EXPECT_EQ(half_to_float(0xFC00), -std::numeric_limits<float>::infinity());
+  EXPECT_TRUE(std::isnan(half_to_float(0x7E00)));
+  EXPECT_TRUE(std::isnan(half_to_float(0x7C01)));                         // any mantissa with exponent 31
+}
+
+TEST(NdArray, Bf16ToFloatIsTheTopHalfOfAFloat) {
+  // Values as torch reads them: torch.tensor([b], dtype=torch.int16).view(torch.bfloat16).
+  EXPECT_EQ(bf16_to_float(0x3F80), 1.0f);
+  EXPECT_EQ(bf16_to_float(0xC040), -3.0f);
+  EXPECT_EQ(bf16_to_float(0x4049), 3.140625f);
+  EXPECT_EQ(bf16_to_float(0x7F80), std::numeric_limits<float>::infinity());
 }
 
 }  // namespace

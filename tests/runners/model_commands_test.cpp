@@ -216,5 +216,30 @@ TEST_F(ModelCommands, ScoreRunsACheckpointAndATorchScriptModelAndReusesThem) {
   EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
 }
 
+// BIWI: 23370 vertices at 25 fps; a checkpoint for VOCAset's head is refused.
+TEST_F(ModelCommands, ScoreRunsABiwiCheckpointOnBiwiAndRefusesAVocasetOne) {
+  testing::TempDir out;
+  SynthOptions o;
+  o.layout = "biwi";
+  o.subjects = 2;
+  o.sentences = 1;
+  o.progress = false;
+  write_synthetic_corpus(o, out / "biwi");
+  auto r = talkbench("checkpoint --config small --vertices 23370 --fps 25 --out " + q(out / "b.safetensors"));
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  r = talkbench("score --dataset " + q(out / "biwi") + " --pred model:" + q(out / "b.safetensors") + "=Ours --out " +
+                q(out / "run"));
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("Ours: 2 sequences run"), std::string::npos) << r.out;
+  const NdArray v = read_npy(out / "run" / "predictions" / "Ours" /
+                             (read_json(out / "run" / "predictions" / "Ours.json")["sequences"].begin().value()["file"]
+                                  .get<std::string>()));
+  EXPECT_EQ(v.shape[1], 3 * 23370);
+  r = talkbench("score --dataset " + q(out / "biwi") + " --pred model:" + q(ck()) + " --out " + q(out / "run2"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("the checkpoint animates at 30 fps; the biwi sequences are at 25 fps"), std::string::npos)
+      << r.out;
+}
+
 }  // namespace
 }  // namespace tb
