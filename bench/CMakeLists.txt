@@ -15,5 +15,5 @@ endif()
 tb_add_bench(mel_bench SRCS mel_bench.cpp DEPS tb_speech)
 # The reference model's inference (libtorch): small and paper configurations.
 if(TARGET tb_model_impl)
-  tb_add_bench(model_bench SRCS model_bench.cpp DEPS tb_model_impl)
+  tb_add_bench(model_bench SRCS model_bench.cpp DEPS tb_model_impl tb_synth)  # tb_synth: a BIWI-size head for the Laplacian losses
 endif()

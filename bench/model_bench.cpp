@@ -1,4 +1,4 @@
-// Inference of the reference network for 5 s of audio, everything after the
+// BM_Infer5s, BM_Decode5s: inference of the reference network for 5 s of audio, everything after the
 // front ends (audio normalisation, Mel, text, alignment): the style encoder
 // on 5 s of reference audio, the phoneme encoder, length regulation, decoder,
 // F_s2 and the spline resampling to 30 fps, for a VOCAset head (5023
@@ -12,6 +12,8 @@
 
 #include <ATen/Parallel.h>
 
+#include "datasets/synth/head.h"
+#include "model/losses.h"
 #include "model/network.h"
 #include "model/phones.h"
 #include "model/spline.h"
@@ -84,6 +86,40 @@ void BM_Decode5s(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Decode5s)->ArgsProduct({{0, 1}, {1, 2}})->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
+
+// Lap-Mod against the Laplacian of every predicted frame, one training
+// step's loss term (forward and backward) at BIWI's size: 23370 vertices,
+// a batch of 8 x 150 frames, F_s2's last layer 100 -> 70110. Lap-Mod needs W
+// alone; the per-frame loss needs the frames (W h + b) and its gradient
+// flows back through them to W and h. Argument: 0 Lap-Mod, 1 per frame
+// (the frames computed in the step), 2 per frame with the frames given.
+void BM_LaplacianLoss(benchmark::State& state) {
+  tb::nn::tune_cpu_runtime(1);
+  static const tb::HeadMesh head = tb::make_head(tb::HeadPreset::kBiwi);
+  static const torch::Tensor lap = tb::nn::laplacian_tensor(head.topology.uniform_laplacian());
+  const std::int64_t v = head.topology.num_vertices(), d = 100;
+  torch::manual_seed(0);
+  torch::nn::Linear out(d, 3 * v);
+  const auto h = torch::randn({8, 150, d}, torch::requires_grad());
+  // Arg 2: the frames already computed (as the vertex loss needs them):
+  // only the term's own forward and backward into the frames.
+  torch::Tensor frames;
+  if (state.range(0) == 2) {
+    torch::NoGradGuard no_grad;
+    frames = out(h).detach().requires_grad_(true);
+  }
+  for (auto _ : state) {
+    out->zero_grad();
+    if (frames.defined()) frames.mutable_grad() = torch::Tensor();
+    torch::Tensor loss = state.range(0) == 0   ? tb::nn::lap_mod_loss(out->weight, lap)
+                         : state.range(0) == 1 ? tb::nn::frame_laplacian_loss(out(h), torch::Tensor(), lap)
+                                               : tb::nn::frame_laplacian_loss(frames, torch::Tensor(), lap);
+    loss.backward();
+    benchmark::DoNotOptimize(loss.item<float>());
+  }
+  state.SetLabel(state.range(0) == 0 ? "Lap-Mod(W)" : state.range(0) == 1 ? "every frame" : "every frame, frames given");
+}
+BENCHMARK(BM_LaplacianLoss)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
 
 }  // namespace
 

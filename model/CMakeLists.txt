@@ -23,6 +23,7 @@ if(TB_BUILD_MODEL)
       network.cpp        # the network: FFT blocks, Wav2Vec2, style encoder, heads
       checkpoint.cpp     # checkpoints; Hugging Face Wav2Vec2 weights
       torchscript.cpp    # a user's TorchScript model (torch/script.h only here)
+      losses.cpp         # Stage II: weighted vertex MAE, temporal MAE, Lap-Mod, Tikhonov
     DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES})
   target_include_directories(tb_model_impl SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
   set_target_properties(tb_model_impl PROPERTIES CXX_VISIBILITY_PRESET hidden)

@@ -16,6 +16,7 @@ if(TB_BUILD_MODEL)
       plugin_test.cpp
       network_test.cpp     # shapes, masks, length regulation, determinism, checkpoints
       parity_test.cpp      # Wav2Vec2 base and an FFT block against PyTorch (tests/fixtures/model)
+      losses_test.cpp      # Stage II loss terms, Lap-Mod against the per-frame Laplacian
       fixture_weights.cpp
     DEPS tb_model tb_model_impl)
   target_precompile_headers(model_tests PRIVATE <torch/torch.h>)  # its own: an executable is -fPIE

@@ -1,0 +1,41 @@
+#pragma once
+// Stage II's loss terms (DESIGN.md section 7; the paper's equation s2loss),
+// internal to the model layer (includes libtorch).
+//
+// Shapes: B items, F frames, V vertices; vertex arrays are [B, F, 3V] with
+// x, y, z of each vertex together (the datasets' layout); W is F_s2's last
+// weight [3V, D] (model/network.h vertex_head.out.weight), its rows in the
+// same order.
+//
+//   lap_mod(W, L)        = mean over v, c, d of ((L W_c)_vd)^2
+//                          W_c: the V x D matrix of coordinate c's rows
+//   tikhonov(W)          = mean over every entry of W^2 (the same normalisation)
+//   frame_laplacian(X,L) = mean over the valid frames t and v, c of ((L X_tc)_v)^2
+//                          the Laplacian of every predicted frame, which
+//                          Lap-Mod replaces; lap_mod(W) == frame_laplacian of
+//                          the frame W e_d averaged over d (tested)
+//   vertex_mae(P, G, w)  = sum_{t,v} w_v sum_c |P - G| / (3 * valid frames * sum_v w_v)
+//   temporal_mae(P, G, w)= vertex_mae of the first differences over time (within each item)
+// L is a V x V mesh Laplacian (core/topology.h: uniform or cotangent) as a
+// sparse tensor (laplacian_tensor).
+
+#include <Eigen/SparseCore>
+#include <torch/torch.h>
+
+namespace tb::nn {
+
+// A float32 sparse COO tensor [V, V] of an Eigen sparse matrix.
+torch::Tensor laplacian_tensor(const Eigen::SparseMatrix<double>& laplacian);
+
+torch::Tensor lap_mod_loss(const torch::Tensor& w, const torch::Tensor& laplacian);
+torch::Tensor tikhonov_loss(const torch::Tensor& w);
+// verts [B, F, 3V]; pad [B, F] bool (true at padding), or undefined for none.
+torch::Tensor frame_laplacian_loss(const torch::Tensor& verts, const torch::Tensor& pad,
+                                   const torch::Tensor& laplacian);
+// pred, gt [B, F, 3V]; pad as above; weights [V] (all ones for ver_only).
+torch::Tensor vertex_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
+                         const torch::Tensor& weights);
+torch::Tensor temporal_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
+                           const torch::Tensor& weights);
+
+}  // namespace tb::nn
