@@ -1,5 +1,7 @@
 #include "model/losses.h"
 
+#include <cmath>
+
 #include "core/error.h"
 
 namespace tb::nn {
@@ -88,6 +90,43 @@ torch::Tensor temporal_mae(const torch::Tensor& pred, const torch::Tensor& gt, c
   torch::Tensor dpad;
   if (pad.defined()) dpad = pad.slice(1, 1).logical_or(pad.slice(1, 0, -1));
   return vertex_mae(dp, dg, dpad, weights);
+}
+
+torch::Tensor landmark_matrix(const LandmarkEmbedding& embedding, std::int64_t vertices) {
+  embedding.check_within(vertices);
+  const auto l = static_cast<std::int64_t>(embedding.size());
+  auto m = torch::zeros({l, vertices}, torch::kFloat32);
+  auto* p = m.data_ptr<float>();
+  for (std::int64_t i = 0; i < l; ++i) {
+    const auto& lm = embedding.landmarks()[static_cast<std::size_t>(i)];
+    for (int k = 0; k < 3; ++k) p[i * vertices + lm.vertices[k]] += lm.weights[k];
+  }
+  return m;
+}
+
+torch::Tensor landmarks_of(const torch::Tensor& verts, const torch::Tensor& matrix) {
+  check_verts(verts, "landmarks");
+  const auto b = verts.size(0), f = verts.size(1), v = verts.size(2) / 3;
+  TB_CHECK(matrix.dim() == 2 && matrix.size(1) == v, ShapeError, "landmarks: the embedding is for {} vertices, the "
+           "frames have {}", matrix.dim() == 2 ? matrix.size(1) : 0, v);
+  // [L, V] x [V, 3 B F] -> [L, B F, 3] -> [B, F, 3L].
+  const auto cols = verts.reshape({b * f, v, 3}).permute({1, 0, 2}).reshape({v, b * f * 3});
+  return torch::mm(matrix, cols).reshape({matrix.size(0), b * f, 3}).permute({1, 0, 2}).reshape({b, f, -1});
+}
+
+torch::Tensor landmark_weights(std::int64_t landmarks, double inner_mouth) {
+  TB_CHECK(landmarks == 68, ConfigError, "landmark weights: {} landmarks; the inner mouth is defined for the 68 iBUG "
+           "landmarks", landmarks);
+  TB_CHECK(std::isfinite(inner_mouth) && inner_mouth > 0.0, ConfigError,
+           "landmark weights: inner_mouth {} is not a positive number", inner_mouth);
+  auto w = torch::ones({68});
+  w.slice(0, 60, 68).fill_(inner_mouth);
+  return w;
+}
+
+torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
+                           const torch::Tensor& matrix, const torch::Tensor& weights) {
+  return vertex_mae(landmarks_of(pred, matrix), landmarks_of(gt, matrix), pad, weights);
 }
 
 }  // namespace tb::nn

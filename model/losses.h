@@ -16,11 +16,15 @@
 //                          the frame W e_d averaged over d (tested)
 //   vertex_mae(P, G, w)  = sum_{t,v} w_v sum_c |P - G| / (3 * valid frames * sum_v w_v)
 //   temporal_mae(P, G, w)= vertex_mae of the first differences over time (within each item)
+//   landmark_mae(P, G, M, w) = vertex_mae of the landmarks K = M X (M: [L, V]
+//                          barycentric weights of the embedding) with weights w [L]
 // L is a V x V mesh Laplacian (core/topology.h: uniform or cotangent) as a
 // sparse tensor (laplacian_tensor).
 
 #include <Eigen/SparseCore>
 #include <torch/torch.h>
+
+#include "core/landmarks.h"
 
 namespace tb::nn {
 
@@ -37,5 +41,18 @@ torch::Tensor vertex_mae(const torch::Tensor& pred, const torch::Tensor& gt, con
                          const torch::Tensor& weights);
 torch::Tensor temporal_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
                            const torch::Tensor& weights);
+
+// The [L, V] matrix of an embedding's barycentric weights (row l: landmark
+// l's three vertices and weights). Throws ShapeError when a vertex id is
+// outside [0, vertices).
+torch::Tensor landmark_matrix(const LandmarkEmbedding& embedding, std::int64_t vertices);
+// Landmarks of vertex frames [B, F, 3V] -> [B, F, 3L], coordinates together.
+torch::Tensor landmarks_of(const torch::Tensor& verts, const torch::Tensor& matrix);
+// Weights [L] of the 68 iBUG landmarks: 1, and `inner_mouth` for the inner
+// lips 60-67 (the paper weights those higher). Throws ConfigError when
+// landmarks != 68 or inner_mouth is not positive.
+torch::Tensor landmark_weights(std::int64_t landmarks, double inner_mouth);
+torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
+                           const torch::Tensor& matrix, const torch::Tensor& weights);
 
 }  // namespace tb::nn

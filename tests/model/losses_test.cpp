@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/landmarks.h"
 #include "core/topology.h"
 #include "model/losses.h"
 
@@ -76,6 +77,32 @@ TEST(Losses, TemporalMaeComparesFirstDifferences) {
   auto pred = gt.clone();
   pred[0].slice(0, 2).select(1, 0) += 1.0;
   EXPECT_NEAR(nn::temporal_mae(pred, gt, torch::Tensor(), torch::ones({2})).item<double>(), 1.0 / 48.0, 1e-6);
+}
+
+TEST(Losses, LandmarkMaeUsesTheBarycentricPointsAndWeighsTheInnerMouth) {
+  // 68 landmarks on 70 vertices: landmark l at the midpoint of vertices l and l + 1.
+  std::vector<LandmarkEmbedding::Landmark> lms;
+  for (int l = 0; l < 68; ++l) lms.push_back({{l, l + 1, l + 2}, {0.5f, 0.5f, 0.0f}});
+  const LandmarkEmbedding e(lms);
+  const auto m = nn::landmark_matrix(e, 70);
+  auto gt = torch::randn({1, 3, 210});
+  // The landmarks of a frame are the midpoints.
+  const auto k = nn::landmarks_of(gt, m);
+  ASSERT_EQ(k.sizes(), (std::vector<std::int64_t>{1, 3, 204}));
+  EXPECT_NEAR(k[0][1][3 * 10 + 2].item<float>(), 0.5f * (gt[0][1][3 * 10 + 2] + gt[0][1][3 * 11 + 2]).item<float>(),
+              1e-6);
+  // Vertex 65 moved by 2 in x moves landmarks 64 and 65 by 1 (both inner mouth,
+  // weight 4): (4 * 1 + 4 * 1) / (3 * 3 frames * (60 + 8 * 4)) per frame, 3 frames.
+  auto pred = gt.clone();
+  pred.select(2, 3 * 65) += 2.0;
+  const auto w = nn::landmark_weights(68, 4.0);
+  EXPECT_NEAR(nn::landmark_mae(pred, gt, torch::Tensor(), m, w).item<double>(), 8.0 / (3.0 * 92.0), 1e-5);
+  // Vertex 60 moved by 2 moves landmarks 59 (weight 1) and 60 (inner mouth, weight 4).
+  pred = gt.clone();
+  pred.select(2, 3 * 60) += 2.0;
+  EXPECT_NEAR(nn::landmark_mae(pred, gt, torch::Tensor(), m, w).item<double>(), 5.0 / (3.0 * 92.0), 1e-5);
+  EXPECT_THROW(nn::landmark_weights(51, 2.0), ConfigError);
+  EXPECT_THROW(nn::landmark_matrix(e, 60), ShapeError);
 }
 
 }  // namespace
