@@ -130,7 +130,7 @@ Wav2Vec2Impl::Wav2Vec2Impl(const Wav2Vec2Config& c) : config(c) {
   auto v = torch::empty({h, h / g, k});
   torch::nn::init::kaiming_uniform_(v, std::sqrt(5.0));
   pos_weight_v = pos->register_parameter("weight_v", v);
-  pos_weight_g = pos->register_parameter("weight_g", at::norm_except_dim(v, 2, 2).clone());
+  pos_weight_g = pos->register_parameter("weight_g", at::norm_except_dim(v.detach(), 2, 2).clone());
   const double bound = 1.0 / std::sqrt(static_cast<double>((h / g) * k));
   pos_bias = pos->register_parameter("bias", torch::empty({h}).uniform_(-bound, bound));
   encoder_norm = encoder->register_module("layer_norm", layer_norm(h, c.layer_norm_eps));

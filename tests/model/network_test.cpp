@@ -90,6 +90,12 @@ TEST(Network, ParameterNamesAndCountsFollowTheConfiguration) {
   EXPECT_EQ(net->named_parameters()["encoder.layer_stack.0.pos_ffn.w_1.weight"].sizes(),
             (std::vector<std::int64_t>{1024, 256, 9}));
   EXPECT_GT(total, 2 * speaker);
+  // Every parameter is a leaf that requires gradients, so an optimizer takes
+  // it (weight_g was once computed from weight_v with its graph attached).
+  for (const auto& p : net->named_parameters()) {
+    EXPECT_TRUE(p.value().is_leaf() && p.value().requires_grad()) << p.key();
+  }
+  EXPECT_NO_THROW(torch::optim::Adam(net->parameters(), torch::optim::AdamOptions(1e-3)));
 }
 
 TEST(Network, PaddedBatchGivesTheSameOutputAsEachItemAlone) {
