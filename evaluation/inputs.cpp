@@ -24,7 +24,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool label_ok(const std::string& label) {
+}  // namespace
+
+bool is_valid_label(const std::string& label) {
   if (label.empty()) return false;
   for (char c : label) {
     const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
@@ -33,8 +35,6 @@ bool label_ok(const std::string& label) {
   }
   return label != "." && label != "..";
 }
-
-}  // namespace
 
 PredSpec parse_pred_spec(const std::string& value) {
   PredSpec p;
@@ -47,7 +47,7 @@ PredSpec parse_pred_spec(const std::string& value) {
   if (eq != std::string::npos) {
     p.label = rest.substr(eq + 1);
     rest = rest.substr(0, eq);
-    TB_CHECK(label_ok(p.label), ConfigError,
+    TB_CHECK(is_valid_label(p.label), ConfigError,
              "--pred {}: label '{}' may hold only letters, digits and . _ + - @ (it names files)", value, p.label);
   }
   TB_CHECK(!rest.empty(), ConfigError, "--pred {}: no folder after '{}:'", value, p.adapter);
@@ -62,7 +62,7 @@ void ScoreOptions::check() const {
   TB_CHECK(!out.empty(), ConfigError, "score: no output folder (--out)");
   std::set<std::string> labels;
   for (const auto& p : preds) {
-    TB_CHECK(label_ok(p.label), ConfigError, "score: label '{}' may hold only letters, digits and . _ + - @", p.label);
+    TB_CHECK(is_valid_label(p.label), ConfigError, "score: label '{}' may hold only letters, digits and . _ + - @", p.label);
     TB_CHECK(labels.insert(p.label).second, ConfigError,
              "score: label '{}' names two methods; give each --pred its own =LABEL", p.label);
   }

@@ -45,6 +45,9 @@ struct PredSpec {
 // adapter or the folder is missing or the label has characters other than
 // letters, digits and . _ + - @ (labels name files).
 PredSpec parse_pred_spec(const std::string& value);
+// A method label names files: non-empty, only letters, digits and . _ + - @,
+// and not "." or "..".
+bool is_valid_label(const std::string& label);
 
 // The most bootstrap resamples a run may ask for (B x sequences x metrics
 // x pairs of draws; 100000 is far beyond a stable 95% CI).

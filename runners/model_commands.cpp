@@ -7,8 +7,6 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
 
 #include <fmt/format.h>
@@ -35,14 +33,6 @@ namespace tb {
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string read_text_file(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  TB_CHECK(in.good(), IoError, "{}: cannot open", p.string());
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // The file name part of a condition label: letters, digits and . _ + - kept.
 std::string label_of(const std::string& s) {
@@ -257,7 +247,7 @@ int run_w2v2(const Args& args) {
   if (cfg.empty() && fs::exists(fs::path(weights).parent_path() / "config.json"))
     cfg = fs::path(weights).parent_path() / "config.json";
   if (!cfg.empty()) {
-    config_json = read_text_file(cfg);
+    config_json = read_file(cfg);
     config_used = cfg.string();
   }
   const SpeechAudio audio = load_speech_audio(audio_path);

@@ -2,9 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include <fmt/format.h>
 
@@ -29,14 +27,6 @@ namespace {
 
 constexpr const char* kManifestFormat = "talkbench-model-predictions-1";
 
-bool label_ok(const std::string& s) {
-  if (s.empty()) return false;
-  for (unsigned char c : s) {
-    if (!(std::isalnum(c) || c == '.' || c == '_' || c == '+' || c == '-' || c == '@')) return false;
-  }
-  return true;
-}
-
 std::string hex64(std::uint64_t v) { return fmt::format("{:016x}", v); }
 
 // The digest of what a prediction depends on besides the model: the driving
@@ -53,12 +43,9 @@ std::string inputs_digest(const std::vector<float>& audio, const PhoneTrack* tra
 }
 
 nlohmann::json read_manifest(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in.good()) return nlohmann::json::object();
-  std::stringstream ss;
-  ss << in.rdbuf();
+  if (!fs::is_regular_file(path)) return nlohmann::json::object();
   try {
-    nlohmann::json j = nlohmann::json::parse(ss.str());
+    nlohmann::json j = nlohmann::json::parse(read_file(path));
     return j.is_object() ? j : nlohmann::json::object();
   } catch (const nlohmann::json::exception&) {
     return nlohmann::json::object();  // unreadable: everything is computed again
@@ -85,7 +72,7 @@ std::optional<ModelPredSpec> parse_model_pred(const std::string& value) {
                                     : rest.substr(eq + 1);
   TB_CHECK(!s.file.empty(), ConfigError, "--pred {}: give the {} file ({}:FILE[=LABEL])", value, s.kind, s.kind);
   TB_CHECK(fs::is_regular_file(s.file), ConfigError, "--pred {}: {} is not a file", value, s.file.string());
-  TB_CHECK(label_ok(s.label), ConfigError,
+  TB_CHECK(is_valid_label(s.label), ConfigError,
            "--pred {}: the label '{}' may hold only letters, digits and . _ + - @ (it names files)", value, s.label);
   return s;
 }
