@@ -2,6 +2,9 @@
 tb_embed_json(TB_PAPER_TABLES_CPP SYMBOL embedded_paper_tables
   FILES ${CMAKE_CURRENT_SOURCE_DIR}/paper_tables.json COMMENT "Embedding the paper's tables")
 
+# zlib: the PNG encoder of plot.cpp (deflate and CRC).
+find_package(ZLIB REQUIRED)
+
 tb_add_library(tb_reports
   SRCS
     tables.cpp
@@ -9,4 +12,6 @@ tb_add_library(tb_reports
     report_html.cpp
     ${TB_PAPER_TABLES_CPP}
     gallery.cpp  # renders/index.json for report.html
-  DEPS tb_metrics tb_evaluation)
+    plot.cpp     # headless PNG line charts and scatter panels
+  DEPS tb_metrics tb_evaluation
+  PRIVATE_DEPS ZLIB::ZLIB)

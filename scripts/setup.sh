@@ -13,7 +13,7 @@ packages=(
   # libraries of the layers (DESIGN.md section 1)
   libeigen3-dev libfmt-dev nlohmann-json3-dev libopenmesh-dev
   libsndfile1-dev libsamplerate0-dev flite1-dev libflite1 libxxhash-dev
-  libvtk9-dev libtorch-dev libopenblas0-pthread
+  libvtk9-dev libtorch-dev libopenblas0-pthread zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   # the forced aligner (speech/aligner.cpp) and its benchmark (bench/align_accuracy.py)
   pocketsphinx pocketsphinx-en-us libpocketsphinx-dev libsphinxbase-dev espeak-ng
