@@ -2,6 +2,7 @@ tb_add_library(tb_metrics
   SRCS
     aggregate.cpp
     closure.cpp
+    embedding.cpp
     landmark_error.cpp
     length.cpp
     lip.cpp

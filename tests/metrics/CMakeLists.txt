@@ -2,6 +2,7 @@ tb_add_test(metrics_tests
   SRCS
     aggregate_test.cpp
     closure_test.cpp
+    embedding_test.cpp
     landmark_error_test.cpp
     length_test.cpp
     lip_test.cpp
