@@ -167,7 +167,20 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   auto x = torch::matmul(windows, convs[0]->weight.view({config.conv_dim[0], k0}).t()).transpose(1, 2);  // [B, C, F]
   if (config.conv_bias) x = x + convs[0]->bias.view({1, -1, 1});
   x = torch::gelu(group_norm(x));
-  for (std::size_t i = 1; i < convs.size(); ++i) x = torch::gelu(convs[i](x));
+  // The other convolutions the same way, over strided windows [B, F', C, K]:
+  // Debian's libtorch 1.13 returns garbage weight gradients (1e17, inf,
+  // changing from run to run) from conv1d's backward for these strided,
+  // bias-free layers, while the product's backward is exact.
+  for (std::size_t i = 1; i < convs.size(); ++i) {
+    const auto xc = x.contiguous();
+    const std::int64_t k = config.conv_kernel[i], st = config.conv_stride[i];
+    const std::int64_t c_in = xc.size(1), f = (xc.size(2) - k) / st + 1;
+    TB_CHECK(f >= 1, ShapeError, "Wav2Vec2: too few frames ({}) for convolution {}", xc.size(2), i);
+    const auto w = xc.as_strided({xc.size(0), f, c_in, k}, {xc.stride(0), st * xc.stride(2), xc.stride(1), xc.stride(2)});
+    auto y = torch::matmul(w.reshape({xc.size(0), f, c_in * k}), convs[i]->weight.view({convs[i]->weight.size(0), c_in * k}).t());
+    if (config.conv_bias) y = y + convs[i]->bias.view({1, 1, -1});
+    x = torch::gelu(y.transpose(1, 2));
+  }
   Wav2Vec2Output out;
   out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
   auto hs = projection(out.extract_features);
