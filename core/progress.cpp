@@ -60,14 +60,14 @@ std::string Progress::live_line(double elapsed_s) const {
   bar.resize(kWidth, ' ');
   const double rate = elapsed_s > 0 ? done_ / elapsed_s : 0.0;
   const double left = rate > 0 ? (total_ - done_) / rate : NAN;
-  return fmt::format("{} [{}] {}/{}  {:.1f} {}/s  ETA {}", stage_, bar, done_, total_, rate, unit_,
-                     done_ > 0 ? format_duration(left) : std::string("?"));
+  return fmt::format("{} [{}] {}/{}  {:.1f} {}/s  ETA {}{}", stage_, bar, done_, total_, rate, unit_,
+                     done_ > 0 ? format_duration(left) : std::string("?"), note_.empty() ? "" : "  " + note_);
 }
 
 std::string Progress::final_line(double elapsed_s) const {
   const double rate = elapsed_s > 0 ? done_ / elapsed_s : 0.0;
-  return fmt::format("{}: {}/{} {} in {} ({:.1f} {}/s)", stage_, done_, total_, unit_,
-                     format_duration(elapsed_s), rate, unit_);
+  return fmt::format("{}: {}/{} {} in {} ({:.1f} {}/s){}", stage_, done_, total_, unit_,
+                     format_duration(elapsed_s), rate, unit_, note_.empty() ? "" : ", " + note_);
 }
 
 void Progress::draw(bool force) {

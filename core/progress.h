@@ -33,6 +33,8 @@ class Progress {
   void finish();
 
   std::int64_t done() const { return done_; }
+  // Text shown after the counts ("loss 0.0123"), live and in the final line.
+  void set_note(std::string note) { note_ = std::move(note); }
   // The mode chosen from the environment and whether stderr is a terminal.
   static Mode default_mode();
   // "[=====>    ] 21/40  13.2 seq/s  ETA 1.4 s", exposed for tests.
@@ -44,6 +46,7 @@ class Progress {
   std::string stage_;
   std::int64_t total_;
   std::string unit_;
+  std::string note_;
   Mode mode_;
   std::FILE* out_;
   std::int64_t done_ = 0;

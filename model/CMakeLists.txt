@@ -9,6 +9,7 @@ tb_add_library(tb_model_core
     phones.cpp           # the phone vocabulary (ARPABET with stress, silence, padding)
     spline.cpp           # natural cubic spline resampling as a fixed linear operator
     content.cpp          # alignments to phone ids and frame durations; word replacement and muting
+    training_plan.cpp    # training options, the learning-rate schedule, length-bucketed batch order
   DEPS tb_speech nlohmann_json::nlohmann_json
   PRIVATE_DEPS ${FLITE_USENGLISH_LIB} ${FLITE_LIB})  # content.cpp: flite's per-phone durations (us_dur_stats)
 target_include_directories(tb_model_core PRIVATE ${FLITE_INCLUDE_DIR})
@@ -24,6 +25,7 @@ if(TB_BUILD_MODEL)
       checkpoint.cpp     # checkpoints; Hugging Face Wav2Vec2 weights
       torchscript.cpp    # a user's TorchScript model (torch/script.h only here)
       losses.cpp         # Stage II: weighted vertex MAE, temporal MAE, Lap-Mod, Tikhonov
+      training.cpp       # Stage I and Stage II training: Adam, clipping, resume points
     DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES})
   target_include_directories(tb_model_impl SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
   set_target_properties(tb_model_impl PROPERTIES CXX_VISIBILITY_PRESET hidden)

@@ -15,6 +15,7 @@
 #include "model/network.h"
 #include "model/phones.h"
 #include "model/torchscript.h"
+#include "model/training.h"
 
 namespace {
 
@@ -240,9 +241,81 @@ int run_torchscript(void* module, const float* audio, std::int64_t n_audio, cons
 
 void close_torchscript(void* module) { delete static_cast<tb::TorchScriptModel*>(module); }
 
+int train(const char* request_json, const TbTrainData* d, const TbTrainEvents* events, TbTextSink summary,
+          void* summary_context, char* err, std::size_t err_size) {
+  return guarded(err, err_size, [&] {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(request_json);
+    } catch (const nlohmann::json::exception& e) {
+      throw tb::InternalError(fmt::format("the training request is not JSON: {}", e.what()));
+    }
+    tb::TrainRequest r;
+    r.options = tb::TrainOptions::from_json(j.at("options"), "the training options");
+    r.config = tb::ModelConfig::from_json(j.at("config"), "the model configuration");
+    r.init = j.value("init", "");
+    r.out_dir = j.at("out_dir").get<std::string>();
+    r.provenance = j.value("provenance", nlohmann::json::object());
+    r.target_scale = j.value("target_scale", 1.0);
+    tb::TrainData data;
+    data.fps = d->fps;
+    data.vertices = d->vertices;
+    data.digest = d->digest != nullptr ? d->digest : "";
+    if (d->vertices > 0 && d->vertex_weights != nullptr) data.vertex_weights.assign(d->vertex_weights, d->vertex_weights + d->vertices);
+    if (d->n_landmarks > 0) {
+      data.landmark_vertices.assign(d->landmark_vertices, d->landmark_vertices + 3 * d->n_landmarks);
+      data.landmark_bary.assign(d->landmark_bary, d->landmark_bary + 3 * d->n_landmarks);
+    }
+    if (d->lap_nnz > 0) {
+      data.lap_rows.assign(d->lap_rows, d->lap_rows + d->lap_nnz);
+      data.lap_cols.assign(d->lap_cols, d->lap_cols + d->lap_nnz);
+      data.lap_values.assign(d->lap_values, d->lap_values + d->lap_nnz);
+    }
+    const std::int64_t dim = r.options.stage == 1 ? r.config.mel_bins : 3 * d->vertices;
+    for (std::int64_t i = 0; i < d->n_items; ++i) {
+      const TbTrainItem& s = d->items[i];
+      tb::TrainItem it;
+      it.id = s.id;
+      it.subject = s.subject;
+      it.phone_ids.assign(s.phone_ids, s.phone_ids + s.n_phones);
+      it.durations.assign(s.durations, s.durations + s.n_phones);
+      it.style_audio.assign(s.style_audio, s.style_audio + s.n_style);
+      it.target.assign(s.target, s.target + s.target_frames * dim);
+      it.target_frames = s.target_frames;
+      it.validation = s.validation != 0;
+      data.items.push_back(std::move(it));
+    }
+    tb::TrainEvents ev;
+    if (events != nullptr && events->on_event != nullptr) {
+      ev.on_event = [events](const nlohmann::json& e) { events->on_event(events->context, e.dump().c_str()); };
+    }
+    if (events != nullptr && events->should_stop != nullptr) {
+      ev.should_stop = [events] { return events->should_stop(events->context) != 0; };
+    }
+    const nlohmann::json out = tb::train_network(r, data, ev);
+    if (summary != nullptr) summary(summary_context, out.dump().c_str());
+  });
+}
+
+int style_vector(void* handle, const float* audio, std::int64_t n_audio, TbArraySink sink, void* context, char* err,
+                 std::size_t err_size) {
+  return guarded(err, err_size, [&] {
+    auto* m = static_cast<OpenModel*>(handle);
+    auto& net = m->ck.net;
+    const std::int64_t need = std::max(net->config.speaker.receptive_field(), net->config.emotion.receptive_field());
+    TB_CHECK(n_audio >= need, tb::ShapeError, "{}: the audio has {} samples; the style encoder needs at least {}",
+             m->path, n_audio, need);
+    torch::NoGradGuard no_grad;
+    net->eval();
+    const auto a = torch::from_blob(const_cast<float*>(audio), {1, n_audio}, torch::kFloat32).clone();
+    emit(sink, context, "style", net->style(a, torch::tensor({n_audio}, torch::kInt64))[0]);
+  });
+}
+
 const TbModelPlugin kPlugin = {TB_MODEL_ABI_VERSION, TORCH_VERSION,    self_test,       set_threads,
                                create_checkpoint,    open_checkpoint,  infer,           close_model,
-                               run_wav2vec2,         open_torchscript, run_torchscript, close_torchscript};
+                               run_wav2vec2,         open_torchscript, run_torchscript, close_torchscript,
+                               train,                style_vector};
 
 }  // namespace
 

@@ -19,7 +19,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#define TB_MODEL_ABI_VERSION 2
+#define TB_MODEL_ABI_VERSION 3
 
 extern "C" {
 
@@ -42,6 +42,41 @@ struct TbInferRequest {
   std::int64_t out_frames;        // frames at the config's fps to produce (model/spline.h resampled_frames)
 };
 
+// Text handed out by the plugin (a JSON document), valid only during the call.
+typedef void (*TbTextSink)(void* context, const char* text);
+// One training item (model/training.h TrainItem), borrowed for the call.
+struct TbTrainItem {
+  const char* id;
+  const char* subject;
+  const std::int64_t* phone_ids;  // [n_phones]
+  const std::int64_t* durations;  // [n_phones] 16 ms frames (sum: the item's Mel frames)
+  std::int64_t n_phones;
+  const float* style_audio;       // [n_style] 16 kHz mono, peak 1 (the item's own audio)
+  std::int64_t n_style;
+  const float* target;            // Stage I: log-Mel [frames, mel_bins]; Stage II: vertices [frames, 3 V], scaled
+  std::int64_t target_frames;
+  int validation;                 // 1: the split's validation part
+};
+struct TbTrainData {
+  const TbTrainItem* items;
+  std::int64_t n_items;
+  double fps;                             // Stage II: the vertices' frame rate
+  std::int64_t vertices;                  // Stage II: V
+  const float* vertex_weights;            // [V] the weighting mask
+  const std::int32_t* landmark_vertices;  // [n_landmarks, 3]
+  const float* landmark_bary;             // [n_landmarks, 3]
+  std::int64_t n_landmarks;
+  const std::int32_t* lap_rows;           // the V x V mesh Laplacian, COO [lap_nnz]
+  const std::int32_t* lap_cols;
+  const float* lap_values;
+  std::int64_t lap_nnz;
+  const char* digest;                     // of all of the above (the request's identity)
+};
+struct TbTrainEvents {
+  void* context;
+  TbTextSink on_event;                    // a JSON object per step and per validation pass
+  int (*should_stop)(void* context);      // non-zero: stop at the next step (a resume point is written)
+};
 struct TbModelPlugin {
   int abi_version;             // TB_MODEL_ABI_VERSION of the plugin's build
   const char* torch_version;   // e.g. "1.13.1"
@@ -91,6 +126,15 @@ struct TbModelPlugin {
                          const std::int64_t* durations, std::int64_t n_phones, TbArraySink sink, void* context,
                          char* err, std::size_t err_size);
   void (*close_torchscript)(void* module);
+  // Trains (or resumes) the network (model/training.h). request_json:
+  // {"options": TrainOptions JSON, "config": ModelConfig JSON, "init": a Stage I
+  // checkpoint or "", "out_dir": DIR, "provenance": {...}}. The summary JSON
+  // goes to `summary`.
+  int (*train)(const char* request_json, const TbTrainData* data, const TbTrainEvents* events, TbTextSink summary,
+               void* summary_context, char* err, std::size_t err_size);
+  // The style vector [style_dim] of each audio (eval mode): "style" per call.
+  int (*style_vector)(void* model, const float* audio, std::int64_t n_audio, TbArraySink sink, void* context,
+                      char* err, std::size_t err_size);
 };
 
 // Exported by libtb_model.so (the library is built with hidden visibility).

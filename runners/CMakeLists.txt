@@ -13,6 +13,9 @@ tb_add_library(tb_runners
     model_commands.cpp       # talkbench checkpoint, infer, edit, w2v2
     model_run.cpp            # the model plugin's C ABI as C++; one item's inputs
     model_predictions.cpp    # score --pred model:CKPT / torchscript:FILE
+    training_data.cpp        # a dataset's items for Stage I / Stage II training
+    training_run.cpp         # one training run: the plugin, progress, train.json, the loss curve
+    train.cpp                # talkbench train
     plugin_loader.cpp        # dlopen of the plugins below
     model_loader.cpp         # libtb_model.so (libtorch)
     render_loader.cpp        # libtb_render.so (VTK)

@@ -28,6 +28,7 @@ const std::vector<Command>& commands() {
       {"checkpoint", "an untrained checkpoint of the reference model (paper or small; Wav2Vec2 weights)", run_checkpoint},
       {"infer", "animate audio with a checkpoint: its content in the style of a reference audio", run_infer},
       {"edit", "animate audio with words of its content replaced or muted", run_edit},
+      {"train", "train the reference model: Stage I (Mel) or Stage II (vertices); resumable", run_train},
       {"w2v2", "every hidden state of a Hugging Face Wav2Vec2 checkpoint on audio, as npy", run_w2v2},
   };
   return table;

@@ -23,6 +23,7 @@ int run_checkpoint(const Args& args);
 int run_infer(const Args& args);
 int run_edit(const Args& args);
 int run_w2v2(const Args& args);
+int run_train(const Args& args);
 
 struct Command {
   const char* name;

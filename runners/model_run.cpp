@@ -1,8 +1,11 @@
 #include "runners/model_run.h"
 
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "model/spline.h"
 #include "runners/model_loader.h"
 
@@ -65,11 +68,27 @@ ModelSession ModelSession::open(const std::filesystem::path& checkpoint, int thr
   s.info_ = parse_info(info.c_str());
   s.config_ = ModelConfig::from_json(s.info_.at("config"), checkpoint.string());
   s.path_ = checkpoint;
+  const auto& meta = s.info_.at("metadata");
+  if (meta.contains("talkbench.training")) {
+    try {
+      s.training_ = nlohmann::json::parse(meta["talkbench.training"].get<std::string>());
+    } catch (const nlohmann::json::exception& e) {
+      throw FormatError(fmt::format("{}: talkbench.training is not valid JSON: {}", checkpoint.string(), e.what()));
+    }
+    s.target_scale_ = s.training_.value("target_scale", 1.0);
+    TB_CHECK(std::isfinite(s.target_scale_) && s.target_scale_ > 0, FormatError,
+             "{}: talkbench.training target_scale {} is not a positive number", checkpoint.string(), s.target_scale_);
+  }
   return s;
 }
 
 ModelSession::ModelSession(ModelSession&& o) noexcept
-    : handle_(o.handle_), config_(std::move(o.config_)), info_(std::move(o.info_)), path_(std::move(o.path_)) {
+    : handle_(o.handle_),
+      config_(std::move(o.config_)),
+      info_(std::move(o.info_)),
+      training_(std::move(o.training_)),
+      target_scale_(o.target_scale_),
+      path_(std::move(o.path_)) {
   o.handle_ = nullptr;
 }
 
@@ -77,6 +96,8 @@ ModelSession& ModelSession::operator=(ModelSession&& o) noexcept {
   std::swap(handle_, o.handle_);
   std::swap(config_, o.config_);
   std::swap(info_, o.info_);
+  std::swap(training_, o.training_);
+  std::swap(target_scale_, o.target_scale_);
   std::swap(path_, o.path_);
   return *this;
 }
@@ -96,7 +117,21 @@ std::map<std::string, FloatArray> ModelSession::infer(const InferInputs& in, boo
   std::map<std::string, FloatArray> out;
   char err[kErrSize] = {0};
   check_rc(plugin().infer(handle_, &r, want_mel ? 1 : 0, collect, &out, err, sizeof err), err);
+  if (target_scale_ != 1.0 && out.count("vertices") != 0) {
+    const auto k = static_cast<float>(1.0 / target_scale_);
+    for (auto& x : out["vertices"].values) x *= k;
+  }
   return out;
+}
+
+std::vector<float> ModelSession::style_vector(const std::vector<float>& audio) const {
+  std::map<std::string, FloatArray> out;
+  char err[kErrSize] = {0};
+  check_rc(plugin().style_vector(handle_, audio.data(), static_cast<std::int64_t>(audio.size()), collect, &out, err,
+                                 sizeof err),
+           err);
+  TB_CHECK(out.count("style") == 1, InternalError, "{}: the plugin returned no style vector", path_.string());
+  return std::move(out["style"].values);
 }
 
 TorchScriptSession TorchScriptSession::open(const std::filesystem::path& file, int threads) {
@@ -165,6 +200,82 @@ std::map<std::string, FloatArray> run_wav2vec2(const std::filesystem::path& weig
            err);
   if (report != nullptr) *report = parse_info(rep.c_str());
   return out;
+}
+
+namespace {
+
+struct TrainContext {
+  const std::function<void(const nlohmann::json&)>* on_event;
+  std::string summary;
+  std::string callback_error;
+};
+
+void on_train_event(void* context, const char* text) {
+  auto* c = static_cast<TrainContext*>(context);
+  if (c->on_event == nullptr || !*c->on_event) return;
+  try {
+    (*c->on_event)(nlohmann::json::parse(text));
+  } catch (const std::exception& e) {
+    if (c->callback_error.empty()) c->callback_error = e.what();
+  }
+}
+
+int train_should_stop(void* context) {
+  auto* c = static_cast<TrainContext*>(context);
+  return interrupted() || !c->callback_error.empty() ? 1 : 0;
+}
+
+void on_train_summary(void* context, const char* text) { static_cast<TrainContext*>(context)->summary = text; }
+
+}  // namespace
+
+void set_model_threads(int threads) { plugin().set_threads(threads); }
+
+nlohmann::json train_model(const nlohmann::json& request, const TrainData& data,
+                           const std::function<void(const nlohmann::json&)>& on_event) {
+  std::vector<TbTrainItem> items;
+  items.reserve(data.items.size());
+  for (const TrainItem& it : data.items) {
+    TbTrainItem t{};
+    t.id = it.id.c_str();
+    t.subject = it.subject.c_str();
+    t.phone_ids = it.phone_ids.data();
+    t.durations = it.durations.data();
+    t.n_phones = static_cast<std::int64_t>(it.phone_ids.size());
+    t.style_audio = it.style_audio.data();
+    t.n_style = static_cast<std::int64_t>(it.style_audio.size());
+    t.target = it.target.data();
+    t.target_frames = it.target_frames;
+    t.validation = it.validation ? 1 : 0;
+    items.push_back(t);
+  }
+  TbTrainData d{};
+  d.items = items.data();
+  d.n_items = static_cast<std::int64_t>(items.size());
+  d.fps = data.fps;
+  d.vertices = data.vertices;
+  d.vertex_weights = data.vertex_weights.empty() ? nullptr : data.vertex_weights.data();
+  d.landmark_vertices = data.landmark_vertices.data();
+  d.landmark_bary = data.landmark_bary.data();
+  d.n_landmarks = static_cast<std::int64_t>(data.landmark_vertices.size() / 3);
+  d.lap_rows = data.lap_rows.data();
+  d.lap_cols = data.lap_cols.data();
+  d.lap_values = data.lap_values.data();
+  d.lap_nnz = static_cast<std::int64_t>(data.lap_values.size());
+  d.digest = data.digest.c_str();
+  TrainContext c{&on_event, {}, {}};
+  TbTrainEvents ev{&c, on_train_event, train_should_stop};
+  const std::string text = request.dump();
+  char err[kErrSize] = {0};
+  check_rc(plugin().train(text.c_str(), &d, &ev, on_train_summary, &c, err, sizeof err), err);
+  TB_CHECK(c.callback_error.empty(), InternalError, "training progress: {}", c.callback_error);
+  nlohmann::json summary = parse_info(c.summary);
+  if (summary.value("status", "") == "interrupted") {
+    throw Interrupted(fmt::format("training: interrupted at step {}; the resume point is in {}; the same command "
+                                  "continues it",
+                                  summary.value("step", 0), request.value("out_dir", "")));
+  }
+  return summary;
 }
 
 }  // namespace tb

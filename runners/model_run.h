@@ -9,6 +9,7 @@
 //   InferOutputs out = m.infer(in);   // out.vertices: [frames, 3 N_v]
 
 #include <cstdint>
+#include <functional>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -20,6 +21,7 @@
 #include "core/alignment.h"
 #include "model/config.h"
 #include "model/content.h"
+#include "model/training_plan.h"
 #include "speech/audio.h"
 
 namespace tb {
@@ -59,13 +61,24 @@ class ModelSession {
   const std::filesystem::path& path() const { return path_; }
 
   // "vertices" [out_frames, 3 N_v], "style" [style_dim], and "mel" when asked.
+  // "vertices" are in the dataset's units: a trained checkpoint's outputs are
+  // divided by the scale its targets had (metadata talkbench.training
+  // target_scale; VOCAset 100).
   std::map<std::string, FloatArray> infer(const InferInputs& in, bool want_mel = false) const;
+  // The style vector [style_dim] of 16 kHz audio (plugin style_vector).
+  std::vector<float> style_vector(const std::vector<float>& audio) const;
+  // 1 for an untrained checkpoint; else the training's target_scale.
+  double target_scale() const { return target_scale_; }
+  // The checkpoint's training summary (metadata talkbench.training), or {}.
+  const nlohmann::json& training() const { return training_; }
 
  private:
   ModelSession() = default;
   void* handle_ = nullptr;
   ModelConfig config_;
   nlohmann::json info_;
+  nlohmann::json training_ = nlohmann::json::object();
+  double target_scale_ = 1.0;
   std::filesystem::path path_;
 };
 
@@ -97,4 +110,12 @@ nlohmann::json create_checkpoint(const ModelConfig& config, std::uint64_t seed,
 std::map<std::string, FloatArray> run_wav2vec2(const std::filesystem::path& weights, const std::string& config_json,
                                                const std::vector<float>& audio, nlohmann::json* report);
 
+// Sets libtorch's threads in the plugin (1 to 64).
+void set_model_threads(int threads);
+// Trains through the plugin (model/training.h): `request` is the plugin's
+// request JSON; `on_event` sees every step and validation event; Ctrl-C stops
+// the run at the next step (a resume point is written) and throws Interrupted.
+// Returns the summary. Throws ModelError / ConfigError with the plugin's line.
+nlohmann::json train_model(const nlohmann::json& request, const TrainData& data,
+                           const std::function<void(const nlohmann::json&)>& on_event);
 }  // namespace tb

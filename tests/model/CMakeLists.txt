@@ -5,6 +5,7 @@ tb_add_test(model_core_tests
     phones_test.cpp
     spline_test.cpp
     content_test.cpp
+    training_plan_test.cpp
     fixture_weights_test.cpp
     fixture_weights.cpp
   DEPS tb_model_core tb_metrics)  # tb_metrics: closure events of edited alignments
@@ -17,6 +18,7 @@ if(TB_BUILD_MODEL)
       network_test.cpp     # shapes, masks, length regulation, determinism, checkpoints
       parity_test.cpp      # Wav2Vec2 base and an FFT block against PyTorch (tests/fixtures/model)
       losses_test.cpp      # Stage II loss terms, Lap-Mod against the per-frame Laplacian
+      training_test.cpp    # Stage I / II training: losses fall, frozen parts, resume bit for bit
       fixture_weights.cpp
     DEPS tb_model tb_model_impl)
   target_precompile_headers(model_tests PRIVATE <torch/torch.h>)  # its own: an executable is -fPIE

@@ -1,0 +1,86 @@
+#pragma once
+// Training of the reference network, Stage I and Stage II (DESIGN.md section
+// 7; the paper's sections "Our Method" and "Results"), internal to
+// libtb_model.so (includes libtorch). The plugin (model/plugin.h, train)
+// hands it the items the runners prepared; talkbench train and ablate call it.
+//
+// Stage I: Mel reconstruction. Every parameter but F_s2 is trained; the loss
+//   is the MAE of F_s1's Mel frames against the item's log-Mel spectrum over
+//   its valid frames.
+// Stage II: vertices. The network starts from a Stage I checkpoint (every
+//   tensor but F_s2, which starts from the seed) or from the seed alone; the
+//   phoneme encoder (encoder.*, with the phone embedding) and F_s1 are frozen
+//   (and the encoder runs without dropout); the style encoder, the decoder and
+//   F_s2 are trained with model/losses.h's terms:
+//     L = vertex_mae(w) [+ temporal_mae(w)] [+ landmark_mae(lw) (+ its temporal term)]
+//         + lambda * (lap_mod(W) | tikhonov(W) | 0)
+//   w the weighting mask (all ones without vertex_mask), lw the landmark weights.
+// Before the first step, the output layer's bias (F_s1's, or F_s2's last) is
+// set to the training items' mean target frame.
+// The optimiser is Adam written out here (so its state is plain tensors that
+// a resume point holds exactly):
+//   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2;
+//   p -= lr_t * (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps)
+// after the gradients' total L2 norm is clipped to `clip`; lr_t the schedule
+// of model/training_plan.h.
+//
+// Files in out_dir:
+//   state.safetensors      the resume point: parameters, "adam.m.<name>",
+//                          "adam.v.<name>", and metadata "talkbench.train_state"
+//                          (step, epoch position, the dropout generator's state,
+//                          the history, elapsed seconds, the request's digest);
+//                          written atomically every checkpoint_every steps and
+//                          when the run stops
+//   checkpoint.safetensors the trained network (model/checkpoint.h), written at
+//                          the end (steps reached or budget spent), metadata
+//                          "talkbench.training" = the run's summary
+// A run whose out_dir holds a state of the same request continues from it;
+// the result is bit-identical to an uninterrupted run with the same thread
+// count (libtorch's CPU kernels split their sums by thread count, so results
+// differ across thread counts).
+
+#include <cstdint>
+#include <functional>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "model/config.h"
+#include "model/training_plan.h"
+
+namespace tb {
+
+struct TrainRequest {
+  TrainOptions options;
+  ModelConfig config;                    // the network (Stage II: vertices and fps of the data)
+  std::filesystem::path init;            // Stage II: a Stage I checkpoint, or "" for from scratch
+  std::filesystem::path out_dir;
+  // Stage II: the factor the targets were multiplied by (VOCAset 100); the
+  // checkpoint records it and inference divides by it (runners/model_run.h).
+  double target_scale = 1.0;
+  nlohmann::json provenance = nlohmann::json::object();  // stored in the checkpoint
+  // The digest of what determines the result (options, config, init's
+  // digest, data digest): a state of another request is refused.
+  std::string digest;
+};
+
+struct TrainEvents {
+  // After every step: {"step", "steps", "loss", "lr", "epoch"}; and after a
+  // validation pass: {"step", "val_loss", ...}.
+  std::function<void(const nlohmann::json&)> on_event;
+  // Polled before every step; true stops the run (a resume point is written).
+  std::function<bool()> should_stop;
+};
+
+// Runs (or continues) the training. Returns the summary: {"status":
+// "completed" | "budget" | "interrupted", "step", "steps", "resumed_from",
+// "history": {"train": [[step, loss], ...], "val": [{"step", "epoch",
+// "val_loss", "val_dver"?}, ...]}, "elapsed_s", "parameters", "trained_parameters",
+// "init": {...}}. Throws ConfigError (no training items, a state of another
+// request), ModelError (a Stage I checkpoint that does not fit).
+nlohmann::json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events);
+
+}  // namespace tb
