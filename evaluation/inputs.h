@@ -40,6 +40,7 @@ struct PredSpec {
   std::filesystem::path dir;  // the method's output folder
   std::string label;          // the method's name in tables; default: the adapter's name
   std::string simulation;     // non-empty: this method is a simulation, described so
+  std::string description;    // non-empty: how the method was made (a trained checkpoint's training), for the report
 };
 // Parses "ADAPTER:DIR[=LABEL]". Throws ConfigError naming the value when the
 // adapter or the folder is missing or the label has characters other than

@@ -301,6 +301,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   double elapsed_s = 0;
   json history = {{"train", json::array()}, {"val", json::array()}, {"terms", json::array()}};
   std::int64_t resumed_from = -1;
+  json provenance = request.provenance;  // a resumed run keeps its first start's
   auto gen = at::detail::getDefaultCPUGenerator();
   if (fs::exists(state_path)) {
     const SafeTensors st = SafeTensors::read(state_path);
@@ -330,6 +331,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     step = s.at("step").get<std::int64_t>();
     elapsed_s = s.value("elapsed_s", 0.0);
     history = s.at("history");
+    provenance = s.value("provenance", provenance);
     std::lock_guard<std::mutex> lock(gen.mutex());
     gen.set_state(bytes_of_hex(s.at("generator").get<std::string>(), state_path.string()));
     resumed_from = step;
@@ -354,7 +356,8 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       generator = hex_of(gen.get_state());
     }
     const json s = {{"step", step},           {"elapsed_s", elapsed_s}, {"history", history},
-                    {"generator", generator}, {"request", request_json}, {"request_digest", request_digest}};
+                    {"generator", generator}, {"request", request_json}, {"request_digest", request_digest},
+                    {"provenance", provenance}};
     write_safetensors(state_path, tensors, {{"format", kStateFormat}, {"talkbench.train_state", s.dump()}});
   };
 
@@ -528,7 +531,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
                      {"final_loss", history["train"].empty() ? json() : history["train"].back()[1]}};
     if (!history["val"].empty()) training["final_val"] = history["val"].back();
     save_checkpoint(ckpt_path, net,
-                    {{"talkbench.provenance", request.provenance.dump()}, {"talkbench.training", training.dump()}});
+                    {{"talkbench.provenance", provenance.dump()}, {"talkbench.training", training.dump()}});
     summary["checkpoint"] = ckpt_path.string();
   }
   return summary;

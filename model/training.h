@@ -61,7 +61,9 @@ struct TrainRequest {
   // Stage II: the factor the targets were multiplied by (VOCAset 100); the
   // checkpoint records it and inference divides by it (runners/model_run.h).
   double target_scale = 1.0;
-  nlohmann::json provenance = nlohmann::json::object();  // stored in the checkpoint
+  // Stored in the checkpoint; a resumed run keeps the one of its first start
+  // (kept in the state), so the checkpoint does not depend on the resumption.
+  nlohmann::json provenance = nlohmann::json::object();
   // The digest of what determines the result (options, config, init's
   // digest, data digest): a state of another request is refused.
   std::string digest;

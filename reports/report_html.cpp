@@ -94,6 +94,8 @@ std::string method_desc(const json& m) {
   std::string s;
   if (m.contains("simulation") && m.at("simulation").is_string() && !m.at("simulation").get<std::string>().empty())
     s += m.at("simulation").get<std::string>();
+  if (m.contains("description") && m.at("description").is_string() && !m.at("description").get<std::string>().empty())
+    s += (s.empty() ? "" : "; ") + m.at("description").get<std::string>();
   if (m.contains("adapter")) {
     if (!s.empty()) s += "; ";
     s += fmt::format("{} files in {}", str(m, "adapter"), str(m, "dir"));

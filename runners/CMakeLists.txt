@@ -16,6 +16,10 @@ tb_add_library(tb_runners
     training_data.cpp        # a dataset's items for Stage I / Stage II training
     training_run.cpp         # one training run: the plugin, progress, train.json, the loss curve
     train.cpp                # talkbench train
+    ablation.cpp             # the ablation pipeline: corpora, Stage I, variants x seeds, scoring, claims
+    ablation_report.cpp      # its tables.md, tables.tex, report.html
+    ablate.cpp               # talkbench ablate
+    styles.cpp               # talkbench styles
     plugin_loader.cpp        # dlopen of the plugins below
     model_loader.cpp         # libtb_model.so (libtorch)
     render_loader.cpp        # libtb_render.so (VTK)

@@ -29,6 +29,8 @@ const std::vector<Command>& commands() {
       {"infer", "animate audio with a checkpoint: its content in the style of a reference audio", run_infer},
       {"edit", "animate audio with words of its content replaced or muted", run_edit},
       {"train", "train the reference model: Stage I (Mel) or Stage II (vertices); resumable", run_train},
+      {"styles", "style vectors of a split: t-SNE maps by speaker and emotion, silhouette scores", run_styles},
+      {"ablate", "the paper's ablations: train every variant and seed, score, tables with verdicts", run_ablate},
       {"w2v2", "every hidden state of a Hugging Face Wav2Vec2 checkpoint on audio, as npy", run_w2v2},
   };
   return table;

@@ -24,6 +24,8 @@ int run_infer(const Args& args);
 int run_edit(const Args& args);
 int run_w2v2(const Args& args);
 int run_train(const Args& args);
+int run_ablate(const Args& args);
+int run_styles(const Args& args);
 
 struct Command {
   const char* name;

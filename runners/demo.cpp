@@ -11,7 +11,7 @@
 namespace tb {
 
 int run_demo(const Args& args) {
-  std::string out = "talkbench-demo", layout = "vocaset", subjects, sentences, seed;
+  std::string out = "talkbench-demo", layout = "vocaset", subjects, sentences, seed, model_steps;
   bool render = false;
   ArgParser p("demo",
               "Synthesise a small corpus, make simulated method outputs (lag, over-smoothing, damping, another "
@@ -21,9 +21,12 @@ int run_demo(const Args& args) {
   p.option("--subjects", "N", "synthetic subjects (default 3)", &subjects);
   p.option("--sentences", "N", "sentences per subject (default 4)", &sentences);
   p.option("--seed", "N", "corpus and bootstrap seed (default 0)", &seed);
+  p.option("--model-steps", "N", "train the reference model for N steps in the demo (default 24; 0: no model row)",
+           &model_steps);
   p.flag("--render", "also render error heatmaps and mouth plots into DIR/renders (needs a display: xvfb-run -a)",
          &render);
-  p.epilog("The simulations stand in for baselines and are labelled as such in every table.\n");
+  p.epilog("The simulations stand in for baselines and are labelled as such in every table. The reference model's\n"
+           "row is the small configuration trained here for a few steps (Stage II from scratch), labelled so.\n");
   if (!p.parse(args)) return 0;
   DemoOptions o;
   o.out = out;
@@ -32,11 +35,13 @@ int run_demo(const Args& args) {
   if (!sentences.empty()) o.sentences = static_cast<int>(p.to_int("--sentences", sentences, 1, 40));
   if (!seed.empty()) o.seed = p.to_seed("--seed", seed);
   o.render = render;
+  if (!model_steps.empty()) o.model_steps = static_cast<int>(p.to_int("--model-steps", model_steps, 0, 100000));
   o.command = {"talkbench", "demo"};
   o.command.insert(o.command.end(), args.begin(), args.end());
   const DemoResult r = demo_run(o);
-  std::printf("demo: %lld sequences, %zu simulated methods scored in %s\n",
+  std::printf("demo: %lld sequences, %zu simulated methods%s scored in %s\n",
               static_cast<long long>(r.score.sequences), demo_simulations().size(),
+              o.model_steps > 0 && r.model_note.empty() ? " and the reference model (trained here)" : "",
               format_duration(r.total_s).c_str());
   std::printf("report: %s\n", r.report.string().c_str());
   std::printf("tables: %s\n", (o.out / "tables.md").string().c_str());

@@ -15,7 +15,11 @@
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
 #include "reports/report_html.h"
+#include "model/config.h"
+#include "runners/model_predictions.h"
 #include "runners/render_loader.h"
+#include "runners/training_data.h"
+#include "runners/training_run.h"
 
 namespace tb {
 
@@ -105,6 +109,8 @@ void DemoOptions::check() const {
   TB_CHECK(subjects >= 2 && subjects <= 12, ConfigError, "demo: subjects {}: expected 2..12", subjects);
   TB_CHECK(sentences >= 1 && sentences <= 40, ConfigError, "demo: sentences {}: expected 1..40", sentences);
   TB_CHECK(bootstrap_resamples >= 1, ConfigError, "demo: bootstrap_resamples {}: expected >= 1", bootstrap_resamples);
+  TB_CHECK(model_steps >= 0 && model_steps <= 100000, ConfigError, "demo: model_steps {}: expected 0..100000",
+           model_steps);
 }
 
 DemoResult demo_run(const DemoOptions& options) {
@@ -189,6 +195,47 @@ DemoResult demo_run(const DemoOptions& options) {
   o.lock_run_dir = false;
   o.quiet = options.quiet;
   o.command = options.command;
+
+  // The reference model, trained here: the small configuration, Stage II
+  // from scratch on the corpus's train part (runners/training_run.h).
+  if (options.model_steps > 0) {
+    const auto tm = Clock::now();
+    try {
+      ModelConfig c = ModelConfig::preset("small");
+      c.fps = ds->fps();
+      c.vertices = static_cast<int>(head.num_vertices());
+      TrainingDataOptions d;
+      d.stage = 2;
+      d.layout = options.layout;
+      d.dataset_dir = corpus;
+      d.split = "ratio:75-25-0";
+      const PreparedTraining data = prepare_training_data(d, c);
+      TrainRunSpec spec;
+      spec.options.stage = 2;
+      spec.options.steps = options.model_steps;
+      spec.options.batch_size = 4;
+      spec.options.lr = 0.01;
+      spec.options.warmup = std::max(1, options.model_steps / 4);
+      spec.options.checkpoint_every = options.model_steps;
+      spec.options.seed = options.seed;
+      spec.config = c;
+      spec.out_dir = options.out / "model";
+      spec.label = "demo: train the reference model";
+      spec.provenance = {{"command", options.command}};
+      const TrainRunResult tr = run_training(data, spec);
+      PredSpec p = write_model_predictions(o, {"model", tr.checkpoint, "reference-model"}, "self", 1);
+      p.description = fmt::format(
+          "the reference model, small configuration, trained in this demo: Stage II from scratch (no Stage I), {} "
+          "steps on {} of these sequences (the ratio:75-25-0 train part; the other {} unseen); not the paper's "
+          "training",
+          tr.summary.value("step", 0), data.train_items, synth.sequences - data.train_items);
+      o.preds.push_back(p);
+    } catch (const ModelError& e) {
+      result.model_note = fmt::format("the reference model's row is left out: {}", e.what());
+      stage("demo: " + result.model_note);
+    }
+    result.model_s = seconds_since(tm);
+  }
   result.score = score_run(o);
   write_run_reports(options.out, result.score.summary);
 

@@ -43,6 +43,10 @@ struct DemoOptions {
   int bootstrap_resamples = 2000;    // B for the CIs
   bool render = false;               // also render heatmaps (needs a display: xvfb-run)
   bool quiet = false;                // no stage lines on stderr
+  // The reference model's row: the small configuration trained here, Stage
+  // II from scratch, for this many steps on the corpus's ratio:75-25-0 train
+  // part (0: no row; without the model plugin the row is left out, said so).
+  int model_steps = 24;
   std::vector<std::string> command;  // for provenance
   // Throws ConfigError naming the bad field.
   void check() const;
@@ -54,6 +58,8 @@ struct DemoResult {
   double synth_s = 0.0;              // corpus
   double simulate_s = 0.0;           // predictions
   double render_s = 0.0;
+  double model_s = 0.0;              // training the reference model and running it
+  std::string model_note;            // why the reference model's row is missing, or ""
   double total_s = 0.0;
 };
 

@@ -96,7 +96,9 @@ int run_train(const Args& args) {
   p.epilog(
       "Writes OUT/checkpoint.safetensors, OUT/state.safetensors (the resume point), OUT/train.json and\n"
       "OUT/loss_curve.png. Killed or interrupted, the same command continues from the last resume point\n"
-      "and ends with the same checkpoint, bit for bit, as an uninterrupted run (same --threads).\n"
+      "and ends with the same checkpoint, bit for bit, as an uninterrupted run of the same command (same\n"
+      "--threads; the checkpoint's provenance is the first start's command, without times). A rerun of a\n"
+      "finished run trains nothing and leaves the checkpoint as it was.\n"
       "Examples:\n"
       "  talkbench synth --layout esd --out esd && talkbench train --stage 1 --dataset esd:esd --out s1 --steps 400\n"
       "  talkbench synth --layout vocaset --out voca\n"
@@ -181,8 +183,11 @@ int run_train(const Args& args) {
     }
   }
   d.layout = resolved;
-  // The vertex count from the data itself.
-  if (o.stage == 2) spec.config.vertices = static_cast<int>(dataset_vertex_count(resolved, dir, spec.config.fps));
+  // The vertex count from the data itself (a layout without vertices is
+  // refused by prepare_training_data, naming the stage it is for).
+  if (o.stage == 2 && family_of_layout(resolved) != nullptr) {
+    spec.config.vertices = static_cast<int>(dataset_vertex_count(resolved, dir, spec.config.fps));
+  }
   spec.config.check("train: the model configuration");
   std::vector<std::string> command = {"talkbench", "train"};
   command.insert(command.end(), args.begin(), args.end());

@@ -89,7 +89,7 @@ PreparedTraining prepare_training_data(const TrainingDataOptions& options, const
   out.layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
   const DatasetFamily* family = family_of_layout(out.layout);
   TB_CHECK(options.stage == 1 || family != nullptr, ConfigError,
-           "{}: Stage II trains on vertices; the {} layout has none (use vocaset or biwi; {} is for Stage I)",
+           "{}: Stage II trains on vertices; the {} layout has none (use vocaset or biwi; {} is for Stage I: --stage 1)",
            options.dataset_dir.string(), out.layout, out.layout);
   out.split = options.split.empty() ? default_training_split(out.layout) : options.split;
   DatasetOptions dopt;

@@ -65,7 +65,7 @@ rm -rf "$profile"
 
 # 6. The BIWI layout end to end: score, renders, report.
 biwi="$out/biwi"
-xvfb "$tb" demo --layout biwi --subjects 2 --sentences 2 --out "$biwi" --render > "$out/biwi.log" 2>&1 \
+xvfb "$tb" demo --layout biwi --subjects 2 --sentences 2 --model-steps 4 --out "$biwi" --render > "$out/biwi.log" 2>&1 \
   || { cat "$out/biwi.log"; exit 1; }
 grep -q '"layout": "biwi"' "$biwi/maps/meta.json" || { echo "ci_render_check: $biwi is not a biwi run"; exit 1; }
 "$check" heatmaps "$biwi/renders" 800

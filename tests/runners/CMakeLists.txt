@@ -3,6 +3,9 @@ tb_add_test(runners_tests
     cli_test.cpp
     score_test.cpp demo_test.cpp  # talkbench score and demo
     model_commands_test.cpp       # checkpoint, infer, edit, w2v2, score --pred model:/torchscript:
+    styles_test.cpp               # styles: t-SNE maps and silhouettes of style vectors
+    train_test.cpp                # train: kill -9 and resume, reruns, bad inputs, Stage I
+    ablate_test.cpp               # ablate: the quick built-in end to end, killed and resumed; bad configs
   DEPS tb_runners)
 # The CLI tests run the real binary: exit codes, one-line errors, no libtorch at link time.
 add_dependencies(runners_tests talkbench)

@@ -1,5 +1,6 @@
 #include "runners/demo_run.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -54,6 +55,18 @@ TEST(Demo, RankingFollowsThePlantedDegradations) {
   EXPECT_NE(md.find("sim: lag 2 frames"), std::string::npos);
   EXPECT_NE(md.find("Paper's numbers (not comparable: real VOCAset)"), std::string::npos);
   EXPECT_TRUE(s.at("run").at("dataset").at("synthetic").get<bool>());
+#ifdef TB_WITH_MODEL
+  // The reference model's row: trained in the demo, labelled so.
+  ASSERT_TRUE(s.at("methods").contains("reference-model")) << r.model_note;
+  const json& m = s.at("methods").at("reference-model");
+  EXPECT_FALSE(m.contains("simulation"));
+  EXPECT_NE(m.at("description").get<std::string>().find("trained in this demo"), std::string::npos);
+  EXPECT_TRUE(std::isfinite(mean(s, "reference-model", "d_ver")));
+  const json train = json::parse(read_file(o.out / "model" / "train.json"));
+  EXPECT_EQ(train.at("status"), "completed");
+  EXPECT_EQ(train.at("step"), o.model_steps);
+  EXPECT_NE(md.find("trained in this demo"), std::string::npos);
+#endif
 }
 
 }  // namespace

@@ -1,0 +1,816 @@
+#include "runners/ablation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/interrupt.h"
+#include "core/provenance.h"
+#include "core/strings.h"
+#include "core/topology.h"
+#include "datasets/dataset.h"
+#include "datasets/family.h"
+#include "datasets/formats/mesh.h"
+#include "datasets/formats/npy.h"
+#include "datasets/split.h"
+#include "datasets/synth/synth.h"
+#include "evaluation/inputs.h"
+#include "evaluation/run_dir.h"
+#include "evaluation/score.h"
+#include "metrics/aggregate.h"
+#include "reports/paper_tables.h"
+#include "reports/report_html.h"
+#include "reports/tables.h"
+#include "runners/model_predictions.h"
+#include "runners/render_loader.h"
+#include "runners/training_data.h"
+#include "runners/training_run.h"
+
+namespace tb {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+const std::vector<std::string> kMetrics = {"d_ver", "d_lmk", "d_close_3"};
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+StageTwoLoss loss_of(bool mask, bool landmarks, const std::string& reg, double lambda) {
+  StageTwoLoss l;
+  l.vertex_mask = mask;
+  l.landmarks = landmarks;
+  l.regulariser = reg;
+  l.lambda = lambda;
+  return l;
+}
+
+AblationVariant variant(const std::string& name, bool stage1, const StageTwoLoss& loss) { return {name, stage1, loss}; }
+
+json loss_json(const StageTwoLoss& l) {
+  TrainOptions o;
+  o.loss = l;
+  return o.to_json()["loss"];
+}
+
+std::string row_variant(const std::string& row) { return row.substr(0, row.find('=')); }
+
+// The paper's training settings, scaled to the budget of this machine.
+void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, int batch) {
+  c.stage1.stage = 1;
+  c.stage1.steps = s1_steps;
+  c.stage1.batch_size = 8;
+  c.stage1.lr = 0;  // Noam's (d_model warmup)^-0.5
+  c.stage1.warmup = std::max<std::int64_t>(1, s1_steps / 4);
+  c.stage1.checkpoint_every = 25;
+  c.stage2.stage = 2;
+  c.stage2.steps = s2_steps;
+  c.stage2.batch_size = batch;
+  c.stage2.lr = 0.01;  // the paper's
+  c.stage2.warmup = std::max<std::int64_t>(1, s2_steps / 4);
+  c.stage2.checkpoint_every = 20;
+}
+
+}  // namespace
+
+const std::vector<std::string>& AblationConfig::builtin_names() {
+  static const std::vector<std::string> names = {"paper", "paper-losses", "paper-regularisation", "paper-from-scratch",
+                                                 "quick"};
+  return names;
+}
+
+AblationConfig AblationConfig::builtin(const std::string& name) {
+  AblationConfig c;
+  c.name = name;
+  budgets(c, 120, 60, 4);
+  const auto ver_only = variant("ver_only", true, loss_of(false, false, "none", 0));
+  const auto wei_ver = variant("wei_ver", true, loss_of(true, false, "none", 0));
+  const auto wei_ver_lmk = variant("wei_ver_lmk", true, loss_of(true, true, "none", 0));
+  const auto lap_mod = variant("Lap-Mod", true, loss_of(true, true, "lap_mod", 1.0));
+  const auto tik1 = variant("Tik1.0", true, loss_of(true, true, "tikhonov", 1.0));
+  const auto tik10 = variant("Tik10.0", true, loss_of(true, true, "tikhonov", 10.0));
+  const auto scratch = variant("from_scratch", false, loss_of(true, true, "lap_mod", 1.0));
+  const AblationTableSpec losses{"losses", "Ablations over the loss terms (tab:loss)", "ablation_losses_vocaset",
+                                 {"ver_only", "wei_ver", "wei_ver_lmk", "Lap-Mod"}};
+  const AblationTableSpec reg{"regularisation", "Lap-Mod against no regularisation and Tikhonov (the regularisation figure)",
+                              "", {"wei_ver_lmk=w/o", "Tik1.0", "Tik10.0", "Lap-Mod"}};
+  const AblationTableSpec scratch_t{"from_scratch", "Stage II from scratch against Stage I pre-training",
+                                    "ablation_stage2_from_scratch", {"Lap-Mod", "from_scratch=Stage II from scratch"}};
+  if (name == "paper-losses") {
+    c.description = "the loss-term ablation (tab:loss)";
+    c.variants = {ver_only, wei_ver, wei_ver_lmk, lap_mod};
+    c.tables = {losses};
+  } else if (name == "paper-regularisation") {
+    c.description = "Lap-Mod against no regularisation and Tikhonov at 1.0 and 10.0";
+    c.variants = {wei_ver_lmk, tik1, tik10, lap_mod};
+    c.tables = {reg};
+  } else if (name == "paper-from-scratch") {
+    c.description = "Lap-Mod with and without Stage I pre-training";
+    c.variants = {lap_mod, scratch};
+    c.tables = {scratch_t};
+  } else if (name == "paper") {
+    c.description = "all three ablations of the paper, sharing one Stage I run";
+    c.variants = {ver_only, wei_ver, wei_ver_lmk, lap_mod, tik1, tik10, scratch};
+    c.tables = {losses, reg, scratch_t};
+  } else if (name == "quick") {
+    c.description = "a smoke test of the pipeline (few steps, one seed): the claims are not expected to hold";
+    c.synth = {"vocaset", 2, 4, 0};
+    c.stage1_synth = {"esd", 2, 1, 0};
+    budgets(c, 4, 4, 2);
+    c.stage1.checkpoint_every = 2;
+    c.stage2.checkpoint_every = 2;
+    c.seeds = {0};
+    c.variants = {ver_only, lap_mod, scratch};
+    c.tables = {{"losses", "Loss terms (quick)", "ablation_losses_vocaset", {"ver_only", "Lap-Mod"}},
+                {"from_scratch", "From scratch (quick)", "ablation_stage2_from_scratch",
+                 {"Lap-Mod", "from_scratch=Stage II from scratch"}}};
+  } else {
+    const auto near = closest_names(name, builtin_names(), 1);
+    throw ConfigError(fmt::format("no built-in ablation named '{}'{}; the built-ins are {} (or give a JSON file)", name,
+                                  near.empty() ? "" : fmt::format(" (did you mean '{}'?)", near.front()),
+                                  join(builtin_names(), ", ")));
+  }
+  c.check();
+  return c;
+}
+
+json AblationConfig::to_json() const {
+  json vs = json::array();
+  for (const auto& v : variants) vs.push_back({{"name", v.name}, {"stage1", v.stage1}, {"loss", loss_json(v.loss)}});
+  json ts = json::array();
+  for (const auto& t : tables) ts.push_back({{"id", t.id}, {"title", t.title}, {"paper_table", t.paper_table}, {"rows", t.rows}});
+  auto sj = [](const SynthCorpusSpec& s) {
+    return json{{"layout", s.layout}, {"subjects", s.subjects}, {"sentences", s.sentences}, {"seed", s.seed}};
+  };
+  json s2 = stage2.to_json();
+  s2.erase("loss");
+  return {{"name", name},          {"description", description}, {"dataset", dataset},   {"synth", sj(synth)},
+          {"stage1_dataset", stage1_dataset}, {"stage1_synth", sj(stage1_synth)},  {"split", split},
+          {"model", model},        {"stage1", stage1.to_json()},  {"stage2", s2},         {"seeds", seeds},
+          {"variants", vs},        {"tables", ts}};
+}
+
+AblationConfig AblationConfig::from_json(const json& j, const std::string& what) {
+  TB_CHECK(j.is_object(), ConfigError, "{}: an ablation config must be a JSON object", what);
+  const std::vector<std::string> keys = {"name",   "description", "dataset", "synth",  "stage1_dataset", "stage1_synth",
+                                         "split",  "model",       "stage1",  "stage2", "seeds",          "variants",
+                                         "tables"};
+  for (const auto& item : j.items()) {
+    if (std::find(keys.begin(), keys.end(), item.key()) != keys.end()) continue;
+    const auto near = closest_names(item.key(), keys, 1);
+    throw ConfigError(fmt::format("{}: unknown key '{}'{}", what, item.key(),
+                                  near.empty() ? "" : fmt::format(" (did you mean '{}'?)", near.front())));
+  }
+  AblationConfig c;
+  try {
+    c.name = j.value("name", "custom");
+    c.description = j.value("description", "");
+    c.dataset = j.value("dataset", "synth");
+    c.stage1_dataset = j.value("stage1_dataset", "synth");
+    c.split = j.value("split", "");
+    c.model = j.value("model", "small");
+    auto synth_of = [&](const char* key, SynthCorpusSpec s) {
+      if (!j.contains(key)) return s;
+      const json& x = j.at(key);
+      s.layout = x.value("layout", s.layout);
+      s.subjects = x.value("subjects", s.subjects);
+      s.sentences = x.value("sentences", s.sentences);
+      s.seed = x.value("seed", s.seed);
+      return s;
+    };
+    c.synth = synth_of("synth", c.synth);
+    c.stage1_synth = synth_of("stage1_synth", c.stage1_synth);
+    json s1 = j.value("stage1", json::object());
+    s1["stage"] = 1;
+    c.stage1 = TrainOptions::from_json(s1, what + ": stage1");
+    json s2 = j.value("stage2", json::object());
+    s2["stage"] = 2;
+    c.stage2 = TrainOptions::from_json(s2, what + ": stage2");
+    if (j.contains("seeds")) c.seeds = j.at("seeds").get<std::vector<std::uint64_t>>();
+    for (const auto& v : j.value("variants", json::array())) {
+      AblationVariant av;
+      av.name = v.at("name").get<std::string>();
+      av.stage1 = v.value("stage1", true);
+      json o = {{"stage", 2}, {"loss", v.value("loss", json::object())}};
+      av.loss = TrainOptions::from_json(o, what + ": variant " + av.name).loss;
+      c.variants.push_back(av);
+    }
+    for (const auto& t : j.value("tables", json::array())) {
+      c.tables.push_back({t.at("id").get<std::string>(), t.value("title", ""), t.value("paper_table", ""),
+                          t.at("rows").get<std::vector<std::string>>()});
+    }
+  } catch (const json::exception& e) {
+    throw ConfigError(fmt::format("{}: {}", what, e.what()));
+  }
+  c.check();
+  return c;
+}
+
+AblationConfig AblationConfig::from_spec(const std::string& spec) {
+  const auto& names = builtin_names();
+  if (std::find(names.begin(), names.end(), spec) != names.end()) return builtin(spec);
+  if (!fs::exists(spec)) return builtin(spec);  // the built-in error names the closest
+  json j;
+  try {
+    j = json::parse(read_file(spec));
+  } catch (const json::exception& e) {
+    throw FormatError(fmt::format("{}: not valid JSON: {}", spec, e.what()));
+  }
+  return from_json(j, spec);
+}
+
+void AblationConfig::check() const {
+  TB_CHECK(!variants.empty(), ConfigError, "ablation {}: no variant", name);
+  TB_CHECK(!seeds.empty(), ConfigError, "ablation {}: no seed", name);
+  std::set<std::string> seen;
+  for (const auto& v : variants) {
+    TB_CHECK(is_valid_label(v.name), ConfigError,
+             "ablation {}: variant name '{}' may hold only letters, digits and . _ + - @", name, v.name);
+    TB_CHECK(seen.insert(v.name).second, ConfigError, "ablation {}: variant '{}' is given twice", name, v.name);
+  }
+  for (const auto& t : tables) {
+    for (const auto& r : t.rows) {
+      TB_CHECK(seen.count(row_variant(r)) != 0, ConfigError, "ablation {}: table {} names '{}', which is no variant",
+               name, t.id, row_variant(r));
+    }
+  }
+  std::set<std::uint64_t> s(seeds.begin(), seeds.end());
+  TB_CHECK(s.size() == seeds.size(), ConfigError, "ablation {}: a seed is given twice", name);
+  stage1.check();
+  stage2.check();
+}
+
+namespace {
+
+// metrics.csv rows: method,sequence,condition,metric,value,unit,frames,frames_dropped.
+std::map<std::string, std::map<std::string, std::map<std::string, double>>> read_metrics_csv(const fs::path& csv) {
+  std::map<std::string, std::map<std::string, std::map<std::string, double>>> out;  // method -> metric -> sequence
+  std::istringstream in(read_file(csv));
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) f.push_back(cell);
+    if (f.size() < 5 || f[4].empty()) continue;
+    double v = 0;
+    try {
+      v = std::stod(f[4]);
+    } catch (const std::exception&) {
+      continue;
+    }
+    if (std::isfinite(v)) out[f[0]][f[3]][f[1] + "=" + f[2]] = v;
+  }
+  return out;
+}
+
+std::vector<float> read_map(const fs::path& p) {
+  const NdArray a = read_npy(p);
+  return a.to_vector<float>();
+}
+
+// The first epoch at which validation d_ver is within 1% of its final value.
+json convergence_epoch(const json& train) {
+  const json& val = train["history"]["val"];
+  if (val.empty() || !val.back().contains("val_dver")) return nullptr;
+  const double final = val.back()["val_dver"].get<double>();
+  for (const auto& e : val) {
+    if (std::abs(e["val_dver"].get<double>() - final) <= 0.01 * std::abs(final)) return e["epoch"];
+  }
+  return val.back()["epoch"];
+}
+
+// A paired verdict on one metric: A lower than B is what the claim says.
+struct Paired {
+  PairedComparison c;
+  double mean_b = 0;
+  std::string verdict;  // holds | does not hold | within noise
+};
+
+std::vector<SequenceValue> values_of(const std::map<std::string, double>& by_item, const std::vector<std::string>& items) {
+  std::vector<SequenceValue> out;
+  for (const auto& k : items) {
+    SequenceValue s;
+    const auto it = by_item.find(k);
+    if (it != by_item.end()) {
+      s.defined = true;
+      s.value = it->second;
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace
+
+json run_ablation(const AblationConfig& config_in, const AblateOptions& options) {
+  AblationConfig config = config_in;
+  if (!options.dataset.empty()) config.dataset = options.dataset;
+  if (!options.layout.empty()) config.synth.layout = options.layout;
+  if (options.seeds > 0) {
+    config.seeds.clear();
+    for (int i = 0; i < options.seeds; ++i) config.seeds.push_back(static_cast<std::uint64_t>(i));
+  }
+  config.check();
+  TB_CHECK(!options.out.empty(), ConfigError, "ablate: give --out");
+  fs::create_directories(options.out);
+  const auto t_all = Clock::now();
+  json timing = json::object();
+
+  // 1. The corpora.
+  auto corpus_of = [&](const std::string& dataset, const SynthCorpusSpec& s) -> std::pair<std::string, fs::path> {
+    if (dataset != "synth") {
+      const auto colon = dataset.find(':');
+      if (colon != std::string::npos && colon > 0 && dataset.find('/') > colon) {
+        return {dataset.substr(0, colon), dataset.substr(colon + 1)};
+      }
+      return {detect_layout(dataset), dataset};
+    }
+    const fs::path dir = options.out / "corpus" / s.layout;
+    const json want = {{"layout", s.layout}, {"subjects", s.subjects}, {"sentences", s.sentences}, {"seed", s.seed}};
+    const fs::path marker = dir / "ablation_corpus.json";
+    bool ready = false;
+    if (fs::exists(marker)) {
+      try {
+        ready = json::parse(read_file(marker)) == want;
+      } catch (const std::exception&) {
+        ready = false;
+      }
+    }
+    if (!ready) {
+      SynthOptions so;
+      so.layout = s.layout;
+      so.subjects = s.subjects;
+      so.sentences = s.sentences;
+      so.seed = s.seed;
+      write_synthetic_corpus(so, dir);
+      write_file_atomic(marker, want.dump() + "\n");
+    }
+    return {s.layout, dir};
+  };
+  auto t = Clock::now();
+  const auto [layout, dataset_dir] = corpus_of(config.dataset, config.synth);
+  const DatasetFamily* family = family_of_layout(layout);
+  TB_CHECK(family != nullptr, ConfigError, "ablate: {} is a {} corpus; the ablations train on vertices (vocaset or biwi)",
+           dataset_dir.string(), layout);
+  const bool synthetic = config.dataset == "synth";
+  // The paper's numbers of the dataset's family: BIWI has its own loss table
+  // (tab:lossbiwi) and none for the other two ablations.
+  if (family->name == "biwi") {
+    for (auto& tb : config.tables) {
+      tb.paper_table = tb.paper_table == "ablation_losses_vocaset" ? "ablation_losses_biwi" : "";
+    }
+  }
+  const std::string split =
+      !config.split.empty() ? config.split : (synthetic ? std::string("ratio:75-25-0") : default_training_split(layout));
+  const bool need_stage1 =
+      std::any_of(config.variants.begin(), config.variants.end(), [](const AblationVariant& v) { return v.stage1; });
+  std::pair<std::string, fs::path> s1_corpus;
+  if (need_stage1) s1_corpus = corpus_of(config.stage1_dataset, config.stage1_synth);
+  timing["corpus_s"] = since(t);
+
+  ModelConfig model = ModelConfig::from_spec(config.model);
+  model.fps = family->fps;
+  model.vertices = static_cast<int>(dataset_vertex_count(layout, dataset_dir, model.fps));
+  json provenance = Provenance::capture(options.command, config.seeds.front()).to_json();
+
+  // 2. Stage I, shared.
+  t = Clock::now();
+  fs::path stage1_ckpt;
+  json stage1_summary;
+  if (need_stage1) {
+    TrainingDataOptions d;
+    d.stage = 1;
+    d.layout = s1_corpus.first;
+    d.dataset_dir = s1_corpus.second;
+    if (config.stage1_dataset == "synth") d.split = "esd-default";
+    const PreparedTraining data = prepare_training_data(d, model);
+    TrainRunSpec spec;
+    spec.options = config.stage1;
+    spec.options.seed = config.seeds.front();
+    spec.config = model;
+    spec.out_dir = options.out / "stage1";
+    spec.threads = options.threads;
+    spec.label = "ablate stage I";
+    spec.provenance = provenance;
+    const TrainRunResult r = run_training(data, spec);
+    stage1_ckpt = r.checkpoint;
+    stage1_summary = {{"status", r.summary["status"]},        {"step", r.summary["step"]},
+                      {"elapsed_s", r.summary["elapsed_s"]}, {"train_items", r.summary["train_items"]},
+                      {"final_loss", r.summary["history"]["train"].back()[1]}};
+  }
+  timing["stage1_s"] = since(t);
+
+  // 3. Stage II: every variant and seed.
+  t = Clock::now();
+  std::map<std::string, PreparedTraining> data_by_laplacian;
+  auto data_for = [&](const StageTwoLoss& loss) -> const PreparedTraining& {
+    const std::string key = loss.laplacian;
+    auto it = data_by_laplacian.find(key);
+    if (it != data_by_laplacian.end()) return it->second;
+    TrainingDataOptions d;
+    d.stage = 2;
+    d.layout = layout;
+    d.dataset_dir = dataset_dir;
+    d.split = split;
+    d.laplacian = loss.laplacian;
+    return data_by_laplacian.emplace(key, prepare_training_data(d, model)).first->second;
+  };
+  struct RunRef {
+    std::string variant, label;
+    std::uint64_t seed = 0;
+    fs::path dir, checkpoint;
+    json train;
+  };
+  std::vector<RunRef> runs;
+  const std::size_t total_runs = config.variants.size() * config.seeds.size();
+  for (const auto& v : config.variants) {
+    for (const auto seed : config.seeds) {
+      throw_if_interrupted("ablate");
+      RunRef ref;
+      ref.variant = v.name;
+      ref.seed = seed;
+      ref.label = fmt::format("{}@s{}", v.name, seed);
+      ref.dir = options.out / "runs" / v.name / fmt::format("seed{}", seed);
+      TrainRunSpec spec;
+      spec.options = config.stage2;
+      spec.options.loss = v.loss;
+      spec.options.seed = seed;
+      spec.config = model;
+      spec.init = v.stage1 ? stage1_ckpt : fs::path();
+      spec.out_dir = ref.dir;
+      spec.threads = options.threads;
+      spec.label = fmt::format("ablate {} ({}/{})", ref.label, runs.size() + 1, total_runs);
+      spec.provenance = provenance;
+      const TrainRunResult r = run_training(data_for(v.loss), spec);
+      ref.checkpoint = r.checkpoint;
+      ref.train = r.summary;
+      runs.push_back(ref);
+    }
+  }
+  timing["stage2_s"] = since(t);
+
+  // 4. Scoring on the validation part.
+  t = Clock::now();
+  ScoreOptions so;
+  so.layout = layout;
+  so.dataset_dir = dataset_dir;
+  so.split = split;
+  so.part = "val";
+  so.metrics = join(kMetrics, ",");
+  so.out = options.out / "score";
+  so.synthetic_hint = synthetic;
+  so.command = options.command;
+  so.threads = 2;
+  so.quiet = true;
+  for (const auto& r : runs) {
+    ModelPredSpec m{"model", r.checkpoint, r.label};
+    so.preds.push_back(write_model_predictions(so, m, "self", options.threads));
+  }
+  const ScoreResult scored = score_run(so);
+  write_run_reports(so.out, scored.summary);
+  timing["score_s"] = since(t);
+
+  // 5. Laplacian energy and outliers, from the predictions and the ground truth.
+  t = Clock::now();
+  const auto by_method = read_metrics_csv(so.out / "metrics.csv");
+  DatasetOptions dopt;
+  dopt.fps = model.fps;
+  dopt.load_audio = false;
+  const auto ds = open_dataset(layout, dataset_dir, dopt);
+  const std::vector<SampleInfo> val = select(*ds, load_split(split), SplitPart::kVal);
+  const fs::path mesh_path = dataset_dir / "head.ply";
+  std::optional<Eigen::SparseMatrix<double>> lap;
+  std::optional<Mesh> mesh;
+  if (fs::exists(mesh_path)) {
+    mesh = read_mesh(mesh_path);
+    lap = mesh->topology.uniform_laplacian();
+  }
+  const double scale = family->scale;
+  std::map<std::string, json> extras;  // label -> {lap_energy_ratio, p999, convergence_epoch}
+  std::map<std::string, std::vector<double>> energy_map;  // variant -> per-vertex, summed over its seeds
+  std::vector<double> gt_energy_map;
+  double gt_energy = 0;
+  std::int64_t gt_frames = 0;
+  // Of the displacements from the subject's template (the face's own shape
+  // has curvature too, which would swamp the motion's).
+  auto energy_of = [&](const float* x, std::int64_t frames, std::int64_t v, std::vector<double>* per_vertex,
+                       const std::vector<float>& tmpl) {
+    double e = 0;
+    Eigen::MatrixXd f(v, 3);
+    for (std::int64_t t2 = 0; t2 < frames; ++t2) {
+      for (std::int64_t i = 0; i < v; ++i) {
+        for (int c = 0; c < 3; ++c) {
+          const float base = tmpl.empty() ? 0.0f : tmpl[static_cast<std::size_t>(i * 3 + c)];
+          f(i, c) = (x[(t2 * v + i) * 3 + c] - base) * scale;
+        }
+      }
+      const Eigen::MatrixXd lf = (*lap) * f;
+      const Eigen::VectorXd rows = lf.rowwise().squaredNorm();
+      e += rows.sum();
+      if (per_vertex != nullptr) {
+        if (per_vertex->empty()) per_vertex->assign(static_cast<std::size_t>(v), 0.0);
+        for (std::int64_t i = 0; i < v; ++i) (*per_vertex)[static_cast<std::size_t>(i)] += rows(i);
+      }
+    }
+    return e;
+  };
+  if (lap) {
+    std::map<std::string, std::pair<double, std::int64_t>> pred_energy;  // label -> (sum, frames)
+    for (const auto& info : val) {
+      throw_if_interrupted("ablate: the Laplacian energy");
+      const Sample s = ds->load(info);
+      const std::int64_t v = s.vertices.vertices();
+      gt_energy += energy_of(s.vertices.data(), s.vertices.frames(), v, &gt_energy_map, s.template_v3);
+      gt_frames += s.vertices.frames();
+      for (const auto& r : runs) {
+        const fs::path p = so.out / "predictions" / r.label / fmt::format("{}_condition_{}.npy", info.id, info.subject);
+        if (!fs::exists(p)) continue;
+        const NdArray a = read_npy(p);
+        const std::vector<float> x = a.to_vector<float>();
+        const std::int64_t frames = static_cast<std::int64_t>(x.size()) / (3 * v);
+        auto& pe = pred_energy[r.label];
+        pe.first += energy_of(x.data(), frames, v, &energy_map[r.variant], s.template_v3);
+        pe.second += frames;
+      }
+    }
+    for (const auto& [label, e] : pred_energy) {
+      const double mean_pred = e.first / std::max<std::int64_t>(1, e.second);
+      const double mean_gt = gt_energy / std::max<std::int64_t>(1, gt_frames);
+      extras[label]["lap_energy_ratio"] = mean_gt > 0 ? mean_pred / mean_gt : NAN;
+    }
+  }
+  for (const auto& r : runs) {
+    const fs::path m = RunDir(so.out).method_map(r.label);
+    if (fs::exists(m)) {
+      std::vector<double> err;
+      for (float x : read_map(m)) err.push_back(x);
+      extras[r.label]["p999_vertex_error"] = quantile_of(err, 0.999);
+    }
+    extras[r.label]["convergence_epoch"] = convergence_epoch(r.train);
+  }
+  timing["analysis_s"] = since(t);
+
+  // 6. Per variant: mean and CI over (seed, sequence) items.
+  AggregateOptions ao;
+  ao.seed = 0;
+  std::map<std::string, std::map<std::string, std::map<std::string, double>>> items;  // variant -> metric -> "seed|seq" -> v
+  std::set<std::string> all_items;
+  for (const auto& r : runs) {
+    const auto it = by_method.find(r.label);
+    if (it == by_method.end()) continue;
+    for (const auto& [metric, seqs] : it->second) {
+      for (const auto& [seq, value] : seqs) {
+        const std::string key = fmt::format("{}|{}", r.seed, seq);
+        items[r.variant][metric][key] = value;
+        all_items.insert(key);
+      }
+    }
+  }
+  const std::vector<std::string> item_list(all_items.begin(), all_items.end());
+  json variants_json = json::object();
+  for (const auto& v : config.variants) {
+    json vj = {{"stage1", v.stage1}, {"loss", loss_json(v.loss)}, {"metrics", json::object()}, {"seeds", json::object()}};
+    for (const auto& m : kMetrics) {
+      std::vector<double> vals;
+      for (const auto& [k, x] : items[v.name][m]) vals.push_back(x);
+      const Aggregate a = aggregate_values(vals, ao);
+      vj["metrics"][m] = {{"mean", a.mean}, {"ci_low", a.ci_low}, {"ci_high", a.ci_high}, {"n", a.n}};
+    }
+    std::vector<double> ratio, p999, epochs;
+    for (const auto& r : runs) {
+      if (r.variant != v.name) continue;
+      const json& e = extras[r.label];
+      vj["seeds"][std::to_string(r.seed)] = {{"label", r.label},
+                                             {"lap_energy_ratio", e.value("lap_energy_ratio", json())},
+                                             {"p999_vertex_error", e.value("p999_vertex_error", json())},
+                                             {"convergence_epoch", e.value("convergence_epoch", json())},
+                                             {"train_status", r.train["status"]},
+                                             {"train_s", r.train["elapsed_s"]},
+                                             {"final_loss", r.train["history"]["train"].back()[1]}};
+      if (e.contains("lap_energy_ratio") && e["lap_energy_ratio"].is_number()) ratio.push_back(e["lap_energy_ratio"]);
+      if (e.contains("p999_vertex_error") && e["p999_vertex_error"].is_number()) p999.push_back(e["p999_vertex_error"]);
+      if (e.contains("convergence_epoch") && e["convergence_epoch"].is_number()) epochs.push_back(e["convergence_epoch"]);
+    }
+    vj["lap_energy_ratio"] = ratio.empty() ? json() : json(mean_of(ratio));
+    vj["p999_vertex_error"] = p999.empty() ? json() : json(mean_of(p999));
+    vj["convergence_epoch"] = epochs.empty() ? json() : json(mean_of(epochs));
+    variants_json[v.name] = vj;
+  }
+
+  // 7. Claims.
+  auto has = [&](const std::string& n) { return variants_json.contains(n); };
+  auto paired = [&](const std::string& a, const std::string& b, const std::string& metric) {
+    Paired p;
+    p.c = compare_paired(values_of(items[a][metric], item_list), values_of(items[b][metric], item_list), false, ao);
+    p.mean_b = variants_json[b]["metrics"][metric]["mean"].get<double>();
+    if (p.c.n == 0) {
+      p.verdict = "within noise";
+    } else if (p.c.ci_high < 0) {
+      p.verdict = "holds";
+    } else if (p.c.ci_low > 0) {
+      p.verdict = "does not hold";
+    } else {
+      p.verdict = "within noise";
+    }
+    return p;
+  };
+  auto paired_json = [](const Paired& p, const std::string& a, const std::string& b, const std::string& metric) {
+    return json{{"a", a},
+                {"b", b},
+                {"metric", metric},
+                {"difference", p.c.difference},
+                {"ci_low", p.c.ci_low},
+                {"ci_high", p.c.ci_high},
+                {"p_two_sided", p.c.p_two_sided},
+                {"n", p.c.n},
+                {"relative", p.mean_b != 0 ? p.c.difference / p.mean_b : NAN}};
+  };
+  auto combine = [](const std::vector<std::string>& vs) {
+    if (std::find(vs.begin(), vs.end(), "does not hold") != vs.end()) return std::string("does not hold");
+    if (std::all_of(vs.begin(), vs.end(), [](const std::string& v) { return v == "holds"; })) return std::string("holds");
+    return std::string("within noise");
+  };
+  // A stated relative change (e.g. -35%): holds when the paired CI excludes 0
+  // in the claimed direction and the CI of the relative change reaches within
+  // 10 points of the stated value; does not hold when the CI excludes 0 the
+  // other way or lies wholly more than 10 points from it; else within noise.
+  auto relative_verdict = [](const Paired& p, double stated) {
+    const double lo = p.c.ci_low / p.mean_b, hi = p.c.ci_high / p.mean_b;
+    const bool right_way = stated < 0 ? p.c.ci_high < 0 : p.c.ci_low > 0;
+    const bool wrong_way = stated < 0 ? p.c.ci_low > 0 : p.c.ci_high < 0;
+    const bool near = lo <= stated + 0.10 && hi >= stated - 0.10;
+    if (p.mean_b == 0 || p.c.n == 0) return std::string("within noise");
+    if (wrong_way) return std::string("does not hold");
+    if (right_way && near) return std::string("holds");
+    if (right_way && !near) return std::string("does not hold");
+    return std::string("within noise");
+  };
+  json claims = json::array();
+  if (has("ver_only") && has("wei_ver")) {
+    const Paired a = paired("wei_ver", "ver_only", "d_close_3"), b = paired("wei_ver", "ver_only", "d_lmk");
+    claims.push_back({{"id", "mask_lowers_closure_and_landmarks"},
+                      {"says", "The weighting mask (wei_ver) lowers the mouth-closure and landmark distances below ver_only's."},
+                      {"rule", "paired 95% CI of wei_ver - ver_only below 0 for both d_close_3 and d_lmk: holds; above 0 for either: does not hold"},
+                      {"verdict", combine({a.verdict, b.verdict})},
+                      {"evidence", {paired_json(a, "wei_ver", "ver_only", "d_close_3"), paired_json(b, "wei_ver", "ver_only", "d_lmk")}}});
+    const json ea = variants_json["wei_ver"]["convergence_epoch"], eb = variants_json["ver_only"]["convergence_epoch"];
+    std::string verdict = "within noise";
+    double ratio = NAN;
+    if (ea.is_number() && eb.is_number() && eb.get<double>() > 0) {
+      ratio = ea.get<double>() / eb.get<double>();
+      verdict = ratio <= 0.75 ? "holds" : ratio >= 1.0 ? "does not hold" : "within noise";
+    }
+    claims.push_back({{"id", "mask_converges_in_half_the_epochs"},
+                      {"says", "With the weighting mask, training converges in about half the epochs (200 against 400)."},
+                      {"rule", "mean over seeds of the epoch where validation d_ver first comes within 1% of its final value; ratio wei_ver / ver_only <= 0.75: holds; >= 1: does not hold"},
+                      {"verdict", verdict},
+                      {"evidence", {{"wei_ver_epoch", ea}, {"ver_only_epoch", eb}, {"ratio", ratio}}}});
+  }
+  if (has("wei_ver") && has("wei_ver_lmk")) {
+    const Paired a = paired("wei_ver_lmk", "wei_ver", "d_close_3");
+    claims.push_back({{"id", "landmark_loss_cuts_closure_35"},
+                      {"says", "The landmark loss (wei_ver_lmk) cuts the mouth-closure distance by about 35% from wei_ver's."},
+                      {"rule", "paired CI below 0 and the relative change's CI within 10 points of -35%: holds; CI above 0, or wholly more than 10 points away: does not hold"},
+                      {"verdict", relative_verdict(a, -0.35)},
+                      {"evidence", {paired_json(a, "wei_ver_lmk", "wei_ver", "d_close_3")}}});
+  }
+  if (has("wei_ver_lmk") && has("Lap-Mod")) {
+    std::vector<std::string> same;
+    json ev = json::array();
+    for (const auto& m : kMetrics) {
+      const Paired p = paired("Lap-Mod", "wei_ver_lmk", m);
+      const double rel = p.mean_b != 0 ? std::abs(p.c.difference / p.mean_b) : 0;
+      same.push_back(rel <= 0.05 || (p.c.ci_low <= 0 && p.c.ci_high >= 0) ? "holds" : "does not hold");
+      ev.push_back(paired_json(p, "Lap-Mod", "wei_ver_lmk", m));
+    }
+    const json ra = variants_json["Lap-Mod"]["lap_energy_ratio"], rb = variants_json["wei_ver_lmk"]["lap_energy_ratio"];
+    std::string noise = "within noise";
+    if (ra.is_number() && rb.is_number()) {
+      int lower = 0, n = 0;
+      for (const auto seed : config.seeds) {
+        const json& a = variants_json["Lap-Mod"]["seeds"][std::to_string(seed)]["lap_energy_ratio"];
+        const json& b = variants_json["wei_ver_lmk"]["seeds"][std::to_string(seed)]["lap_energy_ratio"];
+        if (!a.is_number() || !b.is_number()) continue;
+        ++n;
+        lower += a.get<double>() < b.get<double>() ? 1 : 0;
+      }
+      noise = n > 0 && lower == n ? "holds" : (n > 0 && lower == 0 ? "does not hold" : "within noise");
+    }
+    same.push_back(noise);
+    claims.push_back({{"id", "lap_mod_keeps_metrics_removes_noise"},
+                      {"says", "Lap-Mod leaves d_ver, d_lmk and d_close_3 nearly unchanged but removes high-frequency noise."},
+                      {"rule", "each metric within 5% of w/o's or its paired CI containing 0, and the Laplacian energy ratio (prediction / ground truth) lower than w/o's for every seed: holds; higher for every seed, or a metric changed: does not hold"},
+                      {"verdict", combine(same)},
+                      {"evidence", {{"metrics", ev}, {"lap_energy_ratio", {{"Lap-Mod", ra}, {"w/o", rb}}}}}});
+  }
+  if (has("Lap-Mod") && (has("Tik1.0") || has("Tik10.0"))) {
+    std::vector<std::string> vs;
+    json ev = json::object();
+    for (const char* tik : {"Tik1.0", "Tik10.0"}) {
+      if (!has(tik)) continue;
+      int above = 0, n = 0;
+      for (const auto seed : config.seeds) {
+        const json& a = variants_json[tik]["seeds"][std::to_string(seed)]["p999_vertex_error"];
+        const json& b = variants_json["Lap-Mod"]["seeds"][std::to_string(seed)]["p999_vertex_error"];
+        if (!a.is_number() || !b.is_number()) continue;
+        ++n;
+        above += a.get<double>() > b.get<double>() ? 1 : 0;
+      }
+      vs.push_back(n > 0 && above == n ? "holds" : (n > 0 && above == 0 ? "does not hold" : "within noise"));
+      ev[tik] = variants_json[tik]["p999_vertex_error"];
+    }
+    ev["Lap-Mod"] = variants_json["Lap-Mod"]["p999_vertex_error"];
+    claims.push_back({{"id", "tikhonov_leaves_outliers"},
+                      {"says", "Obvious residual outliers persist for both levels of Tikhonov regularisation."},
+                      {"rule", "99.9th percentile of the per-vertex mean error above Lap-Mod's for every seed, for each Tikhonov level: holds; below for every seed: does not hold"},
+                      {"verdict", combine(vs)},
+                      {"evidence", ev}});
+  }
+  if (has("Lap-Mod") && has("from_scratch")) {
+    const Paired a = paired("Lap-Mod", "from_scratch", "d_close_3");
+    // Stated as from scratch against Stage I: +100%, i.e. Lap-Mod = -50% of from_scratch's.
+    claims.push_back({{"id", "stage1_halves_closure"},
+                      {"says", "Stage I pre-training halves the mouth-closure distance of Stage II from scratch (0.060 to 0.030)."},
+                      {"rule", "paired CI of Lap-Mod - from_scratch below 0 and the relative change's CI within 10 points of -50%: holds; above 0, or wholly more than 10 points away: does not hold"},
+                      {"verdict", relative_verdict(a, -0.5)},
+                      {"evidence", {paired_json(a, "Lap-Mod", "from_scratch", "d_close_3")}}});
+  }
+
+  // 8. Renders of the Laplacian energy (a render-ready folder) and of the errors.
+  t = Clock::now();
+  json renders = json::array();
+  std::string render_note;
+  if (options.render && lap && mesh && !gt_energy_map.empty()) {
+    const fs::path ldir = options.out / "laplacian";
+    fs::create_directories(ldir / "maps");
+    json meta = {{"layout", layout}, {"units", "Laplacian energy"}, {"scale", 1.0}, {"mm_per_unit", 0.0},
+                 {"error_unit", "Laplacian energy (scaled units^2)"}, {"methods", json::array()},
+                 {"sequences", json::array()}, {"fps", model.fps}};
+    std::vector<float> g(gt_energy_map.size());
+    for (std::size_t i = 0; i < g.size(); ++i) g[i] = static_cast<float>(gt_energy_map[i] / std::max<std::int64_t>(1, gt_frames));
+    write_npy(ldir / "maps" / "gt_variation.npy", g.data(), {static_cast<std::int64_t>(g.size())});
+    for (const auto& v : config.variants) {
+      if (energy_map[v.name].empty()) continue;
+      std::vector<float> m(energy_map[v.name].size());
+      const double frames = static_cast<double>(gt_frames) * static_cast<double>(config.seeds.size());
+      for (std::size_t i = 0; i < m.size(); ++i) m[i] = static_cast<float>(energy_map[v.name][i] / frames);
+      write_npy(RunDir(ldir).method_map(v.name), m.data(), {static_cast<std::int64_t>(m.size())});
+      meta["methods"].push_back(v.name);
+    }
+    fs::copy_file(so.out / "maps" / "template.ply", ldir / "maps" / "template.ply", fs::copy_options::overwrite_existing);
+    write_file_atomic(ldir / "maps" / "meta.json", meta.dump(2) + "\n");
+    try {
+      render_plugin::require_display();
+      RenderRequest rq;
+      rq.size_px = 480;
+      const RenderSummary rs = render_plugin::render_run(ldir, rq);
+      renders.push_back({{"what", "Laplacian energy per vertex (mean over validation frames and seeds), per variant; "
+                                  "the 'variation' picture is the ground truth's"},
+                         {"index", (rs.out_dir / "index.json").string()},
+                         {"images", rs.images}});
+      RenderRequest er;
+      er.size_px = 480;
+      const RenderSummary es = render_plugin::render_run(so.out, er);
+      renders.push_back({{"what", "per-vertex mean error of every checkpoint"},
+                         {"index", (es.out_dir / "index.json").string()},
+                         {"images", es.images}});
+    } catch (const Error& e) {
+      render_note = fmt::format("renders skipped: {}", e.what());
+    }
+  } else if (options.render) {
+    render_note = "renders skipped: no mesh (head.ply) to draw on";
+  }
+  timing["render_s"] = since(t);
+  timing["total_s"] = since(t_all);
+
+  json result = {{"format", "talkbench-ablation-1"},
+                 {"config", config.to_json()},
+                 {"dataset", {{"layout", layout}, {"dir", dataset_dir.string()}, {"synthetic", synthetic}, {"split", split},
+                              {"part", "val"}, {"sequences", val.size()}, {"scale", scale}}},
+                 {"model", model.to_json()},
+                 {"stage1", stage1_summary},
+                 {"variants", variants_json},
+                 {"claims", claims},
+                 {"renders", renders},
+                 {"render_note", render_note},
+                 {"timing_s", timing},
+                 {"threads", options.threads},
+                 {"provenance", provenance},
+                 {"score_run", so.out.string()}};
+  write_file_atomic(options.out / "ablation.json", result.dump(2) + "\n");
+  return result;
+}
+
+}  // namespace tb

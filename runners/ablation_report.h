@@ -1,0 +1,17 @@
+#pragma once
+// The reports of an ablation run (runners/ablation.h) from what
+// ablation.json holds: OUT/tables.md (the tables in the paper's layout, mean
+// and 95% CI per cell, the paper's numbers beside, labelled not comparable on
+// the synthetic corpus; the verdicts; where the time went), OUT/tables.tex
+// (booktabs, the best mean per column in bold) and OUT/report.html (the
+// tables, the loss curves and the renders).
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+namespace tb {
+
+void write_ablation_reports(const std::filesystem::path& out, const nlohmann::json& ablation);
+
+}  // namespace tb

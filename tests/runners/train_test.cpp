@@ -1,0 +1,338 @@
+// talkbench train, run as a user runs it (the real binary, which opens the
+// model plugin): kill -9 and resume, a rerun of a finished run, changed
+// options, bad inputs, inference on the trained checkpoint, and Stage I.
+// Tiny runs (small configuration, batch 2, 4 training items, 8 steps) on
+// synthetic corpora.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "datasets/formats/npy.h"
+#include "datasets/synth/synth.h"
+#include "tests/support/test_support.h"
+
+namespace tb {
+namespace {
+
+namespace fs = std::filesystem;
+
+testing::CommandResult talkbench(const std::string& args) {
+  return testing::run_command(std::string(TB_TALKBENCH_BIN) + " " + args);
+}
+
+std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+std::string bytes_of(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(bytes_of(p)); }
+
+// The lines of a command's output that start with "talkbench:" (its errors).
+std::vector<std::string> error_lines(const std::string& out) {
+  std::vector<std::string> lines;
+  std::istringstream in(out);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("talkbench:", 0) == 0) lines.push_back(line);
+  }
+  return lines;
+}
+
+// A safetensors file split in what determines the network (the header's
+// tensor entries, the byte buffer, the metadata but the provenance) and the
+// provenance (the command line and its start time).
+struct CheckpointParts {
+  nlohmann::json tensors, metadata;
+  std::string buffer, provenance;
+};
+
+CheckpointParts parts_of(const fs::path& p) {
+  const std::string b = bytes_of(p);
+  CheckpointParts c;
+  if (b.size() < 8) return c;
+  std::uint64_t n = 0;
+  std::memcpy(&n, b.data(), 8);
+  if (8 + n > b.size()) return c;
+  nlohmann::json h = nlohmann::json::parse(b.substr(8, n));
+  c.metadata = h["__metadata__"];
+  h.erase("__metadata__");
+  c.tensors = h;
+  c.provenance = c.metadata.value("talkbench.provenance", "");
+  c.metadata.erase("talkbench.provenance");
+  c.buffer = b.substr(8 + n);
+  return c;
+}
+
+double mean_of(const std::vector<float>& v) {
+  double s = 0;
+  for (const float x : v) s += x;
+  return v.empty() ? NAN : s / static_cast<double>(v.size());
+}
+
+const std::string kSeq = "FaceTalk_190101_10017_TA_sentence01";
+// The options every Stage II run here shares (the default vocaset split does
+// not fit 10 sequences).
+const std::string kRun =
+    " --split ratio:80-10-10 --steps 8 --batch-size 2 --max-items 4 --checkpoint-every 3";
+
+// The corpora and the reference run are made when a test first needs them:
+// ctest runs every test in a process of its own, and most need neither.
+class TrainCommand : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { dir_ = new testing::TempDir(); }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  void SetUp() override {
+#ifndef TB_WITH_MODEL
+    GTEST_SKIP() << "built without the model (TB_BUILD_MODEL=OFF)";
+#endif
+  }
+  static fs::path synthetic(const std::string& layout, int subjects, int sentences) {
+    const fs::path p = dir_->path() / layout;
+    if (!fs::exists(p)) {
+      SynthOptions o;
+      o.layout = layout;
+      o.subjects = subjects;
+      o.sentences = sentences;
+      o.seed = 11;
+      o.progress = false;
+      write_synthetic_corpus(o, p);
+    }
+    return p;
+  }
+  // 2 subjects x 5 sentences (10 sequences, VOCAset's layout and head).
+  static fs::path voca() { return synthetic("vocaset", 2, 5); }
+  // 1 speaker x 5 emotions x 2 sentences.
+  static fs::path esd() { return synthetic("esd", 1, 2); }
+  static std::string train_args(const fs::path& out) {
+    return "train --dataset vocaset:" + q(voca()) + kRun + " --out " + q(out);
+  }
+  // The uninterrupted run of train_args: its folder, or "" (and a failure
+  // with the command's output) when it did not train.
+  static fs::path reference() {
+    const fs::path p = dir_->path() / "reference";
+    if (!fs::exists(p / "checkpoint.safetensors")) {
+      const auto r = talkbench(train_args(p));
+      if (r.exit_code != 0) {
+        ADD_FAILURE() << "the reference run failed: " << r.out;
+        return {};
+      }
+    }
+    return p;
+  }
+  // A copy of the reference run folder (so a test may change it).
+  static fs::path copy_of_reference(const testing::TempDir& tmp) {
+    const fs::path from = reference();
+    if (from.empty()) return {};
+    const fs::path to = tmp / "run";
+    fs::copy(from, to, fs::copy_options::recursive);
+    return to;
+  }
+  static inline testing::TempDir* dir_ = nullptr;
+};
+
+TEST_F(TrainCommand, KilledByASignalAndRerunItEndsWithTheTensorsOfAnUninterruptedRun) {
+  const fs::path reference = TrainCommand::reference();
+  ASSERT_FALSE(reference.empty());
+  testing::TempDir tmp;
+  const fs::path out = tmp / "killed";
+  // The hook raises SIGKILL after step 5; the last resume point is step 3.
+  // The shell reports a child killed by signal 9 as 128 + 9.
+  const auto killed = testing::run_command("{ TB_TRAIN_KILL_AFTER=5 " + std::string(TB_TALKBENCH_BIN) + " " +
+                                           train_args(out) + "; echo \"exit status $?\"; }");
+  EXPECT_NE(killed.out.find("exit status 137"), std::string::npos) << killed.out;
+  EXPECT_TRUE(fs::exists(out / "state.safetensors"));
+  EXPECT_FALSE(fs::exists(out / "checkpoint.safetensors"));
+  EXPECT_FALSE(fs::exists(out / "train.json"));  // written when the command ends, which it did not
+  EXPECT_FALSE(fs::exists(out / "loss_curve.png"));
+
+  const auto resumed = talkbench(train_args(out));
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.out;
+  EXPECT_NE(resumed.out.find("trained to step 8/8 (completed)"), std::string::npos) << resumed.out;
+
+  // The network, bit for bit; only the provenance (this command's --out and
+  // start time) differs.
+  const CheckpointParts a = parts_of(reference / "checkpoint.safetensors");
+  const CheckpointParts b = parts_of(out / "checkpoint.safetensors");
+  ASSERT_FALSE(a.buffer.empty());
+  EXPECT_EQ(a.tensors, b.tensors);
+  EXPECT_TRUE(a.buffer == b.buffer) << "the trained tensors differ";
+  EXPECT_EQ(a.metadata, b.metadata);
+  EXPECT_NE(b.provenance.find("killed"), std::string::npos);
+
+  // One start each: the killed command wrote no train.json.
+  const auto ref = read_json(reference / "train.json");
+  ASSERT_EQ(ref["runs"].size(), 1u) << ref["runs"].dump();
+  EXPECT_EQ(ref["runs"][0]["resumed_from"], -1);
+  const auto report = read_json(out / "train.json");
+  ASSERT_EQ(report["runs"].size(), 1u) << report["runs"].dump();
+  EXPECT_EQ(report["runs"][0]["resumed_from"], 3);
+  EXPECT_EQ(report["runs"][0]["stopped_at"], 8);
+  EXPECT_EQ(report["status"], "completed");
+  // The history restored from the resume point and continued: every loss as
+  // the uninterrupted run's.
+  EXPECT_EQ(report["history"]["train"], ref["history"]["train"]);
+  EXPECT_EQ(report["history"]["val"], ref["history"]["val"]);
+  EXPECT_EQ(report["history"]["train"].size(), 8u);
+}
+
+TEST_F(TrainCommand, ARerunOfAFinishedRunTrainsNothingAndLeavesTheCheckpointAsItWas) {
+  testing::TempDir tmp;
+  const fs::path out = copy_of_reference(tmp);
+  ASSERT_FALSE(out.empty());
+  const std::string checkpoint = bytes_of(out / "checkpoint.safetensors");
+  const std::string state = bytes_of(out / "state.safetensors");
+  const auto r = talkbench(train_args(out));
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("trained to step 8/8 (completed)"), std::string::npos) << r.out;
+  EXPECT_TRUE(bytes_of(out / "checkpoint.safetensors") == checkpoint) << "the checkpoint was rewritten";
+  EXPECT_TRUE(bytes_of(out / "state.safetensors") == state) << "the resume point was rewritten";
+  EXPECT_FALSE(fs::exists(out / "checkpoint.safetensors.finished"));
+  const auto runs = read_json(out / "train.json")["runs"];
+  ASSERT_EQ(runs.size(), 2u) << runs.dump();
+  EXPECT_EQ(runs[1]["resumed_from"], 8);
+  EXPECT_EQ(runs[1]["stopped_at"], 8);
+}
+
+TEST_F(TrainCommand, ChangedOptionsWithTheSameOutAreRefusedNamingTheOption) {
+  testing::TempDir tmp;
+  const fs::path out = copy_of_reference(tmp);
+  ASSERT_FALSE(out.empty());
+  const std::string checkpoint = bytes_of(out / "checkpoint.safetensors");
+  const std::string report = bytes_of(out / "train.json");
+  const auto r = talkbench(train_args(out) + " --lambda 10");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_NE(errors[0].find("options.loss.lambda differs"), std::string::npos) << errors[0];
+  EXPECT_NE(errors[0].find("give another --out"), std::string::npos) << errors[0];
+  EXPECT_TRUE(bytes_of(out / "checkpoint.safetensors") == checkpoint);
+  EXPECT_TRUE(bytes_of(out / "train.json") == report);
+  EXPECT_FALSE(fs::exists(out / "checkpoint.safetensors.finished"));
+}
+
+TEST_F(TrainCommand, StageTwoOnACorpusWithoutVerticesIsOneLineNamingStageOne) {
+  testing::TempDir tmp;
+  const auto r = talkbench("train --dataset esd:" + q(esd()) + kRun + " --out " + q(tmp / "s2"));
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_NE(errors[0].find("Stage II trains on vertices; the esd layout has none"), std::string::npos) << errors[0];
+  EXPECT_NE(errors[0].find("--stage 1"), std::string::npos) << errors[0];
+  EXPECT_FALSE(fs::exists(tmp / "s2"));
+}
+
+TEST_F(TrainCommand, StageOneWithAnInitialCheckpointIsOneLine) {
+  testing::TempDir tmp;
+  const auto r = talkbench("train --stage 1 --dataset esd:" + q(esd()) + kRun + " --init " +
+                           q(tmp / "stage1.safetensors") + " --out " + q(tmp / "s1"));
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_EQ(errors[0], "talkbench: train: --init is for Stage II (it names the Stage I checkpoint)");
+}
+
+TEST_F(TrainCommand, ADatasetFolderThatDoesNotExistIsOneLine) {
+  testing::TempDir tmp;
+  const fs::path missing = tmp / "nowhere";
+  const auto r = talkbench("train --dataset vocaset:" + q(missing) + kRun + " --out " + q(tmp / "run"));
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_NE(errors[0].find(missing.string() + ": not a folder"), std::string::npos) << errors[0];
+}
+
+TEST_F(TrainCommand, ZeroStepsIsAUsageError) {
+  testing::TempDir tmp;
+  const auto r = talkbench("train --dataset vocaset:" + q(tmp / "corpus") + " --steps 0 --out " + q(tmp / "run"));
+  EXPECT_EQ(r.exit_code, 2) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_EQ(errors[0], "talkbench: train: --steps 0 is outside [1, 100000000]");
+}
+
+TEST_F(TrainCommand, ACorpusWithoutAlignmentsSaysNoItemIsUsableAndWhy) {
+  testing::TempDir tmp;
+  // The corpus without its alignments/ folder (links to the rest).
+  const fs::path bare = tmp / "bare";
+  fs::create_directories(bare);
+  for (const auto& e : fs::directory_iterator(voca())) {
+    if (e.path().filename() != "alignments") fs::create_symlink(e.path(), bare / e.path().filename());
+  }
+  const auto r = talkbench("train --dataset vocaset:" + q(bare) + kRun + " --out " + q(tmp / "run"));
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_NE(errors[0].find("no usable training item in the ratio:80-10-10 split (5 left out; first: " + kSeq +
+                           ": no alignment (alignments/<id>.TextGrid; 'talkbench align' makes them))"),
+            std::string::npos)
+      << errors[0];
+}
+
+TEST_F(TrainCommand, InferenceOnTheTrainedCheckpointGivesVerticesInMetres) {
+  // Training scaled VOCAset by 100; the checkpoint records it and inference divides.
+  const fs::path reference = TrainCommand::reference();
+  ASSERT_FALSE(reference.empty());
+  const auto report = read_json(reference / "train.json");
+  EXPECT_EQ(report["target_scale"], 100.0);
+  EXPECT_EQ(report["units"], "m");
+  const CheckpointParts ck = parts_of(reference / "checkpoint.safetensors");
+  EXPECT_EQ(nlohmann::json::parse(ck.metadata.value("talkbench.training", "{}"))["target_scale"], 100.0);
+
+  testing::TempDir out;
+  const auto r = talkbench("infer --checkpoint " + q(reference / "checkpoint.safetensors") + " --audio " +
+                           q(voca() / "wav" / (kSeq + ".wav")) + " --alignment " +
+                           q(voca() / "alignments" / (kSeq + ".TextGrid")) + " --out " + q(out.path()));
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const NdArray pred = read_npy(out / (kSeq + "_condition_" + kSeq + ".npy"));
+  ASSERT_EQ(pred.shape.size(), 2u);
+  EXPECT_EQ(pred.shape[1], 3 * 5023);
+  const std::vector<float> p = pred.to_vector<float>();
+  const std::vector<float> g = read_npy(voca() / "vertices_npy" / (kSeq + ".npy")).to_vector<float>();
+  float p_max = 0, g_max = 0;
+  for (const float x : p) p_max = std::max(p_max, std::abs(x));
+  for (const float x : g) g_max = std::max(g_max, std::abs(x));
+  EXPECT_LT(p_max, 1.0f);  // undivided, the head would lie about 10 units out
+  EXPECT_LT(g_max, 1.0f);
+  EXPECT_NEAR(mean_of(p), mean_of(g), 0.05);
+  EXPECT_GT(p_max, 0.1f * g_max);  // a head, not zeros
+}
+
+TEST_F(TrainCommand, StageOneOnATinyEsdCorpusCompletesAndWritesItsReports) {
+  testing::TempDir tmp;
+  const fs::path out = tmp / "s1";
+  const auto r = talkbench("train --stage 1 --dataset esd:" + q(esd()) +
+                           " --split ratio:60-20-20 --steps 4 --batch-size 2 --max-items 4 --out " + q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("trained to step 4/4 (completed)"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(out / "checkpoint.safetensors"));
+  EXPECT_EQ(bytes_of(out / "loss_curve.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  const auto report = read_json(out / "train.json");
+  EXPECT_EQ(report["status"], "completed");
+  EXPECT_EQ(report["step"], 4);
+  EXPECT_EQ(report["train_items"], 4);
+  EXPECT_EQ(report["target_scale"], 1.0);
+  ASSERT_EQ(report["history"]["train"].size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(report["history"]["train"][i][0], i + 1);
+    EXPECT_TRUE(std::isfinite(report["history"]["train"][i][1].get<double>()));
+  }
+}
+
+}  // namespace
+}  // namespace tb
