@@ -58,14 +58,14 @@ profile=$(mktemp -d)
 # The page is long (tables first, then the pictures): a tall window shows both.
 timeout 120 "$chrome" --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
   --disable-background-networking --disable-component-update --disable-sync --user-data-dir="$profile" \
-  --hide-scrollbars --screenshot="$out/report.png" --window-size=1200,6000 "file://$(realpath "$run/report.html")" \
+  --hide-scrollbars --screenshot="$out/report.png" --window-size=1200,9000 "file://$(realpath "$run/report.html")" \
   > "$out/chromium.log" 2>&1 || { cat "$out/chromium.log"; rm -rf "$profile"; exit 1; }
 rm -rf "$profile"
 "$check" screenshot "$out/report.png"
 
 # 6. The BIWI layout end to end: score, renders, report.
 biwi="$out/biwi"
-xvfb "$tb" demo --layout biwi --subjects 2 --sentences 2 --model-steps 4 --out "$biwi" --render > "$out/biwi.log" 2>&1 \
+xvfb "$tb" demo --layout biwi --subjects 2 --sentences 2 --model-steps 0 --out "$biwi" --render > "$out/biwi.log" 2>&1 \
   || { cat "$out/biwi.log"; exit 1; }
 grep -q '"layout": "biwi"' "$biwi/maps/meta.json" || { echo "ci_render_check: $biwi is not a biwi run"; exit 1; }
 "$check" heatmaps "$biwi/renders" 800

@@ -4,7 +4,7 @@
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOImage IOXML IOPLY)
 tb_add_library(tb_render_test_support
   SRCS image_check.cpp synthetic_run.cpp
-  DEPS tb_render
+  DEPS tb_render tb_reports
   PRIVATE_DEPS ${VTK_LIBRARIES})
 
 # Pure parts (no display): colour maps, weighting masks, the gallery, image checks.

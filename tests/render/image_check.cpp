@@ -51,26 +51,6 @@ RgbImage read_png(const std::filesystem::path& path) {
   return out;
 }
 
-void write_png(const std::filesystem::path& path, const RgbImage& image) {
-  TB_CHECK(image.width > 0 && image.height > 0 &&
-               image.rgb.size() == static_cast<std::size_t>(image.width) * image.height * 3,
-           ShapeError, "write_png: {} x {} image with {} bytes", image.width, image.height, image.rgb.size());
-  vtkNew<vtkImageData> img;
-  img->SetDimensions(image.width, image.height, 1);
-  img->AllocateScalars(VTK_UNSIGNED_CHAR, 3);
-  auto* dst = static_cast<std::uint8_t*>(img->GetScalarPointer());
-  for (int y = 0; y < image.height; ++y) {
-    std::copy_n(image.rgb.data() + static_cast<std::size_t>(image.height - 1 - y) * image.width * 3,
-                static_cast<std::size_t>(image.width) * 3, dst + static_cast<std::size_t>(y) * image.width * 3);
-  }
-  vtkNew<vtkPNGWriter> writer;
-  writer->SetInputData(img);
-  writer->WriteToMemoryOn();
-  writer->Write();
-  vtkUnsignedCharArray* bytes = writer->GetResult();
-  TB_CHECK(bytes != nullptr && bytes->GetNumberOfValues() > 0, IoError, "{}: PNG encoding failed", path.string());
-  write_file_atomic(path, bytes->GetPointer(0), static_cast<std::size_t>(bytes->GetNumberOfValues()));
-}
 
 RgbImage crop(const RgbImage& image, int x0, int y0, int w, int h) {
   const int xa = std::clamp(x0, 0, image.width), ya = std::clamp(y0, 0, image.height);

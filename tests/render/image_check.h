@@ -18,19 +18,15 @@
 
 #include "reports/render/colormap.h"
 
+#include "reports/plot.h"
+
 namespace tb {
 
-struct RgbImage {
-  int width = 0;
-  int height = 0;
-  std::vector<std::uint8_t> rgb;  // height x width x 3, top row first
-};
+// RgbImage and write_png (atomic, our own encoder) are reports/plot.h's.
 
 // Throws FormatError naming the file when it is not a readable 8-bit PNG
 // (grey, RGB or RGBA; alpha is dropped), IoError when it is missing.
 RgbImage read_png(const std::filesystem::path& path);
-// Atomic.
-void write_png(const std::filesystem::path& path, const RgbImage& image);
 
 // The sub-image [x0, x0 + w) x [y0, y0 + h) (top-left origin), clipped.
 RgbImage crop(const RgbImage& image, int x0, int y0, int w, int h);
