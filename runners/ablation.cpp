@@ -403,6 +403,7 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
     spec.out_dir = options.out / "stage1";
     spec.threads = options.threads;
     spec.label = "ablate stage I";
+    spec.title = fmt::format("ablation {}: the shared Stage I", config.name);
     spec.provenance = provenance;
     const TrainRunResult r = run_training(data, spec);
     stage1_ckpt = r.checkpoint;
@@ -452,6 +453,7 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
       spec.out_dir = ref.dir;
       spec.threads = options.threads;
       spec.label = fmt::format("ablate {} ({}/{})", ref.label, runs.size() + 1, total_runs);
+      spec.title = fmt::format("ablation {}: {}, seed {}", config.name, v.name, seed);
       spec.provenance = provenance;
       const TrainRunResult r = run_training(data_for(v.loss), spec);
       ref.checkpoint = r.checkpoint;
@@ -756,7 +758,9 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
     const fs::path ldir = options.out / "laplacian";
     fs::create_directories(ldir / "maps");
     json meta = {{"layout", layout}, {"units", "Laplacian energy"}, {"scale", 1.0}, {"mm_per_unit", 0.0},
-                 {"error_unit", "Laplacian energy (scaled units^2)"}, {"methods", json::array()},
+                 {"error_unit", family->name == "vocaset" ? "cm^2" : "units^2"}, {"map_quantity", "Laplacian energy"},
+                 {"map_description", "Laplacian energy of the displacements per vertex, mean over frames and seeds"},
+                 {"methods", json::array()},
                  {"sequences", json::array()}, {"fps", model.fps}};
     std::vector<float> g(gt_energy_map.size());
     for (std::size_t i = 0; i < g.size(); ++i) g[i] = static_cast<float>(gt_energy_map[i] / std::max<std::int64_t>(1, gt_frames));

@@ -165,7 +165,8 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                   {"wall_s", wall_s}});
   report["runs"] = runs;
   write_file_atomic(report_path, report.dump(2) + "\n");
-  write_loss_curve(report, fmt::format("{} (stage {})", spec.label, spec.options.stage), spec.out_dir / "loss_curve.png");
+  write_loss_curve(report, fmt::format("{} (stage {})", spec.title.empty() ? spec.label : spec.title, spec.options.stage),
+                   spec.out_dir / "loss_curve.png");
   TrainRunResult r;
   r.summary = report;
   r.checkpoint = checkpoint_path;

@@ -32,6 +32,7 @@ struct TrainRunSpec {
   std::filesystem::path out_dir;
   int threads = 1;                   // libtorch's threads (results depend on it)
   std::string label = "train";       // the progress bar's name
+  std::string title;                 // the loss curve's title ("": the label)
   nlohmann::json provenance = nlohmann::json::object();
 };
 

@@ -665,6 +665,10 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
     return meta.contains(key) && meta[key].is_string() ? meta[key].get<std::string>() : std::string();
   };
   const std::string unit = meta_string("error_unit");
+  // Maps of another per-vertex quantity than the error (ablate's Laplacian
+  // energy): what they show, for the pictures' subtitles and bar titles.
+  const std::string map_description = meta_string("map_description");
+  const std::string map_quantity = meta_string("map_quantity");
   const std::string layout = meta_string("layout");
   if (!options.sequence.empty()) {
     TB_CHECK(sequences.empty() || std::find(sequences.begin(), sequences.end(), options.sequence) != sequences.end(),
@@ -741,8 +745,10 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
   for (std::size_t i = 0; i < methods.size(); ++i) {
     ScalarStyle style;
     style.title = methods[i];
-    style.subtitle = fmt::format("per-vertex L2 error (d_ver of each vertex), {}", scope);
-    style.bar_title = fmt::format("error\n({})", unit_text);
+    style.subtitle = map_description.empty()
+                         ? fmt::format("per-vertex L2 error (d_ver of each vertex), {}", scope)
+                         : fmt::format("{}, {}", map_description, scope);
+    style.bar_title = fmt::format("{}\n({})", map_quantity.empty() ? std::string("error") : map_quantity, unit_text);
     style.range_lo = 0;
     style.range_hi = hi;
     emit(errors[i], style, "error_" + path_component(methods[i]), "error",
