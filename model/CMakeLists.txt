@@ -11,7 +11,7 @@ tb_add_library(tb_model_core
     content.cpp          # alignments to phone ids and frame durations; word replacement and muting
     training_plan.cpp    # training options, the learning-rate schedule, length-bucketed batch order
   DEPS tb_speech nlohmann_json::nlohmann_json
-  PRIVATE_DEPS ${FLITE_USENGLISH_LIB} ${FLITE_LIB})  # content.cpp: flite's per-phone durations (us_dur_stats)
+  PRIVATE_DEPS tb_metrics ${FLITE_USENGLISH_LIB} ${FLITE_LIB})  # content.cpp: flite's per-phone durations (us_dur_stats)
 target_include_directories(tb_model_core PRIVATE ${FLITE_INCLUDE_DIR})
 
 # tb_model: the network in libtorch, a shared plugin that talkbench opens with

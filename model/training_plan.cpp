@@ -8,21 +8,13 @@
 
 #include "core/error.h"
 #include "core/strings.h"
+#include "metrics/aggregate.h"
 
 namespace tb {
 
 namespace {
 
 using nlohmann::json;
-
-// SplitMix64 (the bootstrap's generator, metrics/aggregate.h), repeated here:
-// the model layer's core does not depend on the metrics library.
-std::uint64_t splitmix(std::uint64_t& state) {
-  std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
 
 void known(const json& j, const std::vector<std::string>& keys, const std::string& what, const std::string& prefix) {
   TB_CHECK(j.is_object(), ConfigError, "{}: {} must be a JSON object, not {}", what,
@@ -178,12 +170,8 @@ std::vector<std::vector<std::int32_t>> epoch_batches(const std::vector<std::int6
     const std::size_t end = std::min(order.size(), i + static_cast<std::size_t>(batch_size));
     batches.emplace_back(order.begin() + static_cast<std::ptrdiff_t>(i), order.begin() + static_cast<std::ptrdiff_t>(end));
   }
-  std::uint64_t state = seed * 0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(epoch) + 0x632BE59BD9B4E019ull);
-  for (std::size_t i = batches.size(); i > 1; --i) {
-    const std::uint64_t r = splitmix(state);
-    const auto j = static_cast<std::size_t>((static_cast<unsigned __int128>(r) * i) >> 64);
-    std::swap(batches[i - 1], batches[j]);
-  }
+  SplitMix64 rng(seed * 0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(epoch) + 0x632BE59BD9B4E019ull));
+  for (std::size_t i = batches.size(); i > 1; --i) std::swap(batches[i - 1], batches[rng.below(i)]);
   return batches;
 }
 

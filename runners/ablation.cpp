@@ -29,6 +29,7 @@
 #include "reports/paper_tables.h"
 #include "reports/report_html.h"
 #include "reports/tables.h"
+#include "runners/cli.h"
 #include "runners/model_predictions.h"
 #include "runners/render_loader.h"
 #include "runners/training_data.h"
@@ -331,11 +332,8 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
   // 1. The corpora.
   auto corpus_of = [&](const std::string& dataset, const SynthCorpusSpec& s) -> std::pair<std::string, fs::path> {
     if (dataset != "synth") {
-      const auto colon = dataset.find(':');
-      if (colon != std::string::npos && colon > 0 && dataset.find('/') > colon) {
-        return {dataset.substr(0, colon), dataset.substr(colon + 1)};
-      }
-      return {detect_layout(dataset), dataset};
+      const auto [given, dir] = split_dataset_spec(dataset);
+      return {given.empty() ? detect_layout(dir) : given, dir};
     }
     const fs::path dir = options.out / "corpus" / s.layout;
     const json want = {{"layout", s.layout}, {"subjects", s.subjects}, {"sentences", s.sentences}, {"seed", s.seed}};

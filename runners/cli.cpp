@@ -184,4 +184,12 @@ std::uint64_t ArgParser::to_seed(const std::string& option, const std::string& v
       fmt::format("{}: {} expects an integer in [0, 18446744073709551615], got '{}'", command_, option, value));
 }
 
+std::pair<std::string, std::string> split_dataset_spec(const std::string& value) {
+  const auto colon = value.find(':');
+  if (colon != std::string::npos && colon > 0 && value.find('/') > colon) {
+    return {value.substr(0, colon), value.substr(colon + 1)};
+  }
+  return {"", value};
+}
+
 }  // namespace tb

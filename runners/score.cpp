@@ -1,3 +1,4 @@
+#include <tuple>
 #include <cstdio>
 #include <optional>
 #include <string>
@@ -72,13 +73,9 @@ int run_score(const Args& args) {
   if (!p.parse(args)) return 0;
 
   ScoreOptions o;
-  const auto colon = dataset.find(':');
-  if (colon != std::string::npos && colon > 0 && dataset.find('/') > colon) {
-    o.layout = dataset.substr(0, colon);
-    o.dataset_dir = dataset.substr(colon + 1);
-  } else {
-    o.dataset_dir = dataset;
-  }
+  std::string dataset_dir;
+  std::tie(o.layout, dataset_dir) = split_dataset_spec(dataset);
+  o.dataset_dir = dataset_dir;
   o.split = split;
   o.part = part;
   // Methods in the order given; a model's PredSpec is filled in once it has run.

@@ -256,12 +256,7 @@ int run_styles(const Args& args) {
   }
 
   // The dataset and the selection.
-  std::string layout, dir = dataset;
-  const auto colon = dataset.find(':');
-  if (colon != std::string::npos && colon > 0 && dataset.find('/') > colon) {
-    layout = dataset.substr(0, colon);
-    dir = dataset.substr(colon + 1);
-  }
+  auto [layout, dir] = split_dataset_spec(dataset);
   TB_CHECK(fs::is_directory(dir), DatasetError, "{}: no such dataset folder", dir);
   if (layout.empty()) layout = detect_layout(dir);
   if (split_name.empty()) split_name = default_training_split(layout);

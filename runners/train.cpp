@@ -46,13 +46,6 @@ StageTwoLoss loss_preset(const std::string& name) {
   return l;
 }
 
-// "LAYOUT:DIR" or "DIR" (layout detected).
-std::pair<std::string, std::string> parse_dataset(const std::string& spec) {
-  const auto colon = spec.find(':');
-  if (colon != std::string::npos && colon > 0 && spec.find('/') > colon) return {spec.substr(0, colon), spec.substr(colon + 1)};
-  return {"", spec};
-}
-
 }  // namespace
 
 int run_train(const Args& args) {
@@ -149,7 +142,7 @@ int run_train(const Args& args) {
   }
   o.check();
 
-  const auto [layout, dir] = parse_dataset(dataset);
+  const auto [layout, dir] = split_dataset_spec(dataset);
   TrainingDataOptions d;
   d.stage = o.stage;
   d.layout = layout;

@@ -88,31 +88,10 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                   {"out_dir", spec.out_dir.string()},
                   {"target_scale", spec.options.stage == 2 ? data.scale : 1.0},
                   {"provenance", checkpoint_provenance(spec.provenance)}};
-  // A rerun of a finished run (or of one whose budget is spent) trains
-  // nothing, yet the plugin writes the checkpoint again, with this command's
-  // provenance and start time: new bytes, so `score --pred model:` (keyed on
-  // the file's digest) would run every prediction again. The finished file
-  // is kept under a second name (a hard link, no copy) and put back when
-  // nothing was trained.
-  const fs::path checkpoint_path = spec.out_dir / "checkpoint.safetensors";
-  const fs::path finished_path = spec.out_dir / "checkpoint.safetensors.finished";
-  struct KeptCheckpoint {
-    fs::path path;
-    bool held = false;
-    ~KeptCheckpoint() {
-      std::error_code ec;
-      if (held) fs::remove(path, ec);
-    }
-  } kept{finished_path};
-  {
-    std::error_code ec;
-    fs::remove(finished_path, ec);
-    if (fs::exists(checkpoint_path)) {
-      fs::create_hard_link(checkpoint_path, finished_path, ec);
-      if (ec) fs::copy_file(checkpoint_path, finished_path, fs::copy_options::overwrite_existing, ec);
-      kept.held = !ec;
-    }
-  }
+  // A rerun of a finished run trains nothing and ends with the same bytes:
+  // the plugin writes the checkpoint with the first start's provenance (kept
+  // in the resume point, model/training.h), so `score --pred model:` (keyed on
+  // the file's digest) keeps its predictions.
   set_model_threads(spec.threads);
   Progress progress(spec.label, spec.options.steps, "step");
   bool first = true;
@@ -138,12 +117,6 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
   });
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const bool already_done = summary.value("resumed_from", -1) == summary.value("steps", -2);
-  // Nothing trained: finished before, or a budget already spent.
-  const bool nothing_trained = summary.value("resumed_from", -1) == summary.value("step", -2);
-  if (nothing_trained && kept.held) {
-    fs::rename(finished_path, checkpoint_path);  // the finished run's bytes, unchanged
-    kept.held = false;
-  }
   if (first) progress.tick(summary.value("step", 0));
   progress.finish();
 
@@ -169,7 +142,7 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                    spec.out_dir / "loss_curve.png");
   TrainRunResult r;
   r.summary = report;
-  r.checkpoint = checkpoint_path;
+  r.checkpoint = spec.out_dir / "checkpoint.safetensors";
   r.already_done = already_done;
   return r;
 }
