@@ -8,5 +8,7 @@ tb_add_library(tb_evaluation
     identity.cpp      # greedy / fixed / all
     result_cache.cpp  # per-sequence results and fingerprints
     summary.cpp       # aggregates, comparisons, metrics.csv
+    run_output.cpp    # metrics.csv, maps/ and summary.json from the outcomes (a run and a merge)
     score.cpp         # the run
+    shard.cpp         # --shard I/N and merge
   DEPS tb_baselines tb_datasets tb_metrics tb_speech)

@@ -81,6 +81,13 @@ void ScoreOptions::check() const {
   TB_CHECK(threads >= 1 && threads <= 64, ConfigError, "score: threads {}: expected 1 to 64", threads);
   TB_CHECK(align == "given" || align == "auto", ConfigError, "score: --align {}: expected given or auto", align);
   TB_CHECK(transcripts.empty() || align == "auto", ConfigError, "score: --transcripts is for --align auto");
+  if (shard.active()) {
+    TB_CHECK(shard.count <= kMaxShards && shard.index >= 1 && shard.index <= shard.count, ConfigError,
+             "score: --shard {}/{}: expected I/N with 1 <= I <= N <= {}", shard.index, shard.count, kMaxShards);
+    TB_CHECK(align != "auto", ConfigError,
+             "score: --shard with --align auto: align the dataset once first (talkbench align --dataset ... --out "
+             "DIR) and give every shard --alignments DIR");
+  }
 }
 
 std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {

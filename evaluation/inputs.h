@@ -54,6 +54,16 @@ bool is_valid_label(const std::string& label);
 // x pairs of draws; 100000 is far beyond a stable 95% CI).
 inline constexpr int kMaxBootstrapResamples = 100000;
 
+// --shard I/N: part I (1 to N) of the split's sequences, cut by
+// evaluation/shard.h's partition; count 0 = the whole split.
+struct ShardSpec {
+  int index = 0;
+  int count = 0;
+  bool active() const { return count > 0; }
+};
+// The most shards a run may be cut into.
+inline constexpr int kMaxShards = 4096;
+
 struct ScoreOptions {
   std::string layout;                    // dataset layout (datasets/dataset.h); "" detects it
   std::filesystem::path dataset_dir;     // the dataset folder
@@ -90,6 +100,9 @@ struct ScoreOptions {
   // Lock `out` for the run (evaluation/run_lock.h); false when the caller
   // already holds its lock (demo, score --render, ablate).
   bool lock_run_dir = true;
+  // Score only this part of the split (evaluation/shard.h): the per-sequence
+  // results and OUT/shard.json, no tables; `talkbench merge` joins the parts.
+  ShardSpec shard;
   // Throws ConfigError naming the bad field and its value.
   void check() const;
 };

@@ -30,6 +30,8 @@
 #include "evaluation/result_cache.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
+#include "evaluation/run_output.h"
+#include "evaluation/shard.h"
 #include "evaluation/summary.h"
 #include "metrics/aggregate.h"
 #include "metrics/registry.h"
@@ -44,24 +46,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// The mean of the per-vertex maps in `files` (V floats each, read back as
-// written; a missing or damaged one is left out); empty when there is none.
-std::vector<float> mean_map(const std::vector<std::filesystem::path>& files, std::int64_t V) {
-  std::vector<double> sum;
-  std::int64_t n = 0;
-  for (const auto& f : files) {
-    const std::vector<float> v = read_vertex_map(f, V);
-    if (v.empty()) continue;
-    if (sum.empty()) sum.assign(v.size(), 0.0);
-    if (v.size() != sum.size()) continue;
-    for (std::size_t i = 0; i < v.size(); ++i) sum[i] += v[i];
-    ++n;
-  }
-  std::vector<float> mean(n > 0 ? sum.size() : 0);
-  for (std::size_t i = 0; i < mean.size(); ++i) mean[i] = static_cast<float>(sum[i] / static_cast<double>(n));
-  return mean;
-}
 
 // A per-vertex map times `scale`, as float.
 std::vector<float> scaled(const std::vector<float>& v, double scale) {
@@ -86,14 +70,6 @@ struct MethodPlan {
   std::string fingerprint;
 };
 
-// What one (sequence, entry) came to.
-struct Outcome {
-  std::optional<SeqResult> result;    // scored now, reused, or a cached skip
-  std::vector<SkippedItem> skipped;   // in the order they arose
-  bool reused = false;
-  bool scored_now = false;
-};
-
 // A worker thread's evaluators (their scratch buffers are not shared) and timings.
 struct Worker {
   Worker(const std::vector<std::string>& metrics, const MetricContext& ctx, const EvaluateOptions& full,
@@ -107,7 +83,8 @@ struct Worker {
 // What the workers share, under `mutex` where it is written.
 struct SharedState {
   std::mutex mutex;
-  std::vector<float> template_positions;
+  std::vector<float> template_positions;  // the template of the first sequence (in the split's order) that loaded
+  std::size_t template_index = static_cast<std::size_t>(-1);  // its index in the run's samples
   std::map<std::string, std::string> alignment_errors;
   std::set<std::string> auto_aligned;  // sequences whose events come from OUT/alignments (--align auto)
   std::exception_ptr error;
@@ -115,16 +92,6 @@ struct SharedState {
   std::atomic<long long> scored{0};
   long long kill_after = -1, interrupt_after = -1;
 };
-
-json skipped_json(const std::vector<SkippedItem>& items) {
-  json out = json::array();
-  for (const auto& s : items) {
-    json j = {{"item", s.item}, {"reason", s.reason}};
-    if (!s.sequence.empty()) j["sequence"] = s.sequence;
-    out.push_back(j);
-  }
-  return out;
-}
 
 // The digests of the prediction files `cands` would read, in the order
 // choose_prediction reads them; a file that cannot be read is left out (the
@@ -222,20 +189,17 @@ double sample_diversity(const std::vector<VertexSequence>& samples) {
   return pairs > 0 ? total / static_cast<double>(pairs) : 0.0;
 }
 
-// "each metric's default (sequences; frames for mve, lve_sq)".
-std::string default_pooling_text(const std::vector<std::string>& metrics) {
-  std::vector<std::string> frames;
-  for (const auto& m : metrics)
-    if (find_metric(m).default_pooling == Pooling::kFrames) frames.push_back(m);
-  return frames.empty() ? "each metric's default (sequences)"
-                        : fmt::format("each metric's default (sequences; frames for {})", fmt::join(frames, ", "));
-}
-
 // "A, B" of the keys' conditions ("none" for a key without one).
 std::string conditions_of(const std::vector<PredictionKey>& keys) {
   std::vector<std::string> names;
   for (const auto& k : keys) names.push_back(k.condition.empty() ? "none" : k.condition);
   return fmt::format("{}", fmt::join(names, ", "));
+}
+
+std::int64_t frames_of(const std::vector<SampleInfo>& samples) {
+  std::int64_t n = 0;
+  for (const auto& s : samples) n += s.frames;
+  return n;
 }
 
 }  // namespace
@@ -255,7 +219,10 @@ ScoreResult score_run(const ScoreOptions& options) {
   const std::unique_ptr<ScoreInputs> inputs_ptr = open_score_inputs(options);
   ScoreInputs& in = *inputs_ptr;
   const Dataset& ds = *in.dataset;
-  const std::vector<SampleInfo>& samples = in.samples;
+  // The split's sequences, and those this run scores (a shard's part of them).
+  const std::vector<SampleInfo>& split_samples = in.samples;
+  const std::vector<SampleInfo> samples =
+      options.shard.active() ? shard_samples(split_samples, options.shard) : split_samples;
   const std::vector<std::string>& conditions = in.conditions;
   const std::vector<std::string>& metric_list = in.metrics;
   const MetricContext& ctx = in.context;
@@ -323,6 +290,12 @@ ScoreResult score_run(const ScoreOptions& options) {
                     options.preds.size(), metric_list.size()));
 
   const RunDir run(options.out);
+  if (options.shard.active()) {
+    write_shard_start(run, split_samples, samples, options.shard);
+    stage(fmt::format("score: shard {}/{} scores {} of the split's {} sequences ({} of {} frames)", options.shard.index,
+                      options.shard.count, samples.size(), split_samples.size(), frames_of(samples),
+                      frames_of(split_samples)));
+  }
   // 1b. --align auto: the sequences without a usable TextGrid in the
   // alignments folder are aligned from their audio and transcript, once
   // (kept in OUT/alignments; a rerun keeps every valid one).
@@ -419,7 +392,7 @@ ScoreResult score_run(const ScoreOptions& options) {
   }
 
   // outcomes[sample][entry]
-  std::vector<std::vector<Outcome>> outcomes(samples.size(), std::vector<Outcome>(rr.entries.size()));
+  std::vector<std::vector<EntryOutcome>> outcomes(samples.size(), std::vector<EntryOutcome>(rr.entries.size()));
   SharedState shared;
   shared.kill_after = env_count("TB_SCORE_KILL_AFTER");
   shared.interrupt_after = env_count("TB_SCORE_INTERRUPT_AFTER");
@@ -432,7 +405,7 @@ ScoreResult score_run(const ScoreOptions& options) {
   // One sequence, every entry of every method.
   auto score_sequence = [&](std::size_t i, Worker& w) {
     const SampleInfo& info = samples[i];
-    std::vector<Outcome>& out = outcomes[i];
+    std::vector<EntryOutcome>& out = outcomes[i];
     std::optional<Sample> sample;  // loaded once, when a first entry needs it
     bool auto_aligned = false;     // its alignment is OUT/alignments' (--align auto)
     std::string load_error;        // why it could not be loaded
@@ -448,8 +421,10 @@ ScoreResult score_run(const ScoreOptions& options) {
         w.read_s += seconds_since(t0);
         if (sample) {
           std::lock_guard<std::mutex> g(shared.mutex);
-          if (shared.template_positions.empty() && !sample->template_v3.empty())
+          if (i < shared.template_index && !sample->template_v3.empty()) {
             shared.template_positions = sample->template_v3;
+            shared.template_index = i;
+          }
           if (!sample->alignment_error.empty()) shared.alignment_errors[info.id] = sample->alignment_error;
         }
         if (sample && !sample->alignment && !align_json.is_null()) {
@@ -484,7 +459,7 @@ ScoreResult score_run(const ScoreOptions& options) {
         if (shared.stop) return;
         const std::size_t ei = plan.entries[ci];
         const std::string& entry = rr.entries[ei].label;
-        Outcome& o = out[ei];
+        EntryOutcome& o = out[ei];
         const fs::path result_path = run.result_file(entry, info.id, result_token(identity, plan.conditions[ci]));
         const fs::path map_path = run.sequence_map(entry, info.id);
 
@@ -660,219 +635,82 @@ ScoreResult score_run(const ScoreOptions& options) {
     result.write_s += w->write_s;
   }
 
-  // The outcomes in the split's order, method by method, as one thread would have made them.
+  // The facts of the run: what its tables need besides the outcomes.
+  RunFacts facts;
+  facts.config = config;
+  facts.layout = layout;
+  facts.root = root;
+  facts.out = options.out;
+  facts.synthetic = in.synthetic;
+  facts.fps = ds.fps();
+  facts.dataset_units = ds.units();
+  facts.vertices = V;
+  facts.conditions = conditions;
+  facts.metrics = metric_list;
+  facts.units = units;
+  facts.context_units = ctx.units;
+  facts.scale = ctx.scale;
+  facts.mm_per_unit = ctx.mm_per_unit;
+  facts.has_landmarks = ctx.landmarks != nullptr;
+  facts.notes = notes;
+  facts.alignments = alignments;
+  facts.align = options.align;
+  facts.align_report = align_json;
+  facts.dataset_skipped = skipped_items_json(ds.skipped());
+  facts.dataset_notes = skipped_items_json(ds.notes());
+  facts.loader_skipped = in.dataset_skipped;
+  facts.preds = options.preds;
+  facts.entries = rr.entries;
   for (const MethodPlan& plan : plans) {
-    const PredSpec& spec = *plan.spec;
-    // Sequences of the split that the loader skipped are skipped by every method.
-    for (const SkippedItem& sk : in.dataset_skipped)
-      rr.skipped[spec.label].push_back({sk.sequence, sk.reason.find(sk.item) != std::string::npos
-                                                         ? fmt::format("dataset: {}", sk.reason)
-                                                         : fmt::format("dataset: {}: {}", sk.item, sk.reason)});
-    for (std::size_t i = 0; i < samples.size(); ++i) {
-      for (std::size_t ei : plan.entries) {
-        Outcome& o = outcomes[i][ei];
-        const std::string& entry = rr.entries[ei].label;
-        auto& skipped = rr.skipped[entry];
-        skipped.insert(skipped.end(), o.skipped.begin(), o.skipped.end());
-        if (!o.result) continue;
-        rr.non_finite[entry] += o.result->non_finite;
-        rr.results[entry][samples[i].id] = std::move(*o.result);
-        if (o.reused) ++result.reused;
-        if (o.scored_now) ++result.scored;
-      }
-    }
-    for (const auto& sk : plan.adapter->skipped())
-      rr.skipped[spec.label].push_back(
-          {sk.item, fmt::format("ignored by the {} adapter: {}", spec.adapter, sk.reason)});
+    facts.fingerprints.push_back(plan.fingerprint);
+    for (const auto& sk : plan.adapter->skipped()) facts.adapter_skipped[plan.spec->label].push_back(sk);
   }
+  facts.identity = options.identity;
+  facts.length = options.length;
+  facts.pooling = options.pooling;
+  facts.bootstrap_resamples = options.bootstrap_resamples;
+  facts.seed = options.seed;
+
+  RunExtras extras;
+  extras.alignment_errors = shared.alignment_errors;
+  extras.command = options.command;
   const std::vector<float>& template_positions = shared.template_positions;
-  const std::map<std::string, std::string>& alignment_errors = shared.alignment_errors;
+  extras.write_template = [&]() {
+    if (!in.mesh) return false;
+    const Mesh& mesh = *in.mesh;
+    const std::vector<float>& pos =
+        template_positions.size() == mesh.positions.size() ? template_positions : mesh.positions;
+    write_ply(run.template_ply(), pos, mesh.topology);
+    return true;
+  };
 
-  // 3. The common sequences and the aggregates.
-  const std::vector<std::string> common = common_sequences(rr, samples);
-  result.sequences = static_cast<std::int64_t>(common.size());
-  // Tables over no sequence would show values that no computation gave.
-  TB_CHECK(!common.empty(), DatasetError, "score: no sequence of the {} in the split is scored by every method: {}",
-           samples.size(), why_nothing_common(rr, samples));
-  if (common.size() < samples.size())
-    notes.push_back(
-        fmt::format("{} of {} sequences are scored by every method; the tables use those {} (the others are "
-                    "listed under skipped)",
-                    common.size(), samples.size(), common.size()));
-  for (const auto& id : common) {
-    for (const auto& e : rr.entries) {
-      const SeqResult& r = rr.results[e.label][id];
-      frames_dropped_total += r.pred_dropped + r.gt_dropped;
-      if (r.events_source == "alignment") ++alignment_events;
-      if (r.events_source == "aligned") ++aligned_events;
-      if (r.events_source == "geometry") ++geometry_events;
-    }
-  }
-  // Per sequence (the events come from the ground truth, the same for every entry).
-  const std::int64_t n_entries = std::max<std::int64_t>(1, static_cast<std::int64_t>(rr.entries.size()));
-  json events_sources = {{"alignment", alignment_events / n_entries},
-                         {"aligned", aligned_events / n_entries},
-                         {"geometry", geometry_events / n_entries}};
-  if (has_close && aligned_events > 0) {
-    notes.push_back(fmt::format(
-        "closure events of {} of {} scored sequences come from talkbench's own forced alignment (--align auto, {}; "
-        "TextGrids in {}), {} from the dataset's TextGrids in {}",
-        aligned_events / n_entries, common.size(), aligner_version(), run.alignments_dir().string(),
-        alignment_events / n_entries, alignments));
-  }
-  if (has_close && geometry_events > 0) {
-    notes.push_back(fmt::format(
-        "closure events of {} of {} scored sequences come from the ground-truth geometry (no usable alignment TextGrid "
-        "in {}{}): d_close_k is then measured at the local minima of the ground truth's mouth opening",
-        geometry_events / n_entries, common.size(), alignments,
-        options.align == "auto" ? " and none from --align auto" : "; --align auto aligns their audio and transcript"));
-  }
-  if (has_close && !alignment_errors.empty()) {
-    std::vector<std::string> which;
-    for (const auto& [id, why] : alignment_errors) which.push_back(fmt::format("{} ({})", id, why));
-    notes.push_back(
-        fmt::format("the alignment of {} sequence(s) could not be read, so their closure events come from "
-                    "the ground-truth geometry: {}",
-                    alignment_errors.size(), fmt::join(which, "; ")));
-  }
-  if (frames_dropped_total > 0)
-    notes.push_back(
-        fmt::format("{} frame(s) dropped to align prediction and ground-truth lengths (--length {}); per "
-                    "sequence in metrics.csv",
-                    frames_dropped_total, options.length));
-  {
-    std::vector<std::string> sims;
-    for (const auto& p : options.preds)
-      if (!p.simulation.empty()) sims.push_back(p.label);
-    if (!sims.empty())
-      notes.push_back(
-          fmt::format("{} {} simulation{} made from the ground truth, not model output: each shows what one "
-                      "planted degradation does to the metrics (see Methods)",
-                      fmt::join(sims, ", "), sims.size() == 1 ? "is a" : "are", sims.size() == 1 ? "" : "s"));
-  }
-
-  SummaryOptions so;
-  so.metrics = metric_list;
-  so.units = units;
-  so.pooling = options.pooling;
-  so.aggregate.bootstrap_resamples = options.bootstrap_resamples;
-  so.aggregate.seed = options.seed;
-  const json methods = methods_json(rr, common, options.preds, greedy, so);
-  const json comparisons = comparisons_json(rr, common, so);
-  std::vector<std::string> order;
-  for (const auto& e : rr.entries) order.push_back(e.label);
-
-  // 4. Outputs.
-  const auto t_write = Clock::now();
-  write_file_atomic(run.metrics_csv(), metrics_csv(rr, samples, so));
-  // maps/.
-  {
-    json meta = {{"layout", layout},
-                 {"units", ctx.units},
-                 {"scale", ctx.scale},
-                 {"mm_per_unit", ctx.mm_per_unit},
-                 {"error_unit", unit_label(find_metric("d_ver"), ctx)},
-                 {"methods", order},
-                 {"sequences", common},
-                 {"fps", ds.fps()}};
-    write_file_atomic(run.maps_meta(), dump_json(meta, 2) + "\n");
-    for (const auto& e : rr.entries) {
-      std::vector<std::filesystem::path> maps;
-      for (const auto& id : common) maps.push_back(run.sequence_map(e.label, id));
-      const std::vector<float> mean = mean_map(maps, V);
-      if (!mean.empty()) write_vertex_map(run.method_map(e.label), mean);
-    }
-    {
-      std::vector<std::filesystem::path> maps;
-      for (const auto& id : common) maps.push_back(run.gt_variation_of(id));
-      const std::vector<float> mean = mean_map(maps, V);
-      if (!mean.empty()) write_vertex_map(run.gt_variation_map(), mean);
-    }
-    if (in.mesh) {
-      const Mesh& mesh = *in.mesh;
-      const std::vector<float>& pos =
-          template_positions.size() == mesh.positions.size() ? template_positions : mesh.positions;
-      write_ply(run.template_ply(), pos, mesh.topology);
-    } else {
-      notes.push_back("maps/template.ply not written: no mesh with faces (give --mesh FILE); renders need it");
-    }
-    if (ctx.landmarks) {
-      for (const auto& id : common) {
-        json mj = {{"fps", ds.fps()}};
-        const SeqResult& first = rr.results[rr.entries.front().label][id];
-        std::vector<double> g = first.mouth_gt;
-        for (auto& x : g) x *= ctx.scale;
-        mj["gt"] = g;
-        json per = json::object();
-        for (const auto& e : rr.entries) {
-          std::vector<double> p = rr.results[e.label][id].mouth_pred;
-          for (auto& x : p) x *= ctx.scale;
-          per[e.label] = p;
-        }
-        mj["methods"] = per;
-        mj["events"] = first.events;
-        mj["events_source"] = first.events_source == "alignment" || first.events_source == "aligned"
-                                  ? first.events_source
-                                  : "geometry";
-        write_file_atomic(run.mouth_json(id), dump_json(mj) + "\n");
+  // A shard: its outcomes and facts go into OUT/shard.json, the tables come from `merge`.
+  if (options.shard.active()) {
+    const auto t_write = Clock::now();
+    extras.write_template();  // without a mesh, the merge notes it as a single run does
+    for (const auto& row : outcomes)
+      for (const EntryOutcome& o : row) {
+        if (o.result && o.reused) ++result.reused;
+        if (o.result && o.scored_now) ++result.scored;
       }
-    }
+    result.write_s += seconds_since(t_write);
+    result.total_s = seconds_since(t_start);
+    result.summary = write_shard_manifest(run, facts, split_samples, samples, outcomes, shared.template_index,
+                                          extras.alignment_errors, options.shard, result);
+    stage(fmt::format("score: shard {}/{}: {} of the split's {} sequences x {} entries in {} ({} reused, {} scored "
+                      "now); merge the shards with talkbench merge",
+                      options.shard.index, options.shard.count, samples.size(), split_samples.size(),
+                      rr.entries.size(), format_duration(result.total_s), result.reused, result.scored));
+    return result;
   }
-  // summary.json.
-  Provenance prov = Provenance::capture(options.command, options.seed);
-  prov.config = config;
-  prov.add_library("libsndfile", sndfile_version());
-  prov.add_library("libsamplerate", samplerate_version());
-  result.total_s = seconds_since(t_start);
-  json run_json = {
-      {"dataset",
-       {{"layout", layout},
-        {"dir", root.string()},
-        {"synthetic", in.synthetic},
-        {"fps", ds.fps()},
-        {"units", ds.units()},
-        {"vertices", V}}},
-      {"split", options.split},
-      {"part", options.split == "all" ? "all" : options.part},
-      {"n_split", samples.size()},
-      {"n_split_skipped_by_loader", in.dataset_skipped.size()},
-      {"n_sequences", common.size()},
-      {"sequences", common},
-      {"identity", options.identity},
-      {"pooling", options.pooling.empty() ? default_pooling_text(metric_list) : options.pooling},
-      {"length", options.length},
-      {"units", fmt::format("d_ver, d_lmk, d_sigma, d_close_k in {}; lip_max_mm in {}; mve in {}, lve_sq and "
-                            "fdd in {} (raw, as the peers print them)",
-                            unit_label(find_metric("d_ver"), ctx), unit_label(find_metric("lip_max_mm"), ctx),
-                            unit_label(find_metric("mve"), ctx), unit_label(find_metric("lve_sq"), ctx))},
-      {"conditions", conditions},
-      {"dataset_skipped", skipped_json(ds.skipped())},
-      {"dataset_notes", skipped_json(ds.notes())},
-      {"metric_order", metric_list},
-      {"notes", notes},
-      {"timing_s",
-       {{"read", result.read_s},
-        {"score", result.score_s},
-        {"write_results", result.write_s},
-        {"total_before_summary", result.total_s}}},
-      {"resume", {{"reused", result.reused}, {"scored", result.scored}}}};
-  // Where each scored sequence's closure events came from: the dataset's
-  // TextGrids, talkbench's own alignment (--align auto) or the geometry.
-  if (has_close) run_json["closure_events"] = events_sources;
-  if (!align_json.is_null()) run_json["align"] = align_json;
-  json summary = {{"methods", methods},
-                  {"method_order", order},
-                  {"comparisons", comparisons},
-                  {"run", run_json},
-                  {"provenance", prov.to_json()}};
-  write_file_atomic(run.summary_json(), dump_json(summary, 2) + "\n");
-  const double write_s = seconds_since(t_write);
-  result.total_s = seconds_since(t_start);
-  result.write_s += write_s;
+
+  rr = assemble_results(facts, samples, outcomes, result);
+  json summary = write_run_outputs(facts, rr, samples, extras, result, seconds_since(t_start));
+  result.sequences = static_cast<std::int64_t>(summary["run"]["n_sequences"].get<std::size_t>());
   stage(
       fmt::format("score: {} sequences x {} method(s) in {} ({} reused, {} scored now; reading {}, metrics {}, "
                   "writing {})",
-                  common.size(), rr.entries.size(), format_duration(result.total_s), result.reused, result.scored,
+                  result.sequences, rr.entries.size(), format_duration(result.total_s), result.reused, result.scored,
                   format_duration(result.read_s), format_duration(result.score_s), format_duration(result.write_s)));
   result.summary = std::move(summary);
   return result;

@@ -20,6 +20,7 @@ tb_add_library(tb_runners
     ablation_report.cpp      # its tables.md, tables.tex, report.html
     ablate.cpp               # talkbench ablate
     styles.cpp               # talkbench styles
+    slurm.cpp                # sbatch scripts of score --emit-slurm and ablate --emit-slurm
     plugin_loader.cpp        # dlopen of the plugins below
     model_loader.cpp         # libtb_model.so (libtorch)
     render_loader.cpp        # libtb_render.so (VTK)

@@ -24,6 +24,9 @@ ArgParser::ArgParser(std::string command, std::string summary)
 void ArgParser::positional(std::string name, std::string help, std::string* out, bool required) {
   positionals_.push_back({std::move(name), "", std::move(help), out, nullptr, nullptr, required});
 }
+void ArgParser::positionals(std::string name, std::string help, std::vector<std::string>* out, bool required) {
+  positionals_.push_back({std::move(name) + "...", "", std::move(help), nullptr, out, nullptr, required});
+}
 void ArgParser::option(std::string name, std::string metavar, std::string help, std::string* out,
                        bool required) {
   options_.push_back({std::move(name), std::move(metavar), std::move(help), out, nullptr, nullptr, required});
@@ -92,8 +95,13 @@ bool ArgParser::parse(const std::vector<std::string>& args) {
       throw UsageError(fmt::format("{}: unexpected argument '{}'; see 'talkbench {} --help'", command_, arg,
                                    command_));
     }
-    Spec& p = positionals_[next_positional++];
-    *p.value = arg;
+    Spec& p = positionals_[next_positional];
+    if (p.values) {  // takes the rest
+      p.values->push_back(arg);
+    } else {
+      *p.value = arg;
+      ++next_positional;
+    }
     p.seen = true;
   }
   for (const auto& p : positionals_) {

@@ -24,6 +24,8 @@ class ArgParser {
   ArgParser(std::string command, std::string summary);
 
   void positional(std::string name, std::string help, std::string* out, bool required = true);
+  // Every remaining argument (after the positionals before it): NAME... in --help.
+  void positionals(std::string name, std::string help, std::vector<std::string>* out, bool required = true);
   void option(std::string name, std::string metavar, std::string help, std::string* out,
               bool required = false);
   void multi(std::string name, std::string metavar, std::string help, std::vector<std::string>* out);

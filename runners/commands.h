@@ -14,6 +14,7 @@ using Args = std::vector<std::string>;
 int run_inspect(const Args& args);
 int run_render(const Args& args);
 int run_score(const Args& args);
+int run_merge(const Args& args);
 int run_demo(const Args& args);
 int run_synth(const Args& args);
 int run_mel(const Args& args);

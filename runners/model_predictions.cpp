@@ -16,6 +16,7 @@
 #include "datasets/dataset.h"
 #include "datasets/formats/npy.h"
 #include "datasets/split.h"
+#include "evaluation/shard.h"
 #include "runners/model_run.h"
 #include "speech/audio.h"
 
@@ -85,9 +86,11 @@ PredSpec write_model_predictions(const ScoreOptions& options, const ModelPredSpe
   const std::unique_ptr<Dataset> ds = open_dataset(layout, options.dataset_dir, dopt);
   const Split split = load_split(options.split);
   const SplitPart part = options.split == "all" ? SplitPart::kTest : parse_split_part(options.part);
-  const std::vector<SampleInfo> samples = select(*ds, split, part);
-  TB_CHECK(!samples.empty(), DatasetError, "{}: the {} split selects no sequence to run {} on",
+  const std::vector<SampleInfo> whole = select(*ds, split, part);
+  TB_CHECK(!whole.empty(), DatasetError, "{}: the {} split selects no sequence to run {} on",
            options.dataset_dir.string(), options.split, spec.file.string());
+  // A shard runs the model on its own part of the split (evaluation/shard.h).
+  const std::vector<SampleInfo> samples = options.shard.active() ? shard_samples(whole, options.shard) : whole;
 
   // The model.
   std::optional<ModelSession> model;

@@ -1,3 +1,6 @@
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
 #include <tuple>
 #include <cstdio>
 #include <optional>
@@ -8,21 +11,112 @@
 #include "core/error.h"
 #include "evaluation/run_lock.h"
 #include "evaluation/score.h"
+#include "evaluation/shard.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/model_predictions.h"
 #include "runners/commands.h"
 #include "runners/render_loader.h"
+#include "runners/slurm.h"
 
 namespace tb {
 
-int run_score(const Args& args) {
+namespace fs = std::filesystem;
+
+namespace {
+
+// `score ... --emit-slurm N DIR`: the two values taken out of the command
+// line (the parser knows one-valued options only); empty when not given.
+struct EmitSlurm {
+  int shards = 0;
+  std::string dir;
+  Args rest;  // the other arguments
+};
+
+EmitSlurm take_emit_slurm(const Args& args) {
+  EmitSlurm e;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] != "--emit-slurm") {
+      e.rest.push_back(args[i]);
+      continue;
+    }
+    if (e.shards > 0) throw UsageError("score: --emit-slurm given twice");
+    if (i + 2 >= args.size()) throw UsageError("score: --emit-slurm needs two values (N DIR)");
+    const std::string& n = args[i + 1];
+    char* end = nullptr;
+    const long v = std::strtol(n.c_str(), &end, 10);
+    if (n.empty() || *end != '\0' || v < 1 || v > kMaxShards)
+      throw UsageError(fmt::format("score: --emit-slurm {}: expected a shard count in [1, {}]", n, kMaxShards));
+    e.shards = static_cast<int>(v);
+    e.dir = args[i + 2];
+    i += 2;
+  }
+  return e;
+}
+
+// The words of `args` without OPTION and its value.
+Args without_option(const Args& args, const std::string& option) {
+  Args out;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == option) {
+      ++i;
+      continue;
+    }
+    if (args[i].rfind(option + "=", 0) == 0) continue;
+    out.push_back(args[i]);
+  }
+  return out;
+}
+
+// Writes DIR/slurm/{score,merge}.sbatch and submit.sh: N array tasks, each
+// `score ... --shard I/N --out DIR/shards/I`, then the merge into DIR.
+int emit_score_slurm(const EmitSlurm& e, const Args& score_args) {
+  const fs::path dir = fs::absolute(e.dir).lexically_normal();
+  SlurmPlan plan;
+  plan.dir = dir / "slurm";
+  plan.name = "talkbench-score";
+  plan.workdir = fs::current_path();
+  plan.sbatch_extra = slurm_extra_from_env();
+  const std::string exe = talkbench_executable();
+  SlurmJob score;
+  score.name = "score";
+  score.array = fmt::format("1-{}", e.shards);
+  score.comment = fmt::format("One shard of {} of the split's sequences per array task, into {}/shards/<task>.",
+                              e.shards, dir.string());
+  score.command = {exe, "score"};
+  for (const auto& a : without_option(without_option(score_args, "--out"), "--threads")) score.command.push_back(a);
+  score.command.insert(score.command.end(), {"--threads", "${SLURM_CPUS_PER_TASK}", "--shard",
+                                             fmt::format("${{SLURM_ARRAY_TASK_ID}}/{}", e.shards), "--out",
+                                             (dir / "shards").string() + "/${SLURM_ARRAY_TASK_ID}"});
+  score.cpus = 2;
+  SlurmJob merge;
+  merge.name = "merge";
+  merge.after = {"score"};
+  merge.comment = "Joins the shards into the run folder; fails naming the missing sequences when a shard failed.";
+  merge.command = {exe, "merge"};
+  for (int i = 1; i <= e.shards; ++i) merge.command.push_back((dir / "shards" / std::to_string(i)).string());
+  merge.command.insert(merge.command.end(), {"--out", dir.string()});
+  merge.time = "01:00:00";
+  plan.jobs = {score, merge};
+  const fs::path submit = write_slurm_plan(plan);
+  std::printf("wrote %s/{score.sbatch, merge.sbatch, submit.sh}: %d shard(s) into %s/shards/, merged into %s\n",
+              plan.dir.string().c_str(), e.shards, dir.string().c_str(), dir.string().c_str());
+  std::printf("submit: %s   (a failed shard K: %s K)\n", submit.string().c_str(), submit.string().c_str());
+  return 0;
+}
+
+}  // namespace
+
+int run_score(const Args& args_in) {
+  const EmitSlurm emit = take_emit_slurm(args_in);
+  const Args& args = emit.rest;
   std::string dataset, split = "all", part = "test", metrics = "all", pool, length = "min", identity = "greedy",
               samples = "first", threads;
   std::string lips, upper, landmarks, mesh, alignments, align, transcripts, scale, mm, out, seed, resamples;
   std::vector<std::string> preds;
   std::string style_audio = "self";
   bool render = false;
+  std::string shard;
   ArgParser p("score", "Score methods' predictions against a dataset split; write tables and report.html into --out.");
   p.option("--dataset", "LAYOUT:DIR", "the dataset (layouts: vocaset, vocaset-original, biwi, biwi-raw; LAYOUT may be "
                                       "left out: DIR alone detects it)", &dataset, true);
@@ -62,6 +156,8 @@ int run_score(const Args& args) {
   p.option("--bootstrap", "B", fmt::format("bootstrap resamples, in [1, {}] (default 2000)", kMaxBootstrapResamples),
            &resamples);
   p.option("--out", "DIR", "the run folder (a rerun with the same folder resumes)", &out, true);
+  p.option("--shard", "I/N", "score only part I of N of the split's sequences (balanced by frames, the same on every "
+           "machine): per-sequence results and OUT/shard.json; talkbench merge joins the parts", &shard);
   p.flag("--render", "also render error heatmaps, variation and mask maps and mouth plots into OUT/renders "
                      "(needs an X display: xvfb-run -a)", &render);
   p.epilog(
@@ -69,8 +165,23 @@ int run_score(const Args& args) {
       "(docs/run_dir.md). Example:\n"
       "  talkbench score --dataset vocaset:/data/vocaset --split vocaset-faceformer \\\n"
       "    --pred faceformer:/runs/ff/result=FaceFormer --pred codetalker:/runs/ct/result=CodeTalker \\\n"
-      "    --lips FLAME_masks.pkl:lips --landmarks flame_lmk68.txt --out /runs/score1\n");
-  if (!p.parse(args)) return 0;
+      "    --lips FLAME_masks.pkl:lips --landmarks flame_lmk68.txt --out /runs/score1\n"
+      "\n"
+      "On a Slurm cluster (docs/scale_out.md): --emit-slurm N DIR writes DIR/slurm/score.sbatch (an array of N\n"
+      "shards into DIR/shards/<i>), merge.sbatch (afterok) and submit.sh, instead of scoring; --out is then DIR.\n");
+  Args parse_args = args;
+  if (emit.shards > 0 && std::find(args.begin(), args.end(), "--out") == args.end()) {
+    parse_args.push_back("--out");
+    parse_args.push_back(emit.dir);
+  }
+  if (!p.parse(parse_args)) return 0;
+  if (emit.shards > 0) {
+    if (fs::absolute(out).lexically_normal() != fs::absolute(emit.dir).lexically_normal())
+      throw UsageError(fmt::format("score: --out {} and --emit-slurm's DIR {} differ (DIR is the run folder)", out,
+                                   emit.dir));
+    if (!shard.empty()) throw UsageError("score: --emit-slurm writes the shards' --shard itself; leave --shard out");
+    if (render) throw UsageError("score: --render with --emit-slurm: render the merged run (talkbench render DIR)");
+  }
 
   ScoreOptions o;
   std::string dataset_dir;
@@ -107,8 +218,17 @@ int run_score(const Args& args) {
   if (!resamples.empty())
     o.bootstrap_resamples = static_cast<int>(p.to_int("--bootstrap", resamples, 1, kMaxBootstrapResamples));
   o.out = out;
+  if (!shard.empty()) {
+    o.shard = parse_shard_spec(shard);
+    if (render) throw UsageError("score: --render with --shard: render the merged run (talkbench render DIR)");
+  }
   o.command = {"talkbench", "score"};
   o.command.insert(o.command.end(), args.begin(), args.end());
+  if (emit.shards > 0) {
+    o.check();
+    TB_CHECK(fs::is_directory(o.dataset_dir), DatasetError, "{}: no such dataset folder", o.dataset_dir.string());
+    return emit_score_slurm(emit, args);
+  }
   // Without a display the run fails now, before any scoring work, not after it.
   if (render) render_plugin::require_display();
   const RunLock lock(o.out, "score");  // held through the renders too
@@ -117,6 +237,12 @@ int run_score(const Args& args) {
     if (model_preds[i]) o.preds[i] = write_model_predictions(o, *model_preds[i], style_audio, o.threads);
   }
   const ScoreResult r = score_run(o);
+  if (o.shard.active()) {
+    std::printf("shard %d/%d: %zu of the split's sequences in %s/results; join the shards with: talkbench merge "
+                "SHARD_DIR... --out DIR\n",
+                o.shard.index, o.shard.count, r.summary["assigned"].size(), out.c_str());
+    return 0;
+  }
   write_run_reports(o.out, r.summary);
   std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());
   std::printf("%lld sequences scored by every method; report: %s/report.html\n",
@@ -124,6 +250,41 @@ int run_score(const Args& args) {
   if (render) {
     const RenderSummary rr = render_plugin::render_run(o.out, RenderRequest{});
     write_run_reports(o.out);  // report.html now shows the renders
+    std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.c_str());
+  }
+  return 0;
+}
+
+int run_merge(const Args& args) {
+  std::vector<std::string> dirs;
+  std::string out;
+  bool render = false;
+  ArgParser p("merge", "Join the shards of a score run (score --shard I/N) into one run folder, identical to a "
+                       "single-machine run: summary.json, tables, report.html, maps/.");
+  p.positionals("SHARD_DIR", "the shards' run folders (a folder whose shards/ holds them stands for them all)",
+                &dirs);
+  p.option("--out", "DIR", "the merged run folder", &out, true);
+  p.flag("--render", "also render the merged run's heatmaps (needs an X display: xvfb-run -a)", &render);
+  p.epilog(
+      "Checks that the shards agree on dataset, split, metrics and options (naming the first difference), and that\n"
+      "together they cover the split exactly once (naming what is missing, with the shard that should have scored\n"
+      "it, or doubled). Example:\n"
+      "  talkbench merge /shared/run1/shards/1 /shared/run1/shards/2 --out /shared/run1\n");
+  if (!p.parse(args)) return 0;
+  if (render) render_plugin::require_display();
+  MergeOptions m;
+  for (const auto& d : dirs) m.shards.push_back(d);
+  m.out = out;
+  m.command = {"talkbench", "merge"};
+  m.command.insert(m.command.end(), args.begin(), args.end());
+  const ScoreResult r = merge_runs(m);
+  write_run_reports(m.out, r.summary);
+  std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());
+  std::printf("%lld sequences scored by every method; report: %s/report.html\n",
+              static_cast<long long>(r.sequences), out.c_str());
+  if (render) {
+    const RenderSummary rr = render_plugin::render_run(m.out, RenderRequest{});
+    write_run_reports(m.out);
     std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.c_str());
   }
   return 0;

@@ -4,4 +4,5 @@ tb_add_test(evaluation_tests
     layouts_test.cpp  # every synth layout through score and the report
     faults_test.cpp   # bad inputs and faults (docs/faults.md)
     align_auto_test.cpp  # score --align auto
+    shard_test.cpp    # score --shard I/N and merge against one machine
   DEPS tb_evaluation tb_reports tb_synth)

@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <thread>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -599,6 +600,95 @@ TEST_F(ScoreTest, AClosedStdoutDoesNotKillTheRun) {
   EXPECT_EQ(r.exit_code, 0) << r.out;
   EXPECT_TRUE(fs::exists(out / "summary.json"));
   EXPECT_TRUE(fs::exists(out / "report.html"));
+}
+
+// score --emit-slurm N DIR: the scripts are what a cluster runs. Here bash
+// runs them as Slurm would (the #SBATCH lines are comments to bash), the
+// array task and CPU count in the environment, and a stand-in sbatch shows
+// submit.sh's dependencies; the merged run equals the one-machine run.
+TEST_F(ScoreTest, EmitSlurmWritesAnArrayOfShardsAndAMergeThatRunAsOneMachineWould) {
+  const fs::path p = root() / "p_slurm";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const fs::path single = root() / "run_slurm_single", dir = root() / "run_slurm";
+  ASSERT_EQ(testing::run_command(score_command(corpus(), p, single)).exit_code, 0);
+  const std::string base = fmt::format("{} score --dataset vocaset:{} --pred faceformer:{} --metrics d_ver --bootstrap 50",
+                                       TB_TALKBENCH_BIN, corpus().string(), p.string());
+  const auto emitted = testing::run_command(base + " --emit-slurm 3 " + dir.string());
+  ASSERT_EQ(emitted.exit_code, 0) << emitted.out;
+  EXPECT_NE(emitted.out.find("submit.sh"), std::string::npos) << emitted.out;
+  const std::string score_sh = read_file(dir / "slurm" / "score.sbatch");
+  EXPECT_NE(score_sh.find("#SBATCH --array=1-3\n"), std::string::npos) << score_sh;
+  EXPECT_NE(score_sh.find("--shard \"${SLURM_ARRAY_TASK_ID}/3\""), std::string::npos) << score_sh;
+  EXPECT_NE(score_sh.find("--out \"" + (dir / "shards").string() + "/${SLURM_ARRAY_TASK_ID}\""), std::string::npos)
+      << score_sh;
+  EXPECT_EQ(score_sh.find("--emit-slurm"), std::string::npos) << score_sh;
+  const std::string merge_sh = read_file(dir / "slurm" / "merge.sbatch");
+  EXPECT_NE(merge_sh.find((dir / "shards" / "3").string() + " --out " + dir.string()), std::string::npos) << merge_sh;
+  // submit.sh with a stand-in sbatch that prints a job id per call.
+  const fs::path fake = root() / "fake_sbatch.sh";
+  write_file_atomic(fake, "#!/bin/sh\necho \"$*\" >> \"$(dirname \"$0\")/sbatch_calls.txt\"\necho \"4$(wc -l < \"$(dirname "
+                          "\"$0\")/sbatch_calls.txt\");cluster\"\n");
+  fs::permissions(fake, fs::perms::owner_all, fs::perm_options::add);
+  fs::remove(root() / "sbatch_calls.txt");
+  const auto submitted = testing::run_command("SBATCH=" + fake.string() + " " + (dir / "slurm" / "submit.sh").string());
+  ASSERT_EQ(submitted.exit_code, 0) << submitted.out;
+  EXPECT_EQ(read_file(root() / "sbatch_calls.txt"),
+            "--parsable score.sbatch\n--parsable --dependency=afterok:41 merge.sbatch\n");
+  fs::remove(root() / "sbatch_calls.txt");
+  ASSERT_EQ(testing::run_command("SBATCH=" + fake.string() + " " + (dir / "slurm" / "submit.sh").string() + " 2")
+                .exit_code,
+            0);
+  EXPECT_EQ(read_file(root() / "sbatch_calls.txt"),
+            "--parsable --array=2 score.sbatch\n--parsable --dependency=afterok:41 merge.sbatch\n");
+  // The jobs, run by bash: shard 2 first fails (killed), so the merge names
+  // what is missing; rerunning that one task completes the run.
+  for (int i : {1, 3}) {
+    const auto r = testing::run_command(fmt::format("SLURM_ARRAY_TASK_ID={} SLURM_CPUS_PER_TASK=1 bash {}", i,
+                                                    (dir / "slurm" / "score.sbatch").string()));
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+  }
+  const auto killed = testing::run_command(fmt::format("TB_SCORE_KILL_AFTER=1 SLURM_ARRAY_TASK_ID=2 SLURM_CPUS_PER_TASK=1 "
+                                                       "bash {}", (dir / "slurm" / "score.sbatch").string()));
+  EXPECT_NE(killed.exit_code, 0);
+  const auto missing = testing::run_command("bash " + (dir / "slurm" / "merge.sbatch").string());
+  EXPECT_EQ(missing.exit_code, 1) << missing.out;
+  EXPECT_NE(last_line(missing.out).find("shard 2/3 (" + (dir / "shards" / "2").string() + "), which did not finish"),
+            std::string::npos)
+      << missing.out;
+  EXPECT_FALSE(fs::exists(dir / "summary.json"));
+  ASSERT_EQ(testing::run_command(fmt::format("SLURM_ARRAY_TASK_ID=2 SLURM_CPUS_PER_TASK=1 bash {}",
+                                             (dir / "slurm" / "score.sbatch").string()))
+                .exit_code,
+            0);
+  const auto merged = testing::run_command("bash " + (dir / "slurm" / "merge.sbatch").string());
+  ASSERT_EQ(merged.exit_code, 0) << merged.out;
+  for (const char* f : {"metrics.csv", "tables.md", "tables.csv", "maps/faceformer.npy"})
+    EXPECT_EQ(read_file(single / f), read_file(dir / f)) << f;
+}
+
+TEST_F(ScoreTest, ShardAndEmitSlurmMistakesAreOneLine) {
+  const fs::path p = root() / "p_slurm_bad";
+  fs::create_directories(p);
+  write_shifted(p, subject(0), 0.0005f);
+  const std::string base = fmt::format("{} score --dataset vocaset:{} --pred faceformer:{} --metrics d_ver",
+                                       TB_TALKBENCH_BIN, corpus().string(), p.string());
+  const fs::path out = root() / "run_shard_bad";
+  for (const auto& [args, code, text] : std::vector<std::tuple<std::string, int, std::string>>{
+           {" --shard 3/2 --out " + out.string(), 1, "--shard 3/2: expected I/N"},
+           {" --emit-slurm 0 " + out.string(), 2, "--emit-slurm 0: expected a shard count"},
+           {" --emit-slurm 2", 2, "--emit-slurm needs two values"},
+           {" --emit-slurm 2 " + out.string() + " --out /elsewhere", 2, "differ"},
+           {" --emit-slurm 2 " + out.string() + " --shard 1/2", 2, "leave --shard out"}}) {
+    const auto r = testing::run_command(base + args);
+    EXPECT_EQ(r.exit_code, code) << args << "\n" << r.out;
+    EXPECT_NE(last_line(r.out).find(text), std::string::npos) << args << "\n" << r.out;
+  }
+  const auto m = testing::run_command(fmt::format("{} merge {} --out {}", TB_TALKBENCH_BIN, (root() / "nothing").string(),
+                                                  out.string()));
+  EXPECT_EQ(m.exit_code, 1) << m.out;
+  EXPECT_NE(last_line(m.out).find("no such folder"), std::string::npos) << m.out;
+  EXPECT_EQ(testing::run_command(fmt::format("{} merge --out {}", TB_TALKBENCH_BIN, out.string())).exit_code, 2);
 }
 
 }  // namespace

@@ -1,0 +1,529 @@
+#include "evaluation/shard.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <numeric>
+#include <optional>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/json_text.h"
+#include "core/progress.h"
+#include "core/provenance.h"
+#include "evaluation/run_dir.h"
+#include "evaluation/run_lock.h"
+#include "evaluation/run_output.h"
+
+namespace tb {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr const char* kShardFormat = "talkbench-shard-1";
+using Clock = std::chrono::steady_clock;
+
+fs::path manifest_path(const fs::path& dir) { return dir / "shard.json"; }
+
+json split_json(const std::vector<SampleInfo>& split) {
+  json out = json::array();
+  for (const auto& s : split) out.push_back({{"id", s.id}, {"frames", s.frames}});
+  return out;
+}
+
+json ids_json(const std::vector<SampleInfo>& part) {
+  json out = json::array();
+  for (const auto& s : part) out.push_back(s.id);
+  return out;
+}
+
+// A value shortened for a one-line message.
+std::string short_text(const json& v) {
+  std::string s = v.dump();
+  return s.size() > 80 ? s.substr(0, 77) + "..." : s;
+}
+
+// "<run>/rest" for a path inside the run folder `out`, else the path.
+std::string run_relative(const std::string& path, const std::string& out) {
+  if (!out.empty() && path.size() > out.size() && path.compare(0, out.size(), out) == 0 && path[out.size()] == '/')
+    return "<run>" + path.substr(out.size());
+  return path;
+}
+std::string run_absolute(const std::string& path, const std::string& out) {
+  return path.rfind("<run>/", 0) == 0 ? out + path.substr(5) : path;
+}
+
+// The facts with the shard's own folder written <run>: what every shard of a
+// run shares. The fingerprints (they hold the prediction folders) and the
+// files each shard's adapters ignored differ by shard and are left out.
+json comparable_facts(const RunFacts& f) {
+  json j = f.to_json();
+  const std::string out = f.out.string();
+  j.erase("fingerprints");
+  j.erase("adapter_skipped");
+  j["out"] = "<run>";
+  if (j["config"].contains("out")) j["config"]["out"] = "<run>";
+  for (auto& p : j["preds"]) p["dir"] = run_relative(p["dir"].get<std::string>(), out);
+  if (j["config"].contains("preds"))
+    for (auto& p : j["config"]["preds"]) p["dir"] = run_relative(p["dir"].get<std::string>(), out);
+  return j;
+}
+
+// One shard folder as merge reads it.
+struct Shard {
+  fs::path dir;
+  json manifest;
+  bool complete = false;
+  ShardSpec spec;
+  std::vector<std::string> assigned;
+  std::optional<RunFacts> facts;
+  std::string label() const { return fmt::format("shard {}/{} ({})", spec.index, spec.count, dir.string()); }
+};
+
+Shard read_shard(const fs::path& dir) {
+  Shard s;
+  s.dir = dir;
+  const fs::path p = manifest_path(dir);
+  try {
+    s.manifest = json::parse(read_file(p));
+  } catch (const json::exception& e) {
+    throw FormatError(fmt::format("{}: not a shard manifest: {}", p.string(), e.what()));
+  }
+  try {
+    TB_CHECK(s.manifest.value("format", "") == kShardFormat, FormatError, "{}: format {} is not {}", p.string(),
+             short_text(s.manifest.value("format", json())), kShardFormat);
+    s.complete = s.manifest.at("complete").get<bool>();
+    s.spec.index = s.manifest.at("shard").at("index").get<int>();
+    s.spec.count = s.manifest.at("shard").at("count").get<int>();
+    s.assigned = s.manifest.at("assigned").get<std::vector<std::string>>();
+    if (s.complete) {
+      s.facts = RunFacts::from_json(s.manifest.at("facts"), p.string());
+      TB_CHECK(s.manifest.at("outcomes").size() == s.assigned.size(), FormatError,
+               "{}: {} outcomes for {} assigned sequences", p.string(), s.manifest.at("outcomes").size(),
+               s.assigned.size());
+    }
+  } catch (const json::exception& e) {
+    throw FormatError(fmt::format("{}: a damaged shard manifest: {}", p.string(), e.what()));
+  }
+  return s;
+}
+
+// Copies `src` to `dst` (atomically) unless `dst` already holds its bytes;
+// false when there is no `src`.
+bool copy_file_into(const fs::path& src, const fs::path& dst) {
+  std::error_code ec;
+  if (!fs::is_regular_file(src, ec)) return false;
+  const std::string bytes = read_file(src);
+  if (fs::is_regular_file(dst, ec) && fs::file_size(dst, ec) == bytes.size() && read_file(dst) == bytes) return true;
+  write_file_atomic(dst, bytes, Durability::kResumePoint);
+  return true;
+}
+
+// "a, b, c" of at most `n` names, then "and K more".
+std::string some_names(const std::vector<std::string>& names, std::size_t n = 8) {
+  std::string out;
+  for (std::size_t i = 0; i < names.size() && i < n; ++i) out += (i ? ", " : "") + names[i];
+  if (names.size() > n) out += fmt::format(" and {} more", names.size() - n);
+  return out;
+}
+
+}  // namespace
+
+ShardSpec parse_shard_spec(const std::string& value) {
+  ShardSpec s;
+  const auto slash = value.find('/');
+  auto number = [&](const std::string& text, int& out) {
+    if (text.empty() || text.size() > 6 || !std::all_of(text.begin(), text.end(), ::isdigit)) return false;
+    out = std::stoi(text);
+    return true;
+  };
+  const bool ok = slash != std::string::npos && number(value.substr(0, slash), s.index) &&
+                  number(value.substr(slash + 1), s.count) && s.count >= 1 && s.count <= kMaxShards &&
+                  s.index >= 1 && s.index <= s.count;
+  TB_CHECK(ok, ConfigError, "--shard {}: expected I/N with 1 <= I <= N <= {} (e.g. 2/4)", value, kMaxShards);
+  return s;
+}
+
+std::vector<int> shard_assignment(const std::vector<SampleInfo>& samples, int count) {
+  TB_CHECK(count >= 1, ConfigError, "shards: {} is not a shard count", count);
+  std::vector<std::size_t> order(samples.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return samples[a].frames > samples[b].frames; });
+  std::vector<std::int64_t> load(static_cast<std::size_t>(count), 0);
+  std::vector<int> out(samples.size(), 0);
+  for (const std::size_t i : order) {
+    const auto lightest = static_cast<std::size_t>(std::min_element(load.begin(), load.end()) - load.begin());
+    out[i] = static_cast<int>(lightest) + 1;
+    load[lightest] += std::max<std::int64_t>(1, samples[i].frames);
+  }
+  return out;
+}
+
+std::vector<SampleInfo> shard_samples(const std::vector<SampleInfo>& samples, const ShardSpec& shard) {
+  const std::vector<int> of = shard_assignment(samples, shard.count);
+  std::vector<SampleInfo> out;
+  for (std::size_t i = 0; i < samples.size(); ++i)
+    if (of[i] == shard.index) out.push_back(samples[i]);
+  return out;
+}
+
+void write_shard_start(const RunDir& run, const std::vector<SampleInfo>& split, const std::vector<SampleInfo>& part,
+                       const ShardSpec& shard) {
+  const json j = {{"format", kShardFormat},
+                  {"complete", false},
+                  {"talkbench", version()},
+                  {"shard", {{"index", shard.index}, {"count", shard.count}}},
+                  {"split", split_json(split)},
+                  {"assigned", ids_json(part)}};
+  fs::create_directories(run.root());
+  write_file_atomic(manifest_path(run.root()), dump_json(j, 1) + "\n");
+}
+
+json write_shard_manifest(const RunDir& run, const RunFacts& facts, const std::vector<SampleInfo>& split,
+                          const std::vector<SampleInfo>& part, const std::vector<std::vector<EntryOutcome>>& outcomes,
+                          std::size_t template_index, const std::map<std::string, std::string>& alignment_errors,
+                          const ShardSpec& shard, const ScoreResult& result) {
+  json outs = json::array();
+  for (std::size_t i = 0; i < part.size(); ++i) {
+    json entries = json::array();
+    for (std::size_t ei = 0; ei < facts.entries.size(); ++ei) {
+      const EntryOutcome& o = outcomes[i][ei];
+      json e = {{"skipped", skipped_items_json(o.skipped)}, {"reused", o.reused}, {"scored_now", o.scored_now}};
+      if (o.result) {
+        const Identity identity = parse_identity(facts.identity);
+        const fs::path file = run.result_file(facts.entries[ei].label, part[i].id,
+                                              result_token(identity, facts.entries[ei].condition));
+        e["result"] = file.lexically_relative(run.root()).string();
+      } else {
+        e["result"] = nullptr;
+      }
+      entries.push_back(e);
+    }
+    outs.push_back({{"id", part[i].id}, {"entries", entries}});
+  }
+  json template_j = nullptr;
+  if (template_index < part.size()) {
+    for (std::size_t k = 0; k < split.size(); ++k)
+      if (split[k].id == part[template_index].id) template_j = k;
+  }
+  json errors = json::object();
+  for (const auto& [id, why] : alignment_errors) errors[id] = why;
+  const json j = {{"format", kShardFormat},
+                  {"complete", true},
+                  {"talkbench", version()},
+                  {"shard", {{"index", shard.index}, {"count", shard.count}}},
+                  {"split", split_json(split)},
+                  {"assigned", ids_json(part)},
+                  {"facts", facts.to_json()},
+                  {"outcomes", outs},
+                  {"template_index", template_j},
+                  {"alignment_errors", errors},
+                  {"timing_s",
+                   {{"read", result.read_s},
+                    {"score", result.score_s},
+                    {"write_results", result.write_s},
+                    {"total", result.total_s}}},
+                  {"resume", {{"reused", result.reused}, {"scored", result.scored}}}};
+  write_file_atomic(manifest_path(run.root()), dump_json(j, 1) + "\n");
+  return j;
+}
+
+std::string first_json_difference(const json& a, const json& b, const std::string& path) {
+  const std::string here = path.empty() ? "(top)" : path;
+  if (a.type() != b.type()) return fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
+  if (a.is_object()) {
+    std::set<std::string> keys;
+    for (const auto& [k, v] : a.items()) keys.insert(k);
+    for (const auto& [k, v] : b.items()) keys.insert(k);
+    for (const auto& k : keys) {
+      const std::string sub = path.empty() ? k : path + "." + k;
+      if (!a.contains(k)) return fmt::format("{}: absent vs {}", sub, short_text(b[k]));
+      if (!b.contains(k)) return fmt::format("{}: {} vs absent", sub, short_text(a[k]));
+      std::string d = first_json_difference(a[k], b[k], sub);
+      if (!d.empty()) return d;
+    }
+    return "";
+  }
+  if (a.is_array()) {
+    for (std::size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
+      std::string d = first_json_difference(a[i], b[i], fmt::format("{}[{}]", path, i));
+      if (!d.empty()) return d;
+    }
+    if (a.size() != b.size()) return fmt::format("{}: {} items vs {}", here, a.size(), b.size());
+    return "";
+  }
+  return a == b ? "" : fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
+}
+
+ScoreResult merge_runs(const MergeOptions& options) {
+  const auto t_start = Clock::now();
+  auto stage = [&](const std::string& line) {
+    if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
+  };
+  TB_CHECK(!options.shards.empty(), ConfigError, "merge: give the shards' run folders");
+  TB_CHECK(!options.out.empty(), ConfigError, "merge: give --out");
+
+  // 1. The shard folders, their manifests.
+  std::vector<fs::path> dirs;
+  for (const auto& d : options.shards) {
+    std::error_code ec;
+    TB_CHECK(fs::is_directory(d, ec), ConfigError, "merge: {}: no such folder", d.string());
+    if (!fs::exists(manifest_path(d)) && fs::is_directory(d / "shards", ec)) {
+      std::vector<fs::path> inner;
+      for (const auto& e : fs::directory_iterator(d / "shards"))
+        if (e.is_directory()) inner.push_back(e.path());
+      std::sort(inner.begin(), inner.end());
+      dirs.insert(dirs.end(), inner.begin(), inner.end());
+    } else {
+      dirs.push_back(d);
+    }
+  }
+  {
+    std::set<fs::path> seen;
+    for (const auto& d : dirs) {
+      std::error_code ec;
+      const fs::path c = fs::weakly_canonical(d, ec);
+      TB_CHECK(seen.insert(ec ? d : c).second, ConfigError, "merge: {} is given twice", d.string());
+    }
+  }
+  std::vector<Shard> shards;
+  std::vector<std::string> not_started;  // folders without shard.json
+  for (const auto& d : dirs) {
+    if (!fs::exists(manifest_path(d))) {
+      not_started.push_back(d.string());
+      continue;
+    }
+    shards.push_back(read_shard(d));
+  }
+  const Shard* ref = nullptr;
+  for (const auto& s : shards)
+    if (s.complete) {
+      ref = &s;
+      break;
+    }
+  TB_CHECK(ref != nullptr, DatasetError, "merge: none of the {} folder(s) holds a finished shard{}{}", dirs.size(),
+           shards.empty() ? "" : fmt::format(" ({} started and did not finish: {})", shards.size(), shards[0].label()),
+           not_started.empty() ? "" : fmt::format(" (no shard.json in {})", some_names(not_started, 3)));
+
+  // 2. They agree.
+  const json ref_split = ref->manifest.at("split");
+  const json ref_facts = comparable_facts(*ref->facts);
+  const std::string ref_version = ref->manifest.value("talkbench", "");
+  for (const auto& s : shards) {
+    const std::string where = manifest_path(s.dir).string();
+    const std::string first = manifest_path(ref->dir).string();
+    std::string d = first_json_difference(s.manifest.at("split"), ref_split, "split");
+    TB_CHECK(d.empty(), ConfigError, "merge: {} and {} are shards of different splits: {}", where, first, d);
+    if (!s.complete) continue;
+    TB_CHECK(s.manifest.value("talkbench", "") == ref_version, ConfigError,
+             "merge: {} was written by talkbench {}, {} by {}", where, s.manifest.value("talkbench", ""), first,
+             ref_version);
+    d = first_json_difference(comparable_facts(*s.facts), ref_facts);
+    TB_CHECK(d.empty(), ConfigError, "merge: {} and {} are shards of different runs; first difference: {}", where,
+             first, d);
+  }
+
+  // 3. Together they cover the split exactly once.
+  std::vector<SampleInfo> split;
+  for (const auto& e : ref_split) {
+    SampleInfo info;
+    info.id = e.at("id").get<std::string>();
+    info.frames = e.at("frames").get<std::int64_t>();
+    split.push_back(info);
+  }
+  std::map<std::string, std::vector<const Shard*>> owners;
+  for (const auto& s : shards)
+    if (s.complete)
+      for (const auto& id : s.assigned) owners[id].push_back(&s);
+  {
+    std::set<std::string> in_split;
+    for (const auto& info : split) in_split.insert(info.id);
+    std::vector<std::string> problems;
+    // Missing: grouped by the shard that should have scored them.
+    std::map<std::string, std::vector<std::string>> missing_by;
+    std::vector<std::string> missing_order;
+    std::size_t missing = 0;
+    std::map<int, std::vector<int>> partitions;
+    for (const auto& info : split) {
+      if (owners.count(info.id)) continue;
+      ++missing;
+      std::string who;
+      for (const auto& s : shards)
+        if (!s.complete && std::find(s.assigned.begin(), s.assigned.end(), info.id) != s.assigned.end())
+          who = fmt::format("{}, which did not finish", s.label());
+      if (who.empty()) {
+        const int count = ref->spec.count;
+        if (!partitions.count(count)) partitions[count] = shard_assignment(split, count);
+        const std::size_t k = static_cast<std::size_t>(
+            std::find_if(split.begin(), split.end(), [&](const SampleInfo& x) { return x.id == info.id; }) -
+            split.begin());
+        who = fmt::format("shard {}/{}, not among the folders given", partitions[count][k], count);
+      }
+      if (!missing_by.count(who)) missing_order.push_back(who);
+      missing_by[who].push_back(info.id);
+    }
+    if (missing > 0) {
+      std::string text = fmt::format("{} of the split's {} sequences are missing:", missing, split.size());
+      for (std::size_t i = 0; i < missing_order.size(); ++i)
+        text += fmt::format("{} {} ({}): {}", i ? ";" : "", missing_order[i], missing_by[missing_order[i]].size(),
+                            some_names(missing_by[missing_order[i]]));
+      problems.push_back(text);
+    }
+    std::vector<std::string> doubled;
+    for (const auto& [id, who] : owners) {
+      if (who.size() > 1) {
+        std::vector<std::string> labels;
+        for (const Shard* s : who) labels.push_back(s->label());
+        doubled.push_back(fmt::format("{} (in {})", id, some_names(labels, 3)));
+      }
+      if (!in_split.count(id)) problems.push_back(fmt::format("{} is not a sequence of the split", id));
+    }
+    if (!doubled.empty())
+      problems.push_back(fmt::format("{} sequence(s) are in two shards: {}", doubled.size(), some_names(doubled, 4)));
+    std::string msg;
+    for (const auto& p : problems) msg += (msg.empty() ? "" : "; ") + p;
+    TB_CHECK(problems.empty(), DatasetError,
+             "merge: the shards do not cover the split exactly once: {} (rerun the named shards with the same "
+             "command and their --shard I/N; a rerun reuses what they scored){}",
+             msg, not_started.empty() ? "" : fmt::format("; no shard.json in {}", some_names(not_started, 3)));
+  }
+
+  // 4. The merged run folder: the shards' per-sequence files, then the outputs.
+  std::optional<RunLock> lock;
+  lock.emplace(options.out, "merge");
+  const RunDir run(options.out);
+  RunFacts facts = *ref->facts;
+  const std::string ref_out = ref->facts->out.string();
+  const std::string out_text = options.out.string();
+  facts.out = options.out;
+  facts.config["out"] = out_text;
+  for (std::size_t i = 0; i < facts.preds.size(); ++i) {
+    const std::string rel = run_relative(facts.preds[i].dir.string(), ref_out);
+    facts.preds[i].dir = run_absolute(rel, out_text);
+    if (facts.config.contains("preds") && i < facts.config["preds"].size())
+      facts.config["preds"][i]["dir"] = facts.preds[i].dir.string();
+  }
+  facts.adapter_skipped.clear();
+
+  std::vector<std::vector<EntryOutcome>> outcomes(split.size(), std::vector<EntryOutcome>(facts.entries.size()));
+  ScoreResult result;
+  RunExtras extras;
+  extras.command = options.command;
+  json merged_from = json::array();
+  std::optional<std::int64_t> best_template;
+  fs::path template_src;
+  std::map<std::string, std::size_t> index_of;
+  for (std::size_t k = 0; k < split.size(); ++k) index_of[split[k].id] = k;
+  std::size_t files = 0;
+  for (const auto& s : shards) {
+    if (!s.complete) continue;
+    const RunDir shard_run(s.dir);
+    const RunFacts& sf = *s.facts;
+    // Files its adapters ignored: once each, in the order first seen.
+    for (const auto& [label, items] : sf.adapter_skipped) {
+      auto& merged = facts.adapter_skipped[label];
+      for (const auto& it : items)
+        if (std::none_of(merged.begin(), merged.end(),
+                         [&](const SkippedItem& m) { return m.item == it.item && m.reason == it.reason; }))
+          merged.push_back(it);
+    }
+    const json& outs = s.manifest.at("outcomes");
+    for (std::size_t i = 0; i < outs.size(); ++i) {
+      const std::string id = outs[i].at("id").get<std::string>();
+      const std::size_t k = index_of.at(id);
+      const json& entries = outs[i].at("entries");
+      TB_CHECK(entries.size() == facts.entries.size(), FormatError, "{}: {} has {} entries, the run {}",
+               manifest_path(s.dir).string(), id, entries.size(), facts.entries.size());
+      for (std::size_t ei = 0; ei < entries.size(); ++ei) {
+        EntryOutcome& o = outcomes[k][ei];
+        const json& e = entries[ei];
+        o.skipped = skipped_items_from_json(e.at("skipped"));
+        o.reused = e.at("reused").get<bool>();
+        o.scored_now = e.at("scored_now").get<bool>();
+        if (e.at("result").is_null()) continue;
+        const fs::path rel = e.at("result").get<std::string>();
+        const fs::path src = s.dir / rel;
+        const std::string& label = facts.entries[ei].label;
+        o.result = read_result(src, sf.fingerprints[facts.entries[ei].method]);
+        TB_CHECK(o.result.has_value(), FormatError,
+                 "merge: {} is missing or damaged (the shard's folder changed after it finished); rerun {} with "
+                 "its --shard {}/{}",
+                 src.string(), s.label(), s.spec.index, s.spec.count);
+        copy_file_into(src, run.root() / rel);
+        files += 1;
+        if (o.result->scored) {
+          TB_CHECK(copy_file_into(shard_run.sequence_map(label, id), run.sequence_map(label, id)), FormatError,
+                   "merge: {} is missing (the shard's folder changed after it finished)",
+                   shard_run.sequence_map(label, id).string());
+          copy_file_into(shard_run.gt_variation_of(id), run.gt_variation_of(id));
+          files += 2;
+        }
+      }
+    }
+    for (const auto& [id, why] : s.manifest.at("alignment_errors").items())
+      extras.alignment_errors[id] = why.get<std::string>();
+    const json& ti = s.manifest.at("template_index");
+    if (ti.is_number() && (!best_template || ti.get<std::int64_t>() < *best_template) &&
+        fs::exists(shard_run.template_ply())) {
+      best_template = ti.get<std::int64_t>();
+      template_src = shard_run.template_ply();
+    }
+    if (!best_template && template_src.empty() && fs::exists(shard_run.template_ply()))
+      template_src = shard_run.template_ply();
+    // Model predictions made inside the shard's folder: their files and manifests.
+    for (const auto& p : sf.preds) {
+      const std::string rel = run_relative(p.dir.string(), sf.out.string());
+      if (rel.rfind("<run>/", 0) != 0) continue;
+      const fs::path dst = run_absolute(rel, out_text);
+      std::error_code ec;
+      if (fs::is_directory(p.dir, ec))
+        for (const auto& f : fs::directory_iterator(p.dir))
+          if (f.is_regular_file()) copy_file_into(f.path(), dst / f.path().filename());
+      const fs::path man_src = p.dir.parent_path() / (p.dir.filename().string() + ".json");
+      const fs::path man_dst = dst.parent_path() / (dst.filename().string() + ".json");
+      if (fs::is_regular_file(man_src, ec)) {
+        json m = json::parse(read_file(man_src));
+        if (fs::is_regular_file(man_dst, ec)) {
+          json merged = json::parse(read_file(man_dst));
+          for (const char* key : {"sequences", "left_out"})
+            for (const auto& [k2, v] : m.value(key, json::object()).items()) merged[key][k2] = v;
+          m = merged;
+        }
+        write_file_atomic(man_dst, dump_json(m, 2) + "\n");
+      }
+    }
+    const json& t = s.manifest.at("timing_s");
+    result.read_s += t.value("read", 0.0);
+    result.score_s += t.value("score", 0.0);
+    result.write_s += t.value("write_results", 0.0);
+    merged_from.push_back({{"dir", s.dir.string()},
+                           {"shard", s.manifest.at("shard")},
+                           {"sequences", s.assigned.size()},
+                           {"total_s", t.value("total", 0.0)}});
+  }
+  extras.write_template = [&]() {
+    if (template_src.empty()) return false;
+    copy_file_into(template_src, run.template_ply());
+    return true;
+  };
+  extras.run_extra["merged_from"] = merged_from;
+  stage(fmt::format("merge: {} shard(s), {} sequences, {} file(s) into {}", merged_from.size(), split.size(), files,
+                    options.out.string()));
+
+  RunResults rr = assemble_results(facts, split, outcomes, result);
+  const double before = std::chrono::duration<double>(Clock::now() - t_start).count();
+  json summary = write_run_outputs(facts, rr, split, extras, result, before);
+  result.sequences = static_cast<std::int64_t>(summary["run"]["n_sequences"].get<std::size_t>());
+  result.summary = std::move(summary);
+  stage(fmt::format("merge: {} sequences x {} entries in {}", result.sequences, rr.entries.size(),
+                    format_duration(std::chrono::duration<double>(Clock::now() - t_start).count())));
+  return result;
+}
+
+}  // namespace tb
