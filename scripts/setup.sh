@@ -13,10 +13,12 @@ packages=(
   # libraries of the layers (DESIGN.md section 1)
   libeigen3-dev libfmt-dev nlohmann-json3-dev libopenmesh-dev
   libsndfile1-dev libsamplerate0-dev flite1-dev libflite1 libxxhash-dev
-  libvtk9-dev libtorch-dev libopenblas0-pthread zlib1g-dev
+  libvtk9-dev libtorch-dev libgloo-dev libopenblas0-pthread zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   # the forced aligner (speech/aligner.cpp) and its benchmark (bench/align_accuracy.py)
   pocketsphinx pocketsphinx-en-us libpocketsphinx-dev libsphinxbase-dev espeak-ng
+  # the real-engine check of the scale-out (scripts/slurm_check.sh)
+  slurm-wlm munge bc
   # headless rendering, the report check, fixtures, fuzzing
   xvfb xauth chromium python3 python3-numpy clang-14 libclang-rt-14-dev
 )
