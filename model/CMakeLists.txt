@@ -17,6 +17,9 @@ target_include_directories(tb_model_core PRIVATE ${FLITE_INCLUDE_DIR})
 # tb_model: the network in libtorch, a shared plugin that talkbench opens with
 # dlopen on demand (runners/model_loader.h). The only library that links libtorch.
 if(TB_BUILD_MODEL)
+  # libgloo: libtorch's c10d Gloo headers (ProcessGroupGloo.hpp) derive from
+  # and inline Gloo's classes; libtorch_cpu.so links the same shared library.
+  find_library(TB_GLOO_LIBRARY NAMES gloo REQUIRED)
   # The network and its files, static so that the model tests reach its C++;
   # the plugin (a shared library with hidden symbols) exports only the C ABI.
   tb_add_library(tb_model_impl
@@ -26,7 +29,8 @@ if(TB_BUILD_MODEL)
       torchscript.cpp    # a user's TorchScript model (torch/script.h only here)
       losses.cpp         # Stage II: weighted vertex MAE, temporal MAE, Lap-Mod, Tikhonov
       training.cpp       # Stage I and Stage II training: Adam, clipping, resume points
-    DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES})
+      distributed.cpp    # data-parallel training: one rank of a c10d Gloo process group
+    DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES} ${TB_GLOO_LIBRARY})
   target_include_directories(tb_model_impl SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
   set_target_properties(tb_model_impl PROPERTIES CXX_VISIBILITY_PRESET hidden)
   # <torch/torch.h> costs about 18 s per translation unit: parse it once.

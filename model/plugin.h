@@ -128,8 +128,11 @@ struct TbModelPlugin {
   void (*close_torchscript)(void* module);
   // Trains (or resumes) the network (model/training.h). request_json:
   // {"options": TrainOptions JSON, "config": ModelConfig JSON, "init": a Stage I
-  // checkpoint or "", "out_dir": DIR, "provenance": {...}}. The summary JSON
-  // goes to `summary`.
+  // checkpoint or "", "out_dir": DIR, "provenance": {...}, and for
+  // data-parallel training "distributed": {"rank", "world_size", "rendezvous":
+  // "file://PATH" | "tcp://HOST:PORT", "timeout_s"} (model/distributed.h; this
+  // process is one rank, only rank 0 writes out_dir)}. The summary JSON goes
+  // to `summary`.
   int (*train)(const char* request_json, const TbTrainData* data, const TbTrainEvents* events, TbTextSink summary,
                void* summary_context, char* err, std::size_t err_size);
   // The style vector [style_dim] of each audio (eval mode): "style" per call.

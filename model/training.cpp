@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <csignal>
+#include <exception>
 #include <cstdlib>
 #include <cmath>
 #include <map>
@@ -10,11 +11,13 @@
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "core/digest.h"
 #include "core/error.h"
 #include "datasets/formats/safetensors.h"
 #include "model/checkpoint.h"
+#include "model/distributed.h"
 #include "model/losses.h"
 
 namespace tb {
@@ -71,6 +74,52 @@ struct LossParts {
   std::map<std::string, double> terms;
 };
 
+// A rank's part of a global batch (data-parallel training): each term of the
+// part is scaled by its count over the whole batch's, so the ranks' terms sum
+// to the whole batch's; the parameter-only terms are rank 0's alone.
+struct Share {
+  double frames = 1;             // local / global valid frames
+  double pairs = 1;              // local / global valid first differences (frame pairs)
+  bool parameter_terms = true;   // add the regulariser (rank 0)
+};
+
+// Share of `part` in `whole` (item indices into data.items).
+Share share_of(const TrainData& data, const std::vector<std::int32_t>& part, const std::vector<std::int32_t>& whole,
+               bool parameter_terms) {
+  auto counts = [&](const std::vector<std::int32_t>& index) {
+    std::int64_t frames = 0, pairs = 0;
+    for (const auto i : index) {
+      frames += data.items[static_cast<std::size_t>(i)].target_frames;
+      pairs += data.items[static_cast<std::size_t>(i)].target_frames - 1;
+    }
+    return std::pair<double, double>(static_cast<double>(frames), static_cast<double>(pairs));
+  };
+  const auto [lf, lp] = counts(part);
+  const auto [gf, gp] = counts(whole);
+  return {lf / gf, lp / gp, parameter_terms};
+}
+
+// Rank `rank`'s contiguous part of a global batch: items [r c, (r + 1) c), c = ceil(B / world).
+std::vector<std::int32_t> part_of(const std::vector<std::int32_t>& batch, int rank, int world) {
+  const std::size_t chunk = (batch.size() + static_cast<std::size_t>(world) - 1) / static_cast<std::size_t>(world);
+  const std::size_t begin = std::min(batch.size(), static_cast<std::size_t>(rank) * chunk);
+  const std::size_t end = std::min(batch.size(), begin + chunk);
+  return {batch.begin() + static_cast<std::ptrdiff_t>(begin), batch.begin() + static_cast<std::ptrdiff_t>(end)};
+}
+
+// The loss terms' names of a run, in the order the ranks sum them.
+std::vector<std::string> term_names(int stage, const StageTwoLoss& o) {
+  if (stage == 1) return {"mel"};
+  std::vector<std::string> n = {"vertex"};
+  if (o.temporal) n.push_back("vertex_temporal");
+  if (o.landmarks) {
+    n.push_back("landmark");
+    if (o.temporal) n.push_back("landmark_temporal");
+  }
+  if (o.regulariser != "none" && o.lambda > 0) n.push_back(o.regulariser);
+  return n;
+}
+
 // The loss tensors the run needs, built once.
 struct LossContext {
   torch::Tensor weights, ones, landmark_matrix, landmark_weights, laplacian;
@@ -81,22 +130,26 @@ torch::Tensor mel_mae(const torch::Tensor& pred, const torch::Tensor& gt, const 
   return ((pred - gt).abs() * valid).sum() / (valid.sum().clamp_min(1.0) * pred.size(2));
 }
 
+// share: nullptr for the whole batch (one process), else this rank's part.
 LossParts stage_two_loss(nn::Network& net, const torch::Tensor& pred, const Batch& b, const StageTwoLoss& o,
-                         const LossContext& c) {
+                         const LossContext& c, const Share* share = nullptr) {
   LossParts out;
   const auto& w = o.vertex_mask ? c.weights : c.ones;
-  auto add = [&](const char* name, const torch::Tensor& t) {
+  auto add = [&](const char* name, torch::Tensor t, bool pairs) {
+    if (share != nullptr) t = t * (pairs ? share->pairs : share->frames);
     out.terms[name] = t.item<double>();
     out.total = out.total.defined() ? out.total + t : t;
   };
-  add("vertex", nn::vertex_mae(pred, b.target, b.pad, w));
-  if (o.temporal) add("vertex_temporal", nn::temporal_mae(pred, b.target, b.pad, w));
+  add("vertex", nn::vertex_mae(pred, b.target, b.pad, w), false);
+  if (o.temporal) add("vertex_temporal", nn::temporal_mae(pred, b.target, b.pad, w), true);
   if (o.landmarks) {
     const auto kp = nn::landmarks_of(pred, c.landmark_matrix), kg = nn::landmarks_of(b.target, c.landmark_matrix);
-    add("landmark", nn::vertex_mae(kp, kg, b.pad, c.landmark_weights));
-    if (o.temporal) add("landmark_temporal", nn::temporal_mae(kp, kg, b.pad, c.landmark_weights));
+    add("landmark", nn::vertex_mae(kp, kg, b.pad, c.landmark_weights), false);
+    if (o.temporal) add("landmark_temporal", nn::temporal_mae(kp, kg, b.pad, c.landmark_weights), true);
   }
-  if (o.regulariser != "none" && o.lambda > 0) {
+  if (share != nullptr && !share->parameter_terms && o.regulariser != "none" && o.lambda > 0) {
+    out.terms[o.regulariser] = 0.0;
+  } else if (o.regulariser != "none" && o.lambda > 0) {
     const auto& wt = net->vertex_out->weight;
     const auto r = o.regulariser == "lap_mod" ? nn::lap_mod_loss(wt, c.laplacian) : nn::tikhonov_loss(wt);
     out.terms[o.regulariser] = r.item<double>();
@@ -195,6 +248,13 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
              "training: {} mask weights for {} vertices", data.vertex_weights.size(), data.vertices);
   }
 
+  // Data-parallel training: join the other ranks (a ModelError naming the
+  // rendezvous and the rank when they do not come).
+  std::unique_ptr<ProcessGroup> group;
+  if (request.distributed.enabled()) group = ProcessGroup::join(request.distributed);
+  const int rank = group ? group->rank() : 0, world = group ? group->world_size() : 1;
+  const bool writer = rank == 0;  // only rank 0 reads and writes out_dir
+
   // The network: parameters from the seed, then (Stage II) the Stage I tensors.
   torch::manual_seed(o.seed);
   nn::Network net(request.config);
@@ -287,14 +347,15 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   }
 
   // The resume point, when there is one of this request.
-  fs::create_directories(request.out_dir);
+  if (writer) fs::create_directories(request.out_dir);
   const fs::path state_path = request.out_dir / "state.safetensors";
   const fs::path ckpt_path = request.out_dir / "checkpoint.safetensors";
-  const json request_json = {{"options", o.to_json()},
-                             {"config", request.config.to_json()},
-                             {"init", init_info.empty() ? json() : json(digest_file(request.init).hex())},
-                             {"data", data.digest},
-                             {"target_scale", request.target_scale}};
+  json request_json = {{"options", o.to_json()},
+                       {"config", request.config.to_json()},
+                       {"init", init_info.empty() ? json() : json(digest_file(request.init).hex())},
+                       {"data", data.digest},
+                       {"target_scale", request.target_scale}};
+  if (group) request_json["distributed"] = {{"world_size", world}};
   const std::string request_text = request_json.dump();
   const std::string request_digest = fmt::format("{:016x}", xxh3_64(request_text.data(), request_text.size()));
   std::int64_t step = 0;
@@ -303,41 +364,136 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   std::int64_t resumed_from = -1;
   json provenance = request.provenance;  // a resumed run keeps its first start's
   auto gen = at::detail::getDefaultCPUGenerator();
-  if (fs::exists(state_path)) {
-    const SafeTensors st = SafeTensors::read(state_path);
-    const auto& meta = st.metadata();
-    const auto it = meta.find("talkbench.train_state");
-    TB_CHECK(meta.count("format") && meta.at("format") == kStateFormat && it != meta.end(), FormatError,
-             "{}: not a talkbench training state", state_path.string());
-    json s;
-    try {
-      s = json::parse(it->second);
-    } catch (const json::exception& e) {
-      throw FormatError(fmt::format("{}: the training state's metadata is not JSON: {}", state_path.string(), e.what()));
-    }
-    if (s.value("request_digest", "") != request_digest) {
-      const std::string d = first_difference(s.value("request", json()), request_json, "");
-      throw ConfigError(fmt::format(
-          "{} holds the training state of another run ({} differs); give another --out, or remove the folder to "
-          "start again",
-          request.out_dir.string(), d.empty() ? "the request" : d));
-    }
-    torch::NoGradGuard no_grad;
-    for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
-    for (std::size_t i = 0; i < params.size(); ++i) {
-      adam_m[i].copy_(from_array(st.tensor("adam.m." + names[i])));
-      adam_v[i].copy_(from_array(st.tensor("adam.v." + names[i])));
-    }
-    step = s.at("step").get<std::int64_t>();
-    elapsed_s = s.value("elapsed_s", 0.0);
-    history = s.at("history");
-    provenance = s.value("provenance", provenance);
+  if (rank > 0) {
+    // Rank r's dropout masks are its own (rank 0's are one process's).
     std::lock_guard<std::mutex> lock(gen.mutex());
-    gen.set_state(bytes_of_hex(s.at("generator").get<std::string>(), state_path.string()));
-    resumed_from = step;
+    gen.set_current_seed(o.seed ^ (0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(rank)));
+  }
+  json resumed_state;              // the state's metadata (rank 0 hands it to the others)
+  std::exception_ptr resume_error;  // data-parallel: rank 0's, thrown once the others know
+  if (writer && fs::exists(state_path)) {
+    try {
+      const SafeTensors st = SafeTensors::read(state_path);
+      const auto& meta = st.metadata();
+      const auto it = meta.find("talkbench.train_state");
+      TB_CHECK(meta.count("format") && meta.at("format") == kStateFormat && it != meta.end(), FormatError,
+               "{}: not a talkbench training state", state_path.string());
+      json s;
+      try {
+        s = json::parse(it->second);
+      } catch (const json::exception& e) {
+        throw FormatError(
+            fmt::format("{}: the training state's metadata is not JSON: {}", state_path.string(), e.what()));
+      }
+      if (s.value("request_digest", "") != request_digest) {
+        const std::string d = first_difference(s.value("request", json()), request_json, "");
+        throw ConfigError(fmt::format(
+            "{} holds the training state of another run ({} differs); give another --out, or remove the folder to "
+            "start again",
+            request.out_dir.string(), d.empty() ? "the request" : d));
+      }
+      torch::NoGradGuard no_grad;
+      for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
+      for (std::size_t i = 0; i < params.size(); ++i) {
+        adam_m[i].copy_(from_array(st.tensor("adam.m." + names[i])));
+        adam_v[i].copy_(from_array(st.tensor("adam.v." + names[i])));
+      }
+      step = s.at("step").get<std::int64_t>();
+      elapsed_s = s.value("elapsed_s", 0.0);
+      history = s.at("history");
+      provenance = s.value("provenance", provenance);
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      gen.set_state(bytes_of_hex(s.at("generator").get<std::string>(), state_path.string()));
+      resumed_from = step;
+      resumed_state = s;
+    } catch (const Error& e) {
+      if (!group) throw;
+      // The other ranks learn of it below and stop with it.
+      resumed_state = {{"error", e.what()}};
+      resume_error = std::current_exception();
+    }
+  }
+  if (group) {
+    // Rank 0's request, state and tensors to every rank.
+    json message = {{"request_digest", request_digest}, {"state", resumed_state}};
+    message = json::parse(group->broadcast_text(writer ? message.dump() : ""));
+    auto differs = torch::zeros({world}, torch::kInt64);
+    differs[rank] = message.value("request_digest", "") == request_digest ? 0 : 1;
+    group->allreduce_sum(differs);
+    std::vector<std::string> odd;
+    for (int r = 0; r < world; ++r) {
+      if (differs[r].item<std::int64_t>() != 0) odd.push_back(std::to_string(r));
+    }
+    TB_CHECK(odd.empty(), ConfigError,
+             "rank {} of {}: the ranks do not run the same training ({} {} from rank 0 in options, model, initial "
+             "checkpoint or data); start every rank with the same command",
+             rank, world, fmt::format("{} {}", odd.size() == 1 ? "rank" : "ranks", fmt::join(odd, ", ")),
+             odd.size() == 1 ? "differs" : "differ");
+    const json& st = message["state"];
+    if (resume_error) std::rethrow_exception(resume_error);
+    if (st.contains("error")) {
+      throw ConfigError(
+          fmt::format("rank {} of {}: rank 0 cannot resume: {}", rank, world, st["error"].get<std::string>()));
+    }
+    if (!writer && st.contains("step")) {
+      step = st.at("step").get<std::int64_t>();
+      elapsed_s = st.value("elapsed_s", 0.0);
+      history = st.at("history");
+      provenance = st.value("provenance", provenance);
+      const json& g = st.at("generators");
+      TB_CHECK(g.is_array() && static_cast<int>(g.size()) == world, FormatError,
+               "{}: the training state holds no dropout generator for rank {}", state_path.string(), rank);
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      gen.set_state(bytes_of_hex(g[static_cast<std::size_t>(rank)].get<std::string>(), state_path.string()));
+      resumed_from = step;
+    }
+    // Every tensor of rank 0 (the seed's, the Stage I checkpoint's or the state's).
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> all;
+    for (const auto& p : net->parameters()) all.push_back(p);
+    all.insert(all.end(), adam_m.begin(), adam_m.end());
+    all.insert(all.end(), adam_v.begin(), adam_v.end());
+    std::vector<torch::Tensor> flat_parts;
+    for (const auto& t : all) flat_parts.push_back(t.detach().reshape({-1}));
+    auto flat = torch::cat(flat_parts).contiguous();
+    group->broadcast(flat);
+    std::int64_t at = 0;
+    for (auto& t : all) {
+      t.copy_(flat.slice(0, at, at + t.numel()).view(t.sizes()));
+      at += t.numel();
+    }
   }
 
+  // A resume point. Data-parallel: every rank calls it at the same steps; the
+  // ranks' dropout generators go to rank 0, their parameters are checked to
+  // agree, and rank 0 writes.
   auto save_state = [&]() {
+    json generators;
+    if (group) {
+      torch::Tensor mine;
+      {
+        std::lock_guard<std::mutex> lock(gen.mutex());
+        mine = gen.get_state();
+      }
+      auto all = torch::zeros({world, mine.numel()}, torch::kInt64);
+      all[rank].copy_(mine.to(torch::kInt64));
+      auto sums = torch::zeros({world}, torch::kFloat64);
+      {
+        torch::NoGradGuard no_grad;
+        double sum = 0;
+        for (const auto& p : params) sum += p.detach().to(torch::kFloat64).abs().sum().item<double>();
+        sums[rank] = sum;
+      }
+      group->allreduce_sum(all);
+      group->allreduce_sum(sums);
+      for (int r = 0; r < world; ++r) {
+        generators.push_back(hex_of(all[r].to(torch::kUInt8)));
+        TB_CHECK(sums[r].item<double>() == sums[0].item<double>(), InternalError,
+                 "data-parallel training: after step {} rank {}'s parameters differ from rank 0's (sum |p| {} vs {})",
+                 step, r, sums[r].item<double>(), sums[0].item<double>());
+      }
+    }
+    if (!writer) return;
     std::vector<std::pair<std::string, NdArray>> tensors;
     auto put = [&](const std::string& name, const torch::Tensor& t) {
       const auto c = t.detach().contiguous();
@@ -355,9 +511,10 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       std::lock_guard<std::mutex> lock(gen.mutex());
       generator = hex_of(gen.get_state());
     }
-    const json s = {{"step", step},           {"elapsed_s", elapsed_s}, {"history", history},
-                    {"generator", generator}, {"request", request_json}, {"request_digest", request_digest},
-                    {"provenance", provenance}};
+    json s = {{"step", step},           {"elapsed_s", elapsed_s}, {"history", history},
+              {"generator", generator}, {"request", request_json}, {"request_digest", request_digest},
+              {"provenance", provenance}};
+    if (group) s["generators"] = generators;
     write_safetensors(state_path, tensors, {{"format", kStateFormat}, {"talkbench.train_state", s.dump()}});
   };
 
@@ -375,7 +532,8 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   std::vector<std::vector<std::int32_t>> epoch_plan;
 
   // A validation pass (eval mode, no gradients): the mean loss per item and,
-  // for Stage II, the mean vertex distance.
+  // for Stage II, the mean vertex distance. Data-parallel: each rank runs its
+  // part of every validation batch and the sums are all-reduced.
   auto validate = [&](std::int64_t at_step) {
     if (val_index.empty()) return;
     torch::NoGradGuard no_grad;
@@ -384,20 +542,33 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     std::int64_t n = 0;
     std::vector<std::int32_t> sorted = val_index;
     for (std::size_t i = 0; i < sorted.size(); i += static_cast<std::size_t>(o.batch_size)) {
-      const std::vector<std::int32_t> idx(sorted.begin() + static_cast<std::ptrdiff_t>(i),
-                                          sorted.begin() + static_cast<std::ptrdiff_t>(std::min(
-                                                               sorted.size(), i + static_cast<std::size_t>(o.batch_size))));
+      const std::size_t end = std::min(sorted.size(), i + static_cast<std::size_t>(o.batch_size));
+      const std::vector<std::int32_t> whole(sorted.begin() + static_cast<std::ptrdiff_t>(i),
+                                            sorted.begin() + static_cast<std::ptrdiff_t>(end));
+      const auto size = static_cast<std::int64_t>(whole.size());
+      n += size;
+      const std::vector<std::int32_t> idx = group ? part_of(whole, rank, world) : whole;
+      if (idx.empty()) continue;
+      const Share share = group ? share_of(data, idx, whole, writer) : Share{};
+      const Share* sh = group ? &share : nullptr;
       const Batch b = make_batch(data, idx, dim);
       const auto style = net->style(b.audio, b.samples);
       const auto d = net->decode(b.ids, b.durations, style);
       if (stage == 1) {
-        loss_sum += mel_mae(net->mel(d), b.target, b.pad).item<double>() * b.size;
+        const auto l = mel_mae(net->mel(d), b.target, b.pad);
+        loss_sum += (sh != nullptr ? l * sh->frames : l).item<double>() * size;
       } else {
         const auto pred = net->vertices(d, b.frames);
-        loss_sum += stage_two_loss(net, pred, b, o.loss, lc).total.item<double>() * b.size;
-        dver_sum += mean_vertex_distance(pred, b.target, b.pad) * b.size;
+        loss_sum += stage_two_loss(net, pred, b, o.loss, lc, sh).total.item<double>() * size;
+        const double dver = mean_vertex_distance(pred, b.target, b.pad);
+        dver_sum += (sh != nullptr ? dver * sh->frames : dver) * size;
       }
-      n += b.size;
+    }
+    if (group) {
+      auto sums = torch::tensor({loss_sum, dver_sum}, torch::kFloat64);
+      group->allreduce_sum(sums);
+      loss_sum = sums[0].item<double>();
+      dver_sum = sums[1].item<double>();
     }
     json e = {{"step", at_step}, {"epoch", static_cast<double>(at_step) / static_cast<double>(per_epoch)},
               {"val_loss", loss_sum / n}};
@@ -410,12 +581,22 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   std::string status = "completed";
   std::int64_t saved_at = step;
   const auto budget_s = o.budget_minutes * 60.0;
+  const std::vector<std::string> term_order = term_names(stage, o.loss);
   while (step < o.steps) {
-    if (events.should_stop && events.should_stop()) {
+    bool stop = events.should_stop && events.should_stop();
+    bool out_of_budget = budget_s > 0 && elapsed_s >= budget_s;
+    if (group) {
+      // Every rank stops at the same step: when any rank is asked to, or rank 0's budget is spent.
+      auto c = torch::tensor({stop ? 1.0 : 0.0, writer && out_of_budget ? 1.0 : 0.0}, torch::kFloat64);
+      group->allreduce_sum(c);
+      stop = c[0].item<double>() > 0;
+      out_of_budget = c[1].item<double>() > 0;
+    }
+    if (stop) {
       status = "interrupted";
       break;
     }
-    if (budget_s > 0 && elapsed_s >= budget_s) {
+    if (out_of_budget) {
       status = "budget";
       break;
     }
@@ -425,7 +606,11 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       epoch_plan = batches_of(epoch);
       cached_epoch = epoch;
     }
-    const Batch b = make_batch(data, epoch_plan[static_cast<std::size_t>(step % per_epoch)], dim);
+    const std::vector<std::int32_t>& whole = epoch_plan[static_cast<std::size_t>(step % per_epoch)];
+    const std::vector<std::int32_t> part = group ? part_of(whole, rank, world) : whole;
+    const Share share = group ? share_of(data, part, whole, writer) : Share{};
+    const Share* sh = group ? &share : nullptr;
+    const Batch b = part.empty() ? Batch{} : make_batch(data, part, dim);
     const double lr = noam_lr(step + 1, o.warmup, peak);
     net->train();
     if (stage == 2) net->encoder->eval();
@@ -437,25 +622,68 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     };
     auto tp = t0;
     lap("batch", tp);
-    const auto style = net->style(b.audio, b.samples);
-    lap("style_encoder", tp);
-    const auto d = net->decode(b.ids, b.durations, style);
-    lap("encoder_decoder", tp);
     LossParts loss;
-    if (stage == 1) {
-      loss.total = mel_mae(net->mel(d), b.target, b.pad);
-      loss.terms["mel"] = loss.total.item<double>();
-    } else {
-      const auto pred = net->vertices(d, b.frames);
-      lap("head", tp);
-      loss = stage_two_loss(net, pred, b, o.loss, lc);
+    if (b.size > 0) {
+      const auto style = net->style(b.audio, b.samples);
+      lap("style_encoder", tp);
+      const auto d = net->decode(b.ids, b.durations, style);
+      lap("encoder_decoder", tp);
+      if (stage == 1) {
+        loss.total = mel_mae(net->mel(d), b.target, b.pad);
+        if (sh != nullptr) loss.total = loss.total * sh->frames;
+        loss.terms["mel"] = loss.total.item<double>();
+      } else {
+        const auto pred = net->vertices(d, b.frames);
+        lap("head", tp);
+        loss = stage_two_loss(net, pred, b, o.loss, lc, sh);
+      }
+      lap("loss", tp);
     }
-    lap("loss", tp);
-    const double loss_value = loss.total.item<double>();
-    TB_CHECK(std::isfinite(loss_value), ModelError,
-             "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
-    loss.total.backward();
+    double loss_value = b.size > 0 ? loss.total.item<double>() : 0.0;
+    if (!group) {
+      TB_CHECK(std::isfinite(loss_value), ModelError,
+               "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
+    }
+    if (b.size > 0) loss.total.backward();
     lap("backward", tp);
+    if (group) {
+      // Sum the ranks' gradients (one float32 buffer) and loss values (float64,
+      // with a flag per parameter: which ranks' graphs reached it).
+      torch::NoGradGuard no_grad;
+      const auto np = static_cast<std::int64_t>(params.size()), nt = static_cast<std::int64_t>(term_order.size());
+      std::int64_t numel = 0;
+      for (const auto& p : params) numel += p.numel();
+      auto flat = torch::zeros({numel}, torch::kFloat32);
+      auto scalars = torch::zeros({np + 1 + nt}, torch::kFloat64);
+      auto* sc = scalars.data_ptr<double>();
+      std::int64_t at = 0;
+      for (std::int64_t i = 0; i < np; ++i) {
+        const auto& p = params[static_cast<std::size_t>(i)];
+        if (p.grad().defined()) {
+          flat.slice(0, at, at + p.numel()).copy_(p.grad().reshape({-1}));
+          sc[i] = 1;
+        }
+        at += p.numel();
+      }
+      sc[np] = loss_value;
+      for (std::int64_t k = 0; k < nt && b.size > 0; ++k) {
+        sc[np + 1 + k] = loss.terms.at(term_order[static_cast<std::size_t>(k)]);
+      }
+      group->allreduce_sum(flat);
+      group->allreduce_sum(scalars);
+      at = 0;
+      for (std::int64_t i = 0; i < np; ++i) {
+        auto& p = params[static_cast<std::size_t>(i)];
+        p.mutable_grad() = sc[i] > 0 ? flat.slice(0, at, at + p.numel()).view(p.sizes()) : torch::Tensor();
+        at += p.numel();
+      }
+      loss_value = sc[np];
+      loss.terms.clear();
+      for (std::int64_t k = 0; k < nt; ++k) loss.terms[term_order[static_cast<std::size_t>(k)]] = sc[np + 1 + k];
+      lap("allreduce", tp);
+      TB_CHECK(std::isfinite(loss_value), ModelError,
+               "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
+    }
     {
       torch::NoGradGuard no_grad;
       double norm_sq = 0;
@@ -502,7 +730,13 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       std::raise(SIGKILL);
     }
   }
-  if (saved_at != step || !fs::exists(state_path)) save_state();
+  bool save_now = saved_at != step || (writer && !fs::exists(state_path));
+  if (group) {
+    auto f = torch::tensor({save_now ? 1.0 : 0.0}, torch::kFloat64);
+    group->broadcast(f);
+    save_now = f[0].item<double>() > 0;
+  }
+  if (save_now) save_state();
 
   json summary = {{"status", status},
                   {"step", step},
@@ -519,7 +753,8 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
                   {"init", init_info},
                   {"request_digest", request_digest},
                   {"phase_s", phase_s}};
-  if (status != "interrupted") {
+  if (group) summary["distributed"] = {{"rank", rank}, {"world_size", world}};
+  if (status != "interrupted" && writer) {
     // What the checkpoint records is what determines it (no times).
     json training = {{"stage", stage},
                      {"status", status},
@@ -530,10 +765,13 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
                      {"target_scale", request.target_scale},
                      {"final_loss", history["train"].empty() ? json() : history["train"].back()[1]}};
     if (!history["val"].empty()) training["final_val"] = history["val"].back();
+    if (group) training["world_size"] = world;
     save_checkpoint(ckpt_path, net,
                     {{"talkbench.provenance", provenance.dump()}, {"talkbench.training", training.dump()}});
     summary["checkpoint"] = ckpt_path.string();
   }
+  // No rank returns before rank 0's files are complete.
+  if (group) group->barrier();
   return summary;
 }
 

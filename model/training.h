@@ -38,6 +38,36 @@
 // the result is bit-identical to an uninterrupted run with the same thread
 // count (libtorch's CPU kernels split their sums by thread count, so results
 // differ across thread counts).
+//
+// Data-parallel training (request.distributed.world_size W > 1): this process
+// is rank r of a c10d Gloo group (model/distributed.h). Every rank holds every
+// item and draws the same global batches (epoch_batches of the seed); rank r
+// runs the forward and backward passes of its contiguous part of each batch,
+// items [r c, (r + 1) c) with c = ceil(B / W) (a part may be empty). Each loss
+// term is scaled by its local count over the global batch's (valid frames; for
+// the first-difference terms, valid frame pairs), so the sum over ranks is the
+// term of the whole batch as one process computes it; the parameter-only
+// regulariser (Lap-Mod, Tikhonov) is added on rank 0 alone. The gradients
+// (and the loss values) are summed with one all-reduce per step, then
+// clipping and Adam run on every rank on the same sums, so every rank holds
+// the same parameters (checked at every resume point). Validation is split
+// the same way. The stop request (any rank's) and the budget (rank 0's clock)
+// are agreed on by an all-reduce before every step.
+// Only rank 0 reads and writes out_dir: the other ranks receive the
+// parameters, the Adam moments and the state's metadata from rank 0 at the
+// start (a broadcast), so a resume needs no shared file system, and send their
+// dropout generators' states to rank 0 for each resume point (rank r > 0 seeds
+// its dropout with seed ^ (0x9E3779B97F4A7C15 r)). The world size is part of
+// the request (a state of another world size is refused); ranks that run
+// different requests (options, data) are refused before the first step.
+// With dropout 0, W ranks give one process's network up to float32 rounding
+// (the sums are split differently), not bit for bit; Adam lets the rounding
+// move parameters whose gradient is 0 in exact arithmetic (the attention key
+// biases) by up to lr per step, without changing any output. The tolerances
+// of tests/model/training_test.cpp (docs/model.md "Data-parallel training"):
+// parameters but the key biases within 2e-4, predicted vertices within 1e-3.
+// W ranks are bit-for-bit reproducible for the same W, seed and threads,
+// resumed or not.
 
 #include <cstdint>
 #include <functional>
@@ -49,6 +79,7 @@
 #include <torch/torch.h>
 
 #include "model/config.h"
+#include "model/distributed.h"
 #include "model/training_plan.h"
 
 namespace tb {
@@ -67,6 +98,9 @@ struct TrainRequest {
   // The digest of what determines the result (options, config, init's
   // digest, data digest): a state of another request is refused.
   std::string digest;
+  // Data-parallel training (see "Data-parallel training" above); world_size
+  // 1 (the default) is the single-process run.
+  DistributedOptions distributed;
 };
 
 struct TrainEvents {

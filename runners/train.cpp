@@ -2,6 +2,7 @@
 // (runners/training_run.h, model/training.h).
 
 #include <cstdio>
+#include <cstdlib>
 
 #include <fmt/format.h>
 
@@ -51,7 +52,7 @@ StageTwoLoss loss_preset(const std::string& name) {
 int run_train(const Args& args) {
   std::string stage_text = "2", dataset, out, config = "small", init, split, steps, batch, lr, warmup, seed, every,
               eval_every, budget, threads = "1", loss, regulariser, lambda, laplacian, inner, options_file,
-              landmarks, mesh, alignments, max_items, clip;
+              landmarks, mesh, alignments, max_items, clip, rendezvous, rendezvous_timeout;
   bool no_mask = false, no_landmarks = false, no_temporal = false;
   ArgParser p("train", "Train the reference model: Stage I (Mel, ESD / LJSpeech) or Stage II (vertices, VOCAset / BIWI).");
   p.option("--stage", "1|2", "1: Mel reconstruction; 2: vertices (default 2)", &stage_text);
@@ -86,16 +87,32 @@ int run_train(const Args& args) {
   p.option("--mesh", "FILE", "the topology's mesh for the Laplacian (default DIR/head.ply)", &mesh);
   p.option("--alignments", "DIR", "the TextGrids (default DIR/alignments; 'talkbench align' makes them)", &alignments);
   p.option("--max-items", "N", "train on at most N items (default all)", &max_items);
+  p.option("--rendezvous", "file://PATH|tcp://HOST:PORT",
+           "data-parallel: where the ranks meet (default tcp://MASTER_ADDR:MASTER_PORT; see below)", &rendezvous);
+  p.option("--rendezvous-timeout", "S",
+           "data-parallel: seconds to wait for the other ranks, at the start and at every step (default 300)",
+           &rendezvous_timeout);
   p.epilog(
       "Writes OUT/checkpoint.safetensors, OUT/state.safetensors (the resume point), OUT/train.json and\n"
       "OUT/loss_curve.png. Killed or interrupted, the same command continues from the last resume point\n"
       "and ends with the same checkpoint, bit for bit, as an uninterrupted run of the same command (same\n"
       "--threads; the checkpoint's provenance is the first start's command, without times). A rerun of a\n"
       "finished run trains nothing and leaves the checkpoint as it was.\n"
+      "Data-parallel training (docs/model.md): started as W processes, each is one rank of a c10d Gloo group;\n"
+      "each rank trains on its part of every global batch (--batch-size is the global batch) and the\n"
+      "gradients are summed, so W ranks end with one process's weights (up to float rounding, with dropout\n"
+      "0). Rank and world size come from RANK and WORLD_SIZE (torchrun), else SLURM_PROCID and SLURM_NTASKS\n"
+      "(in an srun step); the rendezvous from --rendezvous, else tcp://MASTER_ADDR:MASTER_PORT, else (Slurm\n"
+      "alone) file://OUT/.rendezvous-JOB.STEP on the shared run folder. Only rank 0 writes OUT; a resume hands\n"
+      "rank 0's state to every rank. A rank that does not meet the others within --rendezvous-timeout fails\n"
+      "with one line naming the rendezvous and the rank.\n"
       "Examples:\n"
       "  talkbench synth --layout esd --out esd && talkbench train --stage 1 --dataset esd:esd --out s1 --steps 400\n"
       "  talkbench synth --layout vocaset --out voca\n"
-      "  talkbench train --dataset vocaset:voca --init s1/checkpoint.safetensors --out s2 --steps 400 --warmup 100\n");
+      "  talkbench train --dataset vocaset:voca --init s1/checkpoint.safetensors --out s2 --steps 400 --warmup 100\n"
+      "  torchrun --standalone --nproc_per_node 2 --no_python talkbench train --dataset vocaset:voca --out s2\n"
+      "  RANK=0 WORLD_SIZE=2 talkbench train --dataset vocaset:voca --out s2 --rendezvous file:///tmp/rdv &\n"
+      "  RANK=1 WORLD_SIZE=2 talkbench train --dataset vocaset:voca --out s2 --rendezvous file:///tmp/rdv\n");
   if (!p.parse(args)) return 0;
 
   TrainOptions o;
@@ -141,6 +158,11 @@ int run_train(const Args& args) {
     TB_CHECK(init.empty(), ConfigError, "train: --init is for Stage II (it names the Stage I checkpoint)");
   }
   o.check();
+  // This process's rank (one line on a bad variable, before any data is read).
+  const double timeout_s =
+      rendezvous_timeout.empty() ? 300.0 : p.to_double("--rendezvous-timeout", rendezvous_timeout, 0.0, 1e6, true);
+  const TrainDistribution dist =
+      resolve_distribution(rendezvous, timeout_s, out, [](const char* name) { return std::getenv(name); });
 
   const auto [layout, dir] = split_dataset_spec(dataset);
   TrainingDataOptions d;
@@ -163,6 +185,7 @@ int run_train(const Args& args) {
   spec.out_dir = out;
   spec.threads = static_cast<int>(p.to_int("--threads", threads, 1, 64));
   spec.label = fmt::format("train stage {}", o.stage);
+  spec.distributed = dist;
   // Stage II: the head of the data (its topology and rate).
   const std::string resolved = layout.empty() ? detect_layout(dir) : layout;
   if (o.stage == 2) {
@@ -187,12 +210,21 @@ int run_train(const Args& args) {
   spec.provenance = Provenance::capture(command, o.seed).to_json();
 
   const PreparedTraining data = prepare_training_data(d, spec.config);
-  std::fprintf(stderr, "train: %lld training and %lld validation items of %s (%s split), %zu left out\n",
+  const std::string who =
+      dist.enabled() ? fmt::format("train (rank {} of {}, {})", dist.rank, dist.world_size, dist.rendezvous) : "train";
+  std::fprintf(stderr, "%s: %lld training and %lld validation items of %s (%s split), %zu left out\n", who.c_str(),
                static_cast<long long>(data.train_items), static_cast<long long>(data.val_items), resolved.c_str(),
                data.split.c_str(), data.left_out.size());
   const TrainRunResult r = run_training(data, spec);
   const auto& s = r.summary;
   std::string status = s.value("status", "");
+  if (dist.rank != 0) {
+    std::fputs(fmt::format("rank {} of {}: trained to step {}/{} ({}); rank 0 writes {}\n", dist.rank,
+                           dist.world_size, s.value("step", 0), s.value("steps", 0), status, out)
+                   .c_str(),
+               stdout);
+    return 0;
+  }
   std::string line = fmt::format("{}: {} step {}/{} ({}), final loss {:.5g}", r.checkpoint.string(),
                                  status == "budget" ? "stopped by the budget at" : "trained to", s.value("step", 0),
                                  s.value("steps", 0), status, s["history"]["train"].empty() ? NAN : s["history"]["train"].back()[1].get<double>());

@@ -41,7 +41,92 @@ json checkpoint_provenance(json p) {
   return p;
 }
 
+// A whole number from the environment ("RANK='x' is not a whole number").
+int whole_number(const char* name, const std::string& value) {
+  TB_CHECK(!value.empty() && value.size() <= 9 && value.find_first_not_of("0123456789") == std::string::npos,
+           ConfigError, "data-parallel training: {}='{}' is not a whole number", name, value);
+  return std::stoi(value);
+}
+
+bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
+
 }  // namespace
+
+json TrainDistribution::to_json() const {
+  json j = {{"rank", rank}, {"world_size", world_size}, {"rendezvous", rendezvous}, {"timeout_s", timeout_s}};
+  if (!agent_store_prefix.empty()) j["agent_store_prefix"] = agent_store_prefix;
+  return j;
+}
+
+TrainDistribution resolve_distribution(const std::string& rendezvous, double timeout_s, const fs::path& out_dir,
+                                       const EnvLookup& env) {
+  auto get = [&](const char* name) -> std::string {
+    const char* v = env(name);
+    return v == nullptr ? "" : v;
+  };
+  TrainDistribution d;
+  TB_CHECK(std::isfinite(timeout_s) && timeout_s > 0, ConfigError,
+           "--rendezvous-timeout {}: the timeout must be a positive number of seconds", timeout_s);
+  d.timeout_s = timeout_s;
+  const std::string rank = get("RANK"), world = get("WORLD_SIZE");
+  // Slurm's task variables count only inside an srun step (SLURM_STEP_ID):
+  // the batch script itself (SLURM_PROCID 0 of SLURM_NTASKS) is one process.
+  const std::string procid = get("SLURM_PROCID"), ntasks = get("SLURM_NTASKS"), slurm_step = get("SLURM_STEP_ID");
+  bool slurm = false;
+  if (!rank.empty() || !world.empty()) {
+    TB_CHECK(!rank.empty() && !world.empty(), ConfigError,
+             "data-parallel training needs both RANK and WORLD_SIZE; only {} is set",
+             rank.empty() ? fmt::format("WORLD_SIZE={}", world) : fmt::format("RANK={}", rank));
+    d.rank = whole_number("RANK", rank);
+    d.world_size = whole_number("WORLD_SIZE", world);
+    d.source = "RANK, WORLD_SIZE";
+  } else if (!procid.empty() && !ntasks.empty() && !slurm_step.empty()) {
+    d.rank = whole_number("SLURM_PROCID", procid);
+    d.world_size = whole_number("SLURM_NTASKS", ntasks);
+    d.source = "SLURM_PROCID, SLURM_NTASKS";
+    slurm = true;
+  }
+  TB_CHECK(d.world_size >= 1, ConfigError, "data-parallel training: the world size ({}) is {}, not at least 1",
+           d.source, d.world_size);
+  TB_CHECK(d.rank < d.world_size, ConfigError,
+           "data-parallel training: rank {} is outside [0, {}) (the world size; from {})", d.rank, d.world_size,
+           d.source);
+  if (d.world_size == 1) {
+    TB_CHECK(rendezvous.empty() || !d.source.empty(), ConfigError,
+             "--rendezvous {}: no world size; start each rank with RANK and WORLD_SIZE set (or under srun)",
+             rendezvous);
+    d.rendezvous.clear();
+    return d;
+  }
+  const std::string addr = get("MASTER_ADDR"), port = get("MASTER_PORT");
+  if (!rendezvous.empty()) {
+    d.rendezvous = rendezvous;
+  } else if (!addr.empty() || !port.empty()) {
+    TB_CHECK(!addr.empty() && !port.empty(), ConfigError,
+             "data-parallel training needs both MASTER_ADDR and MASTER_PORT; only {} is set",
+             addr.empty() ? fmt::format("MASTER_PORT={}", port) : fmt::format("MASTER_ADDR={}", addr));
+    const int p = whole_number("MASTER_PORT", port);
+    TB_CHECK(p >= 1 && p <= 65535, ConfigError, "data-parallel training: MASTER_PORT={} is outside [1, 65535]", p);
+    d.rendezvous = fmt::format("tcp://{}:{}", addr.find(':') != std::string::npos ? "[" + addr + "]" : addr, p);
+    if (get("TORCHELASTIC_USE_AGENT_STORE") == "True") {
+      const std::string restart = get("TORCHELASTIC_RESTART_COUNT");
+      d.agent_store_prefix = "/worker/attempt_" + (restart.empty() ? std::string("0") : restart);
+    }
+  } else if (slurm) {
+    const std::string job = get("SLURM_JOB_ID");
+    const fs::path file =
+        fs::absolute(out_dir) / fmt::format(".rendezvous-{}.{}", job.empty() ? "job" : job, slurm_step);
+    d.rendezvous = "file://" + file.string();
+  } else {
+    throw ConfigError(fmt::format(
+        "data-parallel training: {} ranks ({}) but no rendezvous; give --rendezvous file://PATH or "
+        "tcp://HOST:PORT, or set MASTER_ADDR and MASTER_PORT",
+        d.world_size, d.source));
+  }
+  TB_CHECK((starts_with(d.rendezvous, "file://") && d.rendezvous.size() > 7) || starts_with(d.rendezvous, "tcp://"),
+           ConfigError, "--rendezvous {}: not file://PATH or tcp://HOST:PORT", d.rendezvous);
+  return d;
+}
 
 void write_loss_curve(const json& summary, const std::string& title, const fs::path& png) {
   LineChart chart;
@@ -77,9 +162,10 @@ void write_loss_curve(const json& summary, const std::string& title, const fs::p
 
 TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& spec) {
   spec.options.check();
-  fs::create_directories(spec.out_dir);
+  const bool writer = spec.distributed.rank == 0;  // only rank 0 writes OUT
+  if (writer) fs::create_directories(spec.out_dir);
   const fs::path report_path = spec.out_dir / "train.json";
-  json previous = read_json_or_empty(report_path);
+  json previous = writer ? read_json_or_empty(report_path) : json::object();
   json runs = previous.contains("runs") && previous["runs"].is_array() ? previous["runs"] : json::array();
 
   json request = {{"options", spec.options.to_json()},
@@ -88,12 +174,14 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                   {"out_dir", spec.out_dir.string()},
                   {"target_scale", spec.options.stage == 2 ? data.scale : 1.0},
                   {"provenance", checkpoint_provenance(spec.provenance)}};
+  if (spec.distributed.enabled()) request["distributed"] = spec.distributed.to_json();
   // A rerun of a finished run trains nothing and ends with the same bytes:
   // the plugin writes the checkpoint with the first start's provenance (kept
   // in the resume point, model/training.h), so `score --pred model:` (keyed on
   // the file's digest) keeps its predictions.
   set_model_threads(spec.threads);
-  Progress progress(spec.label, spec.options.steps, "step");
+  Progress progress(spec.label, spec.options.steps, "step", writer ? Progress::default_mode() : Progress::Mode::kOff,
+                    stderr);
   bool first = true;
   std::int64_t start_step = 0;
   double last_val = NAN, last_loss = NAN;
@@ -136,10 +224,18 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                   {"stopped_at", summary.value("step", 0)},
                   {"status", summary.value("status", "")},
                   {"wall_s", wall_s}});
+  if (spec.distributed.enabled()) {
+    report["distributed"] = {{"world_size", spec.distributed.world_size},
+                             {"rendezvous", spec.distributed.rendezvous},
+                             {"from", spec.distributed.source}};
+  }
   report["runs"] = runs;
-  write_file_atomic(report_path, report.dump(2) + "\n");
-  write_loss_curve(report, fmt::format("{} (stage {})", spec.title.empty() ? spec.label : spec.title, spec.options.stage),
-                   spec.out_dir / "loss_curve.png");
+  if (writer) {
+    write_file_atomic(report_path, report.dump(2) + "\n");
+    write_loss_curve(report,
+                     fmt::format("{} (stage {})", spec.title.empty() ? spec.label : spec.title, spec.options.stage),
+                     spec.out_dir / "loss_curve.png");
+  }
   TrainRunResult r;
   r.summary = report;
   r.checkpoint = spec.out_dir / "checkpoint.safetensors";

@@ -1,20 +1,40 @@
 // Stage I and Stage II training on a tiny planted problem (model/training.h):
 // losses fall, the frozen parts stay, a resumed run ends bit-identical to an
 // uninterrupted one, and a state of another request is refused.
+// Data-parallel training: two ranks (two processes of this binary, through
+// c10d Gloo on loopback with a file:// rendezvous) end with one process's
+// weights; a rank whose peers never come fails naming the rendezvous.
 
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <thread>
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <fmt/format.h>
 
 #include "core/error.h"
 #include "core/topology.h"
 #include "datasets/formats/safetensors.h"
 #include "model/checkpoint.h"
+#include "model/distributed.h"
 #include "model/training.h"
+#include "tests/support/test_support.h"
+
+extern char** environ;
 
 namespace tb {
 namespace {
@@ -259,6 +279,314 @@ TEST(Training, ItemsThatDoNotFitAreRefused) {
   TrainData none = planted_data(2, 1, 7);
   none.items[0].validation = true;
   EXPECT_THROW(train_network(request(2, fresh_dir("none"), 2), none, {}), ConfigError);
+}
+
+// Data-parallel training. The equivalence run: Stage II, dropout 0 (dropout
+// masks are drawn per rank, so with dropout the runs differ by design), global
+// batch 4 (each rank 2 items), 6 steps over 8 training items, validation at
+// every epoch's end, resume points every 2 steps.
+constexpr std::int64_t kDpSteps = 6;
+// The two runs differ only in float32 rounding (a rank's batch of 2 is summed
+// and padded otherwise than the whole batch of 4). Adam (eps 1e-9) divides
+// each step by the gradient's own scale, so a parameter whose gradient is at
+// rounding level moves by up to lr per step in a sign the rounding picks.
+// The attention key biases (w_ks.bias, k_proj.bias) are such parameters in
+// both runs: their gradient is 0 in exact arithmetic (softmax is invariant to
+// adding q.b to every key's score) and they change no output, so they are
+// compared through the outputs alone. Measured on this VM after 6 steps: every
+// other parameter within 3.0e-5, the key biases within 2.1e-3, the predicted
+// vertices within 4.8e-7.
+constexpr double kDpTolerance = 2e-4;      // max |p_2ranks - p_1process|, key biases aside
+constexpr double kDpPredTolerance = 1e-3;  // max |vertices_2ranks - vertices_1process| (scaled units)
+
+TrainRequest data_parallel_request(const fs::path& out) {
+  TrainRequest r = request(2, out, kDpSteps);
+  r.options.checkpoint_every = 2;
+  r.config.encoder.dropout = 0;
+  r.config.decoder.dropout = 0;
+  r.config.style_dropout = 0;
+  return r;
+}
+
+TrainData data_parallel_data() { return planted_data(2, 10, 9); }
+
+std::string env_or(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v != nullptr ? v : fallback;
+}
+
+// One rank, run as a process of its own by the tests below (skipped by
+// default: GoogleTest runs disabled tests only when asked). The environment
+// says what to run: TB_DP_RANK, TB_DP_WORLD, TB_DP_RENDEZVOUS, TB_DP_OUT, and
+// optionally TB_DP_STOP_AFTER (should_stop after that many steps),
+// TB_DP_LAMBDA and TB_DP_DROPOUT; it writes {"status", "step", "resumed_from"} or {"error"} to
+// TB_DP_REPORT.
+TEST(Training, DISABLED_OneRankOfADataParallelRun) {
+  torch::set_num_threads(1);
+  TrainRequest r = data_parallel_request(env_or("TB_DP_OUT", ""));
+  r.options.loss.lambda = std::stod(env_or("TB_DP_LAMBDA", "1"));
+  const double dropout = std::stod(env_or("TB_DP_DROPOUT", "0"));
+  r.config.encoder.dropout = r.config.decoder.dropout = r.config.style_dropout = dropout;
+  r.distributed.rank = std::stoi(env_or("TB_DP_RANK", "0"));
+  r.distributed.world_size = std::stoi(env_or("TB_DP_WORLD", "1"));
+  r.distributed.rendezvous = env_or("TB_DP_RENDEZVOUS", "");
+  r.distributed.timeout_s = 30;
+  const int stop_after = std::stoi(env_or("TB_DP_STOP_AFTER", "0"));
+  int polls = 0;
+  TrainEvents ev;
+  if (stop_after > 0) ev.should_stop = [&] { return ++polls > stop_after; };
+  nlohmann::json report;
+  try {
+    const nlohmann::json s = train_network(r, data_parallel_data(), ev);
+    report = {{"status", s["status"]}, {"step", s["step"]}, {"resumed_from", s["resumed_from"]},
+              {"history", s["history"]}};
+  } catch (const std::exception& e) {
+    report = {{"error", e.what()}};
+  }
+  std::ofstream(env_or("TB_DP_REPORT", "/dev/null")) << report.dump();
+}
+
+// Starts this test binary as ranks 0 .. world - 1 of a run (envs[r]: each
+// rank's extra variables), waits for them (60 s at most) and returns their
+// reports.
+std::vector<nlohmann::json> run_ranks(const fs::path& dir, const std::vector<std::vector<std::string>>& envs) {
+  const std::string self = fs::read_symlink("/proc/self/exe").string();
+  std::vector<pid_t> pids;
+  std::vector<fs::path> reports;
+  for (std::size_t r = 0; r < envs.size(); ++r) {
+    reports.push_back(dir / ("report" + std::to_string(r) + ".json"));
+    fs::remove(reports.back());
+    std::vector<std::string> env;
+    for (char** e = environ; *e != nullptr; ++e) env.emplace_back(*e);
+    env.push_back("TB_DP_RANK=" + std::to_string(r));
+    env.push_back("TB_DP_WORLD=" + std::to_string(envs.size()));
+    env.push_back("TB_DP_REPORT=" + reports.back().string());
+    env.insert(env.end(), envs[r].begin(), envs[r].end());
+    std::vector<std::string> args = {self, "--gtest_also_run_disabled_tests",
+                                     "--gtest_filter=Training.DISABLED_OneRankOfADataParallelRun"};
+    std::vector<char*> argv, envp;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    for (auto& e : env) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);  // the child's GoogleTest report
+    pid_t pid = -1;
+    EXPECT_EQ(posix_spawn(&pid, self.c_str(), &fa, nullptr, argv.data(), envp.data()), 0);
+    posix_spawn_file_actions_destroy(&fa);
+    pids.push_back(pid);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  for (const pid_t pid : pids) {
+    int status = 0;
+    while (pid > 0 && waitpid(pid, &status, WNOHANG) == 0) {
+      if (std::chrono::steady_clock::now() > deadline) {
+        ADD_FAILURE() << "a rank did not finish within 60 s";
+        kill(pid, SIGKILL);
+        waitpid(pid, &status, 0);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+  std::vector<nlohmann::json> out;
+  for (const auto& p : reports) {
+    std::ifstream in(p);
+    out.push_back(in ? nlohmann::json::parse(in, nullptr, false) : nlohmann::json{{"error", "no report"}});
+  }
+  return out;
+}
+
+bool key_bias(const std::string& name) {
+  return name.find("w_ks.bias") != std::string::npos || name.find("k_proj.bias") != std::string::npos;
+}
+
+// The largest |a - b| over the parameters (key biases: those only, else the others).
+double max_abs_difference(const LoadedCheckpoint& a, const LoadedCheckpoint& b, bool key_biases) {
+  const auto pb = b.net->named_parameters();
+  double d = 0;
+  for (const auto& p : a.net->named_parameters()) {
+    if (key_bias(p.key()) != key_biases) continue;
+    d = std::max(d, (p.value() - pb[p.key()]).abs().max().item<double>());
+  }
+  return d;
+}
+
+// The largest |a - b| of the two networks' vertices over every item (eval mode, one item at a time).
+double max_prediction_difference(nn::Network a, nn::Network b, const TrainData& data) {
+  torch::NoGradGuard no_grad;
+  a->eval();
+  b->eval();
+  double d = 0;
+  for (const TrainItem& it : data.items) {
+    const auto n = static_cast<std::int64_t>(it.phone_ids.size());
+    const auto ids = torch::tensor(it.phone_ids, torch::kInt64).view({1, n});
+    const auto durs = torch::tensor(it.durations, torch::kInt64).view({1, n});
+    const auto audio = torch::tensor(it.style_audio, torch::kFloat32).view({1, -1});
+    const auto samples = torch::tensor({static_cast<std::int64_t>(it.style_audio.size())}, torch::kInt64);
+    auto run = [&](nn::Network net) {
+      return net->vertices(net->decode(ids, durs, net->style(audio, samples)), {it.target_frames});
+    };
+    d = std::max(d, (run(a) - run(b)).abs().max().item<double>());
+  }
+  return d;
+}
+
+TEST(Training, TwoRanksThroughGlooEndWithTheWeightsOfOneProcess) {
+  torch::set_num_threads(1);
+  testing::TempDir tmp;
+  const fs::path one = tmp.path() / "one", rank0 = tmp.path() / "rank0", rank1 = tmp.path() / "rank1";
+  const nlohmann::json single = train_network(data_parallel_request(one), data_parallel_data(), {});
+  const std::string rdv = "TB_DP_RENDEZVOUS=file://" + (tmp.path() / "rdv" / "store").string();
+  // Rank 1 alone is asked to stop after step 3: both stop there (the stop is
+  // agreed on), rank 0 writes the resume point, and the rerun continues it.
+  auto first = run_ranks(tmp.path(), {{rdv, "TB_DP_OUT=" + rank0.string()},
+                                      {rdv, "TB_DP_OUT=" + rank1.string(), "TB_DP_STOP_AFTER=3"}});
+  for (const auto& r : first) {
+    ASSERT_FALSE(r.contains("error")) << r.dump();
+    EXPECT_EQ(r["status"], "interrupted");
+    EXPECT_EQ(r["step"], 3);
+  }
+  EXPECT_TRUE(fs::exists(rank0 / "state.safetensors"));
+  EXPECT_FALSE(fs::exists(rank0 / "checkpoint.safetensors"));
+  auto second = run_ranks(tmp.path(), {{rdv, "TB_DP_OUT=" + rank0.string()}, {rdv, "TB_DP_OUT=" + rank1.string()}});
+  for (const auto& r : second) {
+    ASSERT_FALSE(r.contains("error")) << r.dump();
+    EXPECT_EQ(r["status"], "completed");
+    EXPECT_EQ(r["resumed_from"], 3);  // rank 1 too: rank 0's state reached it
+    EXPECT_EQ(r["step"], kDpSteps);
+  }
+  // Rank 1 wrote nothing (its out_dir is its own here, so that shows).
+  EXPECT_FALSE(fs::exists(rank1));
+  EXPECT_FALSE(fs::exists(tmp.path() / "rdv" / "store"));  // the file store is removed at a clean exit
+  const LoadedCheckpoint a = load_checkpoint(one / "checkpoint.safetensors");
+  const LoadedCheckpoint b = load_checkpoint(rank0 / "checkpoint.safetensors");
+  const double diff = max_abs_difference(a, b, false), key = max_abs_difference(a, b, true);
+  const double pred = max_prediction_difference(a.net, b.net, data_parallel_data());
+  RecordProperty("max_abs_parameter_difference", std::to_string(diff));
+  RecordProperty("max_abs_prediction_difference", std::to_string(pred));
+  std::printf("1 process vs 2 ranks: max |parameter difference| %.3g (tolerance %.3g), key biases %.3g, "
+              "max |vertex difference| %.3g (tolerance %.3g)\n",
+              diff, kDpTolerance, key, pred, kDpPredTolerance);
+  EXPECT_LE(diff, kDpTolerance);
+  EXPECT_LE(pred, kDpPredTolerance);
+  // Training moved the parameters far more than the tolerance (F_s2's last
+  // bias aside: it starts at the mean face).
+  torch::manual_seed(data_parallel_request(one).options.seed);
+  nn::Network seed(data_parallel_request(one).config);
+  const auto initial = seed->named_parameters();
+  double moved = 0;
+  for (const auto& p : a.net->named_parameters()) {
+    if (key_bias(p.key()) || p.key() == "vertex_head.out.bias") continue;
+    moved = std::max(moved, (p.value() - initial[p.key()]).abs().max().item<double>());
+  }
+  EXPECT_GT(moved, 100 * kDpTolerance);
+  // The losses each rank recorded are the whole batches' (the ranks' parts summed).
+  const auto& h1 = single["history"];
+  for (const auto& r : second) {
+    const auto& h2 = r["history"];
+    ASSERT_EQ(h2["train"].size(), h1["train"].size());
+    for (std::size_t i = 0; i < h1["train"].size(); ++i) {
+      EXPECT_NEAR(h2["train"][i][1].get<double>(), h1["train"][i][1].get<double>(), 1e-4) << "step " << i + 1;
+    }
+    ASSERT_EQ(h2["val"].size(), h1["val"].size());
+    for (std::size_t i = 0; i < h1["val"].size(); ++i) {
+      EXPECT_NEAR(h2["val"][i]["val_loss"].get<double>(), h1["val"][i]["val_loss"].get<double>(), 1e-4);
+      EXPECT_NEAR(h2["val"][i]["val_dver"].get<double>(), h1["val"][i]["val_dver"].get<double>(), 1e-4);
+    }
+  }
+}
+
+TEST(Training, TwoRanksWithDropoutResumeToTheUninterruptedRunBitForBit) {
+  // Each rank's dropout generator is in the resume point: a stopped and
+  // resumed 2-rank run ends with the uninterrupted 2-rank run's bytes.
+  testing::TempDir tmp;
+  const std::string rdv = "TB_DP_RENDEZVOUS=file://" + (tmp.path() / "store").string(), drop = "TB_DP_DROPOUT=0.2";
+  const std::string a = "TB_DP_OUT=" + (tmp.path() / "a").string(), b = "TB_DP_OUT=" + (tmp.path() / "b").string();
+  for (const auto& r : run_ranks(tmp.path(), {{rdv, drop, a}, {rdv, drop, a}})) ASSERT_FALSE(r.contains("error")) << r;
+  for (const auto& r : run_ranks(tmp.path(), {{rdv, drop, b, "TB_DP_STOP_AFTER=3"}, {rdv, drop, b}})) {
+    ASSERT_FALSE(r.contains("error")) << r;
+    EXPECT_EQ(r["step"], 3);
+  }
+  for (const auto& r : run_ranks(tmp.path(), {{rdv, drop, b}, {rdv, drop, b}})) {
+    ASSERT_FALSE(r.contains("error")) << r;
+    EXPECT_EQ(r["resumed_from"], 3);
+  }
+  EXPECT_TRUE(bytes_of(tmp.path() / "a" / "checkpoint.safetensors") ==
+              bytes_of(tmp.path() / "b" / "checkpoint.safetensors"));
+}
+
+// A TCP port that was free a moment ago (bound to port 0, then closed).
+int free_port() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t n = sizeof a;
+  const bool ok = bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+                  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n) == 0;
+  close(fd);
+  return ok ? ntohs(a.sin_port) : 29500;
+}
+
+TEST(Training, RanksOfDifferentRequestsAreRefusedBeforeTheFirstStep) {
+  // Through a tcp:// rendezvous (rank 0 serves the TCPStore).
+  testing::TempDir tmp;
+  const std::string rdv = "TB_DP_RENDEZVOUS=tcp://127.0.0.1:" + std::to_string(free_port());
+  const std::string out = "TB_DP_OUT=" + (tmp.path() / "run").string();
+  const auto r = run_ranks(tmp.path(), {{rdv, out}, {rdv, out, "TB_DP_LAMBDA=10"}});
+  for (std::size_t k = 0; k < r.size(); ++k) {
+    ASSERT_TRUE(r[k].contains("error")) << r[k].dump();
+    const std::string e = r[k]["error"];
+    EXPECT_NE(e.find("rank 1 differ"), std::string::npos) << e;
+    EXPECT_NE(e.find(fmt::format("rank {} of 2", k)), std::string::npos) << e;
+  }
+  EXPECT_FALSE(fs::exists(tmp.path() / "run" / "checkpoint.safetensors"));
+}
+
+TEST(Training, ARankWhoseOthersNeverComeFailsNamingTheRendezvousAndTheRank) {
+  testing::TempDir tmp;
+  TrainRequest r = data_parallel_request(tmp.path() / "run");
+  r.distributed.rank = 1;
+  r.distributed.world_size = 2;
+  r.distributed.rendezvous = "file://" + (tmp.path() / "store").string();
+  r.distributed.timeout_s = 1.5;
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    train_network(r, data_parallel_data(), {});
+    FAIL() << "a rank without its peers trained";
+  } catch (const ModelError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("rank 1 of 2"), std::string::npos) << m;
+    EXPECT_NE(m.find(r.distributed.rendezvous), std::string::npos) << m;
+    EXPECT_NE(m.find("1.5 s"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0);
+  EXPECT_FALSE(fs::exists(tmp.path() / "run"));
+}
+
+TEST(Training, BadDistributedOptionsAreAConfigErrorNamingTheField) {
+  auto bad = [](const nlohmann::json& j, const std::string& expected) {
+    try {
+      DistributedOptions::from_json(j, "test");
+      ADD_FAILURE() << j.dump() << " was accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  };
+  bad({{"rank", 2}, {"world_size", 2}, {"rendezvous", "file:///tmp/x"}}, "rank 2 is outside [0, 2)");
+  bad({{"rank", 0}, {"world_size", 0}}, "world_size 0");
+  bad({{"rank", 0}, {"world_size", 2}, {"rendezvous", "http://x"}}, "neither file://PATH nor tcp://HOST:PORT");
+  bad({{"rank", 0}, {"world_size", 2}, {"rendezvous", "tcp://node0"}}, "with a port");
+  bad({{"rank", 0}, {"world_size", 2}, {"rendezvous", "file:///x"}, {"timeout_s", 0}}, "timeout_s 0");
+  bad({{"rank", "one"}}, "test");
+  bad({{"ranks", 1}}, "unknown key 'ranks'");
+  const auto ok =
+      DistributedOptions::from_json({{"rank", 1}, {"world_size", 2}, {"rendezvous", "tcp://[::1]:29500"}}, "t");
+  EXPECT_TRUE(ok.enabled());
+  EXPECT_EQ(DistributedOptions::from_json(ok.to_json(), "t").to_json(), ok.to_json());
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // talkbench train, run as a user runs it (the real binary, which opens the
 // model plugin): kill -9 and resume, a rerun of a finished run, changed
-// options, bad inputs, inference on the trained checkpoint, and Stage I.
+// options, bad inputs, inference on the trained checkpoint, and Stage I;
+// data-parallel runs: the environment's ranks and rendezvous, two ranks
+// through a file:// rendezvous, and the one-line errors of bad ranks.
 // Tiny runs (small configuration, batch 2, 4 training items, 8 steps) on
 // synthetic corpora.
 
@@ -10,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -17,8 +20,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "core/error.h"
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
+#include "runners/training_run.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
@@ -332,6 +337,153 @@ TEST_F(TrainCommand, StageOneOnATinyEsdCorpusCompletesAndWritesItsReports) {
     EXPECT_EQ(report["history"]["train"][i][0], i + 1);
     EXPECT_TRUE(std::isfinite(report["history"]["train"][i][1].get<double>()));
   }
+}
+
+// Data-parallel training: the environment as resolve_distribution reads it.
+struct Env {
+  std::map<std::string, std::string> vars;
+  EnvLookup lookup() const {
+    return [this](const char* name) -> const char* {
+      const auto it = vars.find(name);
+      return it == vars.end() ? nullptr : it->second.c_str();
+    };
+  }
+};
+
+TrainDistribution resolve(const Env& env, const std::string& rendezvous = "") {
+  return resolve_distribution(rendezvous, 300, "/runs/s2", env.lookup());
+}
+
+std::string config_error(const Env& env, const std::string& rendezvous = "") {
+  try {
+    resolve(env, rendezvous);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(TrainDistribution, NoVariablesIsOneProcess) {
+  const TrainDistribution d = resolve({});
+  EXPECT_FALSE(d.enabled());
+  EXPECT_EQ(d.rank, 0);
+  EXPECT_EQ(d.world_size, 1);
+  EXPECT_EQ(d.rendezvous, "");
+  // World size 1 is one process whatever else is set.
+  EXPECT_FALSE(resolve({{{"RANK", "0"}, {"WORLD_SIZE", "1"}, {"MASTER_ADDR", "x"}}}).enabled());
+  // A Slurm batch script (no srun step) is one process.
+  EXPECT_FALSE(resolve({{{"SLURM_PROCID", "0"}, {"SLURM_NTASKS", "4"}, {"SLURM_JOB_ID", "7"}}}).enabled());
+}
+
+TEST(TrainDistribution, TorchrunVariablesGiveATcpRendezvous) {
+  const TrainDistribution d =
+      resolve({{{"RANK", "1"}, {"WORLD_SIZE", "2"}, {"MASTER_ADDR", "node0"}, {"MASTER_PORT", "29500"}}});
+  EXPECT_EQ(d.rank, 1);
+  EXPECT_EQ(d.world_size, 2);
+  EXPECT_EQ(d.rendezvous, "tcp://node0:29500");
+  EXPECT_EQ(d.agent_store_prefix, "");
+  EXPECT_EQ(d.to_json()["rendezvous"], "tcp://node0:29500");
+  // Under torchrun's agent store every rank is a client, keys under the attempt's prefix.
+  const TrainDistribution a = resolve({{{"RANK", "0"}, {"WORLD_SIZE", "2"}, {"MASTER_ADDR", "::1"},
+                                        {"MASTER_PORT", "29500"}, {"TORCHELASTIC_USE_AGENT_STORE", "True"},
+                                        {"TORCHELASTIC_RESTART_COUNT", "3"}}});
+  EXPECT_EQ(a.rendezvous, "tcp://[::1]:29500");
+  EXPECT_EQ(a.agent_store_prefix, "/worker/attempt_3");
+}
+
+TEST(TrainDistribution, TheOptionComesFirstThenTheMasterThenSlurmsFileStore) {
+  const Env torchrun{{{"RANK", "0"}, {"WORLD_SIZE", "2"}, {"MASTER_ADDR", "node0"}, {"MASTER_PORT", "29500"}}};
+  EXPECT_EQ(resolve(torchrun, "file:///shared/rdv").rendezvous, "file:///shared/rdv");
+  const Env srun{{{"SLURM_PROCID", "3"}, {"SLURM_NTASKS", "4"}, {"SLURM_STEP_ID", "2"}, {"SLURM_JOB_ID", "7"}}};
+  const TrainDistribution s = resolve(srun);
+  EXPECT_EQ(s.rank, 3);
+  EXPECT_EQ(s.world_size, 4);
+  EXPECT_EQ(s.rendezvous, "file:///runs/s2/.rendezvous-7.2");
+  EXPECT_EQ(s.source, "SLURM_PROCID, SLURM_NTASKS");
+  Env with_master = srun;
+  with_master.vars["MASTER_ADDR"] = "node3";
+  with_master.vars["MASTER_PORT"] = "1234";
+  EXPECT_EQ(resolve(with_master).rendezvous, "tcp://node3:1234");
+  // RANK / WORLD_SIZE win over Slurm's.
+  Env both = with_master;
+  both.vars["RANK"] = "1";
+  both.vars["WORLD_SIZE"] = "2";
+  EXPECT_EQ(resolve(both).rank, 1);
+  EXPECT_EQ(resolve(both).world_size, 2);
+}
+
+TEST(TrainDistribution, BadValuesAreOneLineNamingTheVariable) {
+  const std::string m = "MASTER_ADDR";
+  EXPECT_NE(config_error({{{"RANK", "2"}, {"WORLD_SIZE", "2"}, {m, "a"}, {"MASTER_PORT", "1"}}})
+                .find("rank 2 is outside [0, 2) (the world size; from RANK, WORLD_SIZE)"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "one"}, {"WORLD_SIZE", "2"}}}).find("RANK='one' is not a whole number"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "-1"}, {"WORLD_SIZE", "2"}}}).find("RANK='-1' is not a whole number"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "0"}, {"WORLD_SIZE", "0"}}}).find("is 0, not at least 1"), std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "0"}}}).find("needs both RANK and WORLD_SIZE; only RANK=0 is set"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "0"}, {"WORLD_SIZE", "2"}, {m, "a"}}}).find("only MASTER_ADDR=a is set"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "0"}, {"WORLD_SIZE", "2"}, {m, "a"}, {"MASTER_PORT", "70000"}}})
+                .find("MASTER_PORT=70000 is outside [1, 65535]"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "0"}, {"WORLD_SIZE", "2"}}}).find("2 ranks (RANK, WORLD_SIZE) but no rendezvous"),
+            std::string::npos);
+  EXPECT_NE(config_error({{{"RANK", "0"}, {"WORLD_SIZE", "2"}}}, "nfs://x").find("not file://PATH or tcp://HOST:PORT"),
+            std::string::npos);
+  EXPECT_NE(config_error({}, "file:///tmp/rdv").find("--rendezvous file:///tmp/rdv: no world size"), std::string::npos);
+  EXPECT_THROW(resolve_distribution("", 0, "/runs", Env{}.lookup()), ConfigError);
+}
+
+TEST(TrainDistribution, ARankOutsideTheWorldIsOneLineOfTheCommand) {
+  testing::TempDir tmp;
+  const auto r = testing::run_command("RANK=2 WORLD_SIZE=2 " + std::string(TB_TALKBENCH_BIN) +
+                                      " train --dataset vocaset:" + q(tmp / "corpus") + " --out " + q(tmp / "run"));
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_NE(errors[0].find("rank 2 is outside [0, 2)"), std::string::npos) << errors[0];
+  EXPECT_FALSE(fs::exists(tmp / "run"));
+}
+
+TEST_F(TrainCommand, ARankWhosePeerNeverComesFailsWithOneLineNamingTheRendezvous) {
+  testing::TempDir tmp;
+  const std::string rdv = "file://" + (tmp / "rdv").string();
+  const auto r = testing::run_command("RANK=1 WORLD_SIZE=2 " + std::string(TB_TALKBENCH_BIN) + " " +
+                                      train_args(tmp / "run") + " --rendezvous " + rdv + " --rendezvous-timeout 1");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  const auto errors = error_lines(r.out);
+  ASSERT_EQ(errors.size(), 1u) << r.out;
+  EXPECT_NE(errors[0].find("rank 1 of 2: no rendezvous with the other ranks at " + rdv + " within 1 s"),
+            std::string::npos)
+      << errors[0];
+  EXPECT_FALSE(fs::exists(tmp / "run"));  // rank 1 writes nothing there
+}
+
+TEST_F(TrainCommand, TwoRanksThroughAFileRendezvousWriteOneRunFolder) {
+  testing::TempDir tmp;
+  const fs::path out = tmp / "run";
+  const std::string rdv = "file://" + (tmp / "rdv").string();
+  const std::string cmd = std::string(TB_TALKBENCH_BIN) + " " + train_args(out) + " --rendezvous " + rdv +
+                          " --rendezvous-timeout 60";
+  const auto r = testing::run_command("{ RANK=1 WORLD_SIZE=2 " + cmd + " > " + q(tmp / "rank1.log") +
+                                      " 2>&1 & RANK=0 WORLD_SIZE=2 " + cmd + "; echo \"rank 0 exit $?\"; wait $!; " +
+                                      "echo \"rank 1 exit $?\"; }");
+  const std::string rank1 = bytes_of(tmp / "rank1.log");
+  EXPECT_NE(r.out.find("rank 0 exit 0"), std::string::npos) << r.out << rank1;
+  EXPECT_NE(r.out.find("rank 1 exit 0"), std::string::npos) << r.out << rank1;
+  EXPECT_NE(r.out.find("trained to step 8/8 (completed)"), std::string::npos) << r.out;
+  EXPECT_NE(rank1.find("rank 1 of 2: trained to step 8/8 (completed); rank 0 writes"), std::string::npos) << rank1;
+  EXPECT_TRUE(fs::exists(out / "checkpoint.safetensors"));
+  EXPECT_TRUE(fs::exists(out / "loss_curve.png"));
+  EXPECT_FALSE(fs::exists(tmp / "rdv"));
+  const auto report = read_json(out / "train.json");
+  EXPECT_EQ(report["distributed"]["world_size"], 2);
+  EXPECT_EQ(report["distributed"]["rendezvous"], rdv);
+  EXPECT_EQ(report["runs"].size(), 1u);
+  EXPECT_EQ(report["history"]["train"].size(), 8u);
 }
 
 }  // namespace
