@@ -1,16 +1,27 @@
 #include "runners/ablation.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
+#include <thread>
+#include <tuple>
 
 #include <fmt/format.h>
 
 #include "core/atomic_file.h"
+#include "core/digest.h"
 #include "core/error.h"
 #include "core/interrupt.h"
 #include "core/provenance.h"
@@ -24,7 +35,9 @@
 #include "datasets/synth/synth.h"
 #include "evaluation/inputs.h"
 #include "evaluation/run_dir.h"
+#include "evaluation/run_lock.h"
 #include "evaluation/score.h"
+#include "evaluation/shard.h"
 #include "metrics/aggregate.h"
 #include "reports/paper_tables.h"
 #include "reports/report_html.h"
@@ -313,40 +326,284 @@ std::vector<SequenceValue> values_of(const std::map<std::string, double>& by_ite
   return out;
 }
 
-}  // namespace
+std::string config_digest(const AblationConfig& c) {
+  const std::string text = c.to_json().dump();
+  return fmt::format("{:016x}", xxh3_64(text.data(), text.size()));
+}
 
-json run_ablation(const AblationConfig& config_in, const AblateOptions& options) {
-  AblationConfig config = config_in;
-  if (!options.dataset.empty()) config.dataset = options.dataset;
-  if (!options.layout.empty()) config.synth.layout = options.layout;
-  if (options.seeds > 0) {
-    config.seeds.clear();
-    for (int i = 0; i < options.seeds; ++i) config.seeds.push_back(static_cast<std::uint64_t>(i));
+json read_json_file(const fs::path& p) {
+  if (!fs::is_regular_file(p)) return json();
+  try {
+    return json::parse(read_file(p));
+  } catch (const std::exception&) {
+    return json();  // damaged: treated as absent
   }
-  config.check();
-  TB_CHECK(!options.out.empty(), ConfigError, "ablate: give --out");
-  fs::create_directories(options.out);
-  const auto t_all = Clock::now();
-  json timing = json::object();
+}
 
-  // 1. The corpora.
-  auto corpus_of = [&](const std::string& dataset, const SynthCorpusSpec& s) -> std::pair<std::string, fs::path> {
+// LAYOUT:DIR with DIR absolute; "synth" as it is.
+std::string absolute_dataset(const std::string& spec) {
+  if (spec == "synth" || spec.empty()) return spec;
+  const auto [layout, dir] = split_dataset_spec(spec);
+  const std::string abs = fs::absolute(dir).lexically_normal().string();
+  return layout.empty() ? abs : layout + ":" + abs;
+}
+
+// A blocking advisory lock (flock) on FILE, held for its life; while another
+// process holds it, it says so once on stderr and polls (so that Ctrl-C and
+// SIGTERM still stop the wait). The file holds "pid <N>, <what>" of the holder.
+// The lock dies with its process: a stale file never blocks.
+class WaitingLock {
+ public:
+  WaitingLock(const fs::path& file, const std::string& what, const std::string& waiting) {
+    fd_ = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    TB_CHECK(fd_ >= 0, IoError, "{}: cannot create the lock file: {}", file.string(), std::strerror(errno));
+    bool said = false;
+    while (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      if (err != EWOULDBLOCK && err != EINTR) {
+        ::close(fd_);
+        throw IoError(fmt::format("{}: cannot lock: {}", file.string(), std::strerror(err)));
+      }
+      if (!said) {
+        char buf[256] = {};
+        const ssize_t n = ::pread(fd_, buf, sizeof buf - 1, 0);
+        std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string("another process");
+        while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+        std::fprintf(stderr, "%s (%s is held by %s)\n", waiting.c_str(), file.c_str(), holder.c_str());
+        said = true;
+      }
+      if (interrupted()) {
+        ::close(fd_);
+        throw_if_interrupted(waiting);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+    const std::string line = fmt::format("pid {}, {}\n", ::getpid(), what);
+    if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, line.data(), line.size(), 0) != static_cast<ssize_t>(line.size())) {
+      // The holder's name is a courtesy; the lock is what matters.
+    }
+  }
+  ~WaitingLock() { ::close(fd_); }
+  WaitingLock(const WaitingLock&) = delete;
+  WaitingLock& operator=(const WaitingLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+constexpr const char* kTaskFormat = "talkbench-ablation-task-1";
+constexpr const char* kConfigFormat = "talkbench-ablation-config-1";
+
+fs::path task_record_path(const fs::path& out, const AblationTask& t) { return out / t.dir / "ablation_task.json"; }
+
+// The finished task's record, or null.
+json finished_record(const fs::path& out, const AblationTask& t, const std::string& digest) {
+  json r = read_json_file(task_record_path(out, t));
+  if (!r.is_object() || r.value("format", "") != kTaskFormat || r.value("config_digest", "") != digest ||
+      r.value("label", "") != t.label)
+    return json();
+  if (t.id > 0 && !fs::is_regular_file(out / t.dir / "checkpoint.safetensors")) return json();
+  return r;
+}
+
+// The check, and the record when `write` and there is none, of the config.
+void check_config_record(const AblationConfig& config, const fs::path& out, bool write) {
+  const fs::path path = out / "ablation_config.json";
+  const json here = config.to_json();
+  const json rec = read_json_file(path);
+  if (rec.is_object() && rec.contains("config")) {
+    const std::string d = first_json_difference(rec["config"], here);
+    TB_CHECK(d.empty(), ConfigError,
+             "{}: this ablation folder holds another config (there vs here, {}); give the same config and "
+             "--seeds / --dataset / --layout, or another --out",
+             path.string(), d);
+    return;
+  }
+  if (!write) return;
+  const json r = {{"format", kConfigFormat},
+                  {"digest", config_digest(config)},
+                  {"tasks", ablation_tasks(config).size()},
+                  {"written_utc", utc_now_iso8601()},
+                  {"config", here}};
+  write_file_atomic(path, r.dump(2) + "\n");
+}
+
+// One ablation in one process: its tasks and its report.
+class Ablation {
+ public:
+  Ablation(const AblationConfig& effective, const AblateOptions& options)
+      : config_(effective), options_(options), tasks_(ablation_tasks(effective)), digest_(config_digest(effective)) {
+    TB_CHECK(!options.out.empty(), ConfigError, "ablate: give --out");
+    options_.out = fs::absolute(options.out).lexically_normal();
+  }
+
+  const std::vector<AblationTask>& tasks() const { return tasks_; }
+
+  // "ablate task 3/12 full@s1"
+  std::string name_of(int k) const {
+    return fmt::format("ablate task {}/{} {}", k, tasks_.size() - 1, tasks_[static_cast<std::size_t>(k)].label);
+  }
+
+  // Task 0: the config record, the corpora, Stage I, each made once (under
+  // OUT/stage1.lock); then what the other tasks share. `build` false (the
+  // report): nothing is made, the finished task 0 is read.
+  json prepare(bool build, int for_task) {
+    if (prepared_) return stage1_record_;
+    check_config_record(config_, options_.out, false);  // a different config fails before any wait
+    std::optional<WaitingLock> lock;
+    if (build) {
+      fs::create_directories(options_.out);
+      lock.emplace(options_.out / "stage1.lock", name_of(for_task),
+                   fmt::format("{}: waiting for the corpora and Stage I", name_of(for_task)));
+      check_config_record(config_, options_.out, true);
+    }
+    const AblationTask& t0 = tasks_.front();
+    stage1_record_ = finished_record(options_.out, t0, digest_);
+    const bool make = build && stage1_record_.is_null();
+    const auto t_start = Clock::now();
+    json timing = json::object();
+
+    // 1. The corpora.
+    auto t = Clock::now();
+    std::tie(layout_, dataset_dir_) = corpus_of(config_.dataset, config_.synth, make);
+    family_ = family_of_layout(layout_);
+    TB_CHECK(family_ != nullptr, ConfigError,
+             "ablate: {} is a {} corpus; the ablations train on vertices (vocaset or biwi)", dataset_dir_.string(),
+             layout_);
+    synthetic_ = config_.dataset == "synth";
+    split_ = !config_.split.empty() ? config_.split
+                                    : (synthetic_ ? std::string("ratio:75-25-0") : default_training_split(layout_));
+    need_stage1_ = std::any_of(config_.variants.begin(), config_.variants.end(),
+                               [](const AblationVariant& v) { return v.stage1; });
+    std::pair<std::string, fs::path> s1_corpus;
+    if (need_stage1_) s1_corpus = corpus_of(config_.stage1_dataset, config_.stage1_synth, make);
+    timing["corpus_s"] = since(t);
+
+    model_ = ModelConfig::from_spec(config_.model);
+    model_.fps = family_->fps;
+    model_.vertices = static_cast<int>(dataset_vertex_count(layout_, dataset_dir_, model_.fps));
+    provenance_ = Provenance::capture(options_.command, config_.seeds.front()).to_json();
+    stage1_ckpt_ = options_.out / "stage1" / "checkpoint.safetensors";
+    fs::create_directories(options_.out / "score" / "predictions");  // the variant tasks write their labels' folders
+
+    // 2. Stage I, shared.
+    if (make) {
+      t = Clock::now();
+      json stage1_summary;
+      if (need_stage1_) {
+        TrainingDataOptions d;
+        d.stage = 1;
+        d.layout = s1_corpus.first;
+        d.dataset_dir = s1_corpus.second;
+        if (config_.stage1_dataset == "synth") d.split = "esd-default";
+        const PreparedTraining data = prepare_training_data(d, model_);
+        TrainRunSpec spec;
+        spec.options = config_.stage1;
+        spec.options.seed = config_.seeds.front();
+        spec.config = model_;
+        spec.out_dir = options_.out / "stage1";
+        spec.threads = options_.threads;
+        spec.label = name_of(0);
+        spec.title = fmt::format("ablation {}: the shared Stage I", config_.name);
+        spec.provenance = provenance_;
+        const TrainRunResult r = run_training(data, spec);
+        stage1_summary = {{"status", r.summary["status"]},        {"step", r.summary["step"]},
+                          {"elapsed_s", r.summary["elapsed_s"]}, {"train_items", r.summary["train_items"]},
+                          {"final_loss", r.summary["history"]["train"].back()[1]}};
+      }
+      timing["stage1_s"] = since(t);
+      json rec = {{"format", kTaskFormat},
+                  {"task", 0},
+                  {"label", t0.label},
+                  {"config_digest", digest_},
+                  {"stage1", stage1_summary},
+                  {"timing_s", timing},
+                  {"wall_s", since(t_start)},
+                  {"threads", options_.threads},
+                  {"host", provenance_.value("host", "")},
+                  {"command", options_.command},
+                  {"finished_utc", utc_now_iso8601()}};
+      fs::create_directories(options_.out / t0.dir);
+      write_file_atomic(task_record_path(options_.out, t0), rec.dump(2) + "\n");
+      stage1_record_ = rec;
+      add_timing(timing);
+    } else if (build) {
+      add_timing(timing);
+    }
+    if (need_stage1_ && !stage1_record_.is_null()) {
+      TB_CHECK(fs::is_regular_file(stage1_ckpt_), DatasetError,
+               "{}: Stage I is recorded as finished but its checkpoint is gone; remove {} to train it again",
+               stage1_ckpt_.string(), task_record_path(options_.out, t0).string());
+    }
+    prepared_ = true;
+    return stage1_record_;
+  }
+
+  // Task k >= 1: Stage II of one (variant, seed), then its predictions.
+  json run_variant(int k) {
+    const AblationTask& task = tasks_.at(static_cast<std::size_t>(k));
+    prepare(true, k);
+    const fs::path dir = options_.out / task.dir;
+    const RunLock lock(dir, name_of(k));  // the same task twice at once: the second is refused
+    if (json rec = finished_record(options_.out, task, digest_); !rec.is_null()) {
+      std::fprintf(stderr, "%s: finished already (%s)\n", name_of(k).c_str(), dir.c_str());
+      return rec;
+    }
+    throw_if_interrupted("ablate");
+    const auto t_start = Clock::now();
+    const AblationVariant& v =
+        *std::find_if(config_.variants.begin(), config_.variants.end(), [&](const AblationVariant& x) {
+          return x.name == task.variant;
+        });
+    TrainRunSpec spec;
+    spec.options = config_.stage2;
+    spec.options.loss = v.loss;
+    spec.options.seed = task.seed;
+    spec.config = model_;
+    spec.init = v.stage1 ? stage1_ckpt_ : fs::path();
+    spec.out_dir = dir;
+    spec.threads = options_.threads;
+    spec.label = name_of(k);
+    spec.title = fmt::format("ablation {}: {}, seed {}", config_.name, v.name, task.seed);
+    spec.provenance = provenance_;
+    const TrainRunResult r = run_training(data_for(v.loss), spec);
+    const double train_s = since(t_start);
+    // Its predictions on the validation part, into its own label's folder.
+    auto t = Clock::now();
+    write_model_predictions(score_options(), ModelPredSpec{"model", r.checkpoint, task.label}, "self", options_.threads);
+    const double predict_s = since(t);
+    json rec = {{"format", kTaskFormat},
+                {"task", k},
+                {"label", task.label},
+                {"variant", task.variant},
+                {"seed", task.seed},
+                {"config_digest", digest_},
+                {"train_status", r.summary.value("status", "")},
+                {"timing_s", {{"stage2_s", train_s}, {"predict_s", predict_s}}},
+                {"wall_s", since(t_start)},
+                {"threads", options_.threads},
+                {"host", provenance_.value("host", "")},
+                {"command", options_.command},
+                {"finished_utc", utc_now_iso8601()}};
+    write_file_atomic(task_record_path(options_.out, task), rec.dump(2) + "\n");
+    add_timing(rec["timing_s"]);
+    return rec;
+  }
+
+  // The report: scoring, analysis, claims, renders, ablation.json. `measured`
+  // false: the tasks ran in other processes; their times come from their records.
+  json report(bool measured);
+
+ private:
+  std::pair<std::string, fs::path> corpus_of(const std::string& dataset, const SynthCorpusSpec& s, bool make) {
     if (dataset != "synth") {
       const auto [given, dir] = split_dataset_spec(dataset);
       return {given.empty() ? detect_layout(dir) : given, dir};
     }
-    const fs::path dir = options.out / "corpus" / s.layout;
+    const fs::path dir = options_.out / "corpus" / s.layout;
     const json want = {{"layout", s.layout}, {"subjects", s.subjects}, {"sentences", s.sentences}, {"seed", s.seed}};
     const fs::path marker = dir / "ablation_corpus.json";
-    bool ready = false;
-    if (fs::exists(marker)) {
-      try {
-        ready = json::parse(read_file(marker)) == want;
-      } catch (const std::exception&) {
-        ready = false;
-      }
-    }
-    if (!ready) {
+    if (make && read_json_file(marker) != want) {
       SynthOptions so;
       so.layout = s.layout;
       so.subjects = s.subjects;
@@ -356,76 +613,109 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
       write_file_atomic(marker, want.dump() + "\n");
     }
     return {s.layout, dir};
-  };
-  auto t = Clock::now();
-  const auto [layout, dataset_dir] = corpus_of(config.dataset, config.synth);
-  const DatasetFamily* family = family_of_layout(layout);
-  TB_CHECK(family != nullptr, ConfigError, "ablate: {} is a {} corpus; the ablations train on vertices (vocaset or biwi)",
-           dataset_dir.string(), layout);
-  const bool synthetic = config.dataset == "synth";
+  }
+
+  const PreparedTraining& data_for(const StageTwoLoss& loss) {
+    const std::string key = loss.laplacian;
+    auto it = data_by_laplacian_.find(key);
+    if (it != data_by_laplacian_.end()) return it->second;
+    TrainingDataOptions d;
+    d.stage = 2;
+    d.layout = layout_;
+    d.dataset_dir = dataset_dir_;
+    d.split = split_;
+    d.laplacian = loss.laplacian;
+    return data_by_laplacian_.emplace(key, prepare_training_data(d, model_)).first->second;
+  }
+
+  ScoreOptions score_options() const {
+    ScoreOptions so;
+    so.layout = layout_;
+    so.dataset_dir = dataset_dir_;
+    so.split = split_;
+    so.part = "val";
+    so.metrics = join(kMetrics, ",");
+    so.out = options_.out / "score";
+    so.synthetic_hint = synthetic_;
+    so.command = options_.command;
+    so.threads = 2;
+    so.quiet = true;
+    return so;
+  }
+
+  void add_timing(const json& t) {
+    for (const auto& [k, v] : t.items()) timing_[k] = timing_.value(k, 0.0) + v.get<double>();
+  }
+
+  AblationConfig config_;
+  AblateOptions options_;
+  std::vector<AblationTask> tasks_;
+  std::string digest_;
+  bool prepared_ = false;
+  json stage1_record_;
+  std::string layout_, split_;
+  fs::path dataset_dir_, stage1_ckpt_;
+  const DatasetFamily* family_ = nullptr;
+  bool synthetic_ = false, need_stage1_ = false;
+  ModelConfig model_;
+  json provenance_;
+  json timing_ = json::object();  // seconds of what this process did
+  Clock::time_point started_ = Clock::now();
+  std::map<std::string, PreparedTraining> data_by_laplacian_;
+};
+
+json Ablation::report(bool measured) {
+  const auto t_all = Clock::now();
+  // Every task finished, of this config, before anything is read.
+  check_config_record(config_, options_.out, false);
+  std::vector<std::string> unfinished;
+  json tasks_json = json::array();
+  std::vector<json> records;
+  for (const auto& task : tasks_) {
+    json rec = finished_record(options_.out, task, digest_);
+    if (rec.is_null()) unfinished.push_back(fmt::format("{} {}", task.id, task.label));
+    records.push_back(rec);
+  }
+  if (!unfinished.empty()) {
+    const std::size_t shown = std::min<std::size_t>(unfinished.size(), 12);
+    std::vector<std::string> list(unfinished.begin(), unfinished.begin() + static_cast<std::ptrdiff_t>(shown));
+    throw ConfigError(fmt::format(
+        "ablate --task report: {} of {} tasks are not finished in {}: {}{}; run them first (--task K, or "
+        "slurm/submit.sh K)",
+        unfinished.size(), tasks_.size(), options_.out.string(), join(list, ", "),
+        shown < unfinished.size() ? fmt::format(" and {} more", unfinished.size() - shown) : std::string()));
+  }
+  prepare(false, 0);
+  json timing = json::object();
+  if (measured) {
+    timing = timing_;
+  } else {
+    for (const json& rec : records) {
+      for (const auto& [k, v] : rec["timing_s"].items()) timing[k] = timing.value(k, 0.0) + v.get<double>();
+      tasks_json.push_back({{"task", rec["task"]}, {"label", rec["label"]}, {"host", rec["host"]},
+                            {"wall_s", rec["wall_s"]}, {"threads", rec["threads"]},
+                            {"finished_utc", rec["finished_utc"]}});
+    }
+  }
+
+  // What the report needs under the names the steps below use.
+  AblationConfig config = config_;
   // The paper's numbers of the dataset's family: BIWI has its own loss table
   // (tab:lossbiwi) and none for the other two ablations.
-  if (family->name == "biwi") {
+  if (family_->name == "biwi") {
     for (auto& tb : config.tables) {
       tb.paper_table = tb.paper_table == "ablation_losses_vocaset" ? "ablation_losses_biwi" : "";
     }
   }
-  const std::string split =
-      !config.split.empty() ? config.split : (synthetic ? std::string("ratio:75-25-0") : default_training_split(layout));
-  const bool need_stage1 =
-      std::any_of(config.variants.begin(), config.variants.end(), [](const AblationVariant& v) { return v.stage1; });
-  std::pair<std::string, fs::path> s1_corpus;
-  if (need_stage1) s1_corpus = corpus_of(config.stage1_dataset, config.stage1_synth);
-  timing["corpus_s"] = since(t);
-
-  ModelConfig model = ModelConfig::from_spec(config.model);
-  model.fps = family->fps;
-  model.vertices = static_cast<int>(dataset_vertex_count(layout, dataset_dir, model.fps));
-  json provenance = Provenance::capture(options.command, config.seeds.front()).to_json();
-
-  // 2. Stage I, shared.
-  t = Clock::now();
-  fs::path stage1_ckpt;
-  json stage1_summary;
-  if (need_stage1) {
-    TrainingDataOptions d;
-    d.stage = 1;
-    d.layout = s1_corpus.first;
-    d.dataset_dir = s1_corpus.second;
-    if (config.stage1_dataset == "synth") d.split = "esd-default";
-    const PreparedTraining data = prepare_training_data(d, model);
-    TrainRunSpec spec;
-    spec.options = config.stage1;
-    spec.options.seed = config.seeds.front();
-    spec.config = model;
-    spec.out_dir = options.out / "stage1";
-    spec.threads = options.threads;
-    spec.label = "ablate stage I";
-    spec.title = fmt::format("ablation {}: the shared Stage I", config.name);
-    spec.provenance = provenance;
-    const TrainRunResult r = run_training(data, spec);
-    stage1_ckpt = r.checkpoint;
-    stage1_summary = {{"status", r.summary["status"]},        {"step", r.summary["step"]},
-                      {"elapsed_s", r.summary["elapsed_s"]}, {"train_items", r.summary["train_items"]},
-                      {"final_loss", r.summary["history"]["train"].back()[1]}};
-  }
-  timing["stage1_s"] = since(t);
-
-  // 3. Stage II: every variant and seed.
-  t = Clock::now();
-  std::map<std::string, PreparedTraining> data_by_laplacian;
-  auto data_for = [&](const StageTwoLoss& loss) -> const PreparedTraining& {
-    const std::string key = loss.laplacian;
-    auto it = data_by_laplacian.find(key);
-    if (it != data_by_laplacian.end()) return it->second;
-    TrainingDataOptions d;
-    d.stage = 2;
-    d.layout = layout;
-    d.dataset_dir = dataset_dir;
-    d.split = split;
-    d.laplacian = loss.laplacian;
-    return data_by_laplacian.emplace(key, prepare_training_data(d, model)).first->second;
-  };
+  const AblateOptions& options = options_;
+  const std::string& layout = layout_;
+  const fs::path& dataset_dir = dataset_dir_;
+  const DatasetFamily* family = family_;
+  const bool synthetic = synthetic_;
+  const std::string& split = split_;
+  const ModelConfig& model = model_;
+  const json& provenance = provenance_;
+  const json stage1_summary = stage1_record_.value("stage1", json());
   struct RunRef {
     std::string variant, label;
     std::uint64_t seed = 0;
@@ -433,47 +723,25 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
     json train;
   };
   std::vector<RunRef> runs;
-  const std::size_t total_runs = config.variants.size() * config.seeds.size();
-  for (const auto& v : config.variants) {
-    for (const auto seed : config.seeds) {
-      throw_if_interrupted("ablate");
-      RunRef ref;
-      ref.variant = v.name;
-      ref.seed = seed;
-      ref.label = fmt::format("{}@s{}", v.name, seed);
-      ref.dir = options.out / "runs" / v.name / fmt::format("seed{}", seed);
-      TrainRunSpec spec;
-      spec.options = config.stage2;
-      spec.options.loss = v.loss;
-      spec.options.seed = seed;
-      spec.config = model;
-      spec.init = v.stage1 ? stage1_ckpt : fs::path();
-      spec.out_dir = ref.dir;
-      spec.threads = options.threads;
-      spec.label = fmt::format("ablate {} ({}/{})", ref.label, runs.size() + 1, total_runs);
-      spec.title = fmt::format("ablation {}: {}, seed {}", config.name, v.name, seed);
-      spec.provenance = provenance;
-      const TrainRunResult r = run_training(data_for(v.loss), spec);
-      ref.checkpoint = r.checkpoint;
-      ref.train = r.summary;
-      runs.push_back(ref);
-    }
+  for (const auto& task : tasks_) {
+    if (task.id == 0) continue;
+    RunRef ref;
+    ref.variant = task.variant;
+    ref.seed = task.seed;
+    ref.label = task.label;
+    ref.dir = options.out / task.dir;
+    ref.checkpoint = ref.dir / "checkpoint.safetensors";
+    ref.train = read_json_file(ref.dir / "train.json");
+    TB_CHECK(ref.train.is_object() && ref.train.contains("history"), DatasetError,
+             "{}: the finished task {} has no readable train.json; remove {} to run it again",
+             (ref.dir / "train.json").string(), task.label, task_record_path(options.out, task).string());
+    runs.push_back(ref);
   }
-  timing["stage2_s"] = since(t);
 
-  // 4. Scoring on the validation part.
-  t = Clock::now();
-  ScoreOptions so;
-  so.layout = layout;
-  so.dataset_dir = dataset_dir;
-  so.split = split;
-  so.part = "val";
-  so.metrics = join(kMetrics, ",");
-  so.out = options.out / "score";
-  so.synthetic_hint = synthetic;
-  so.command = options.command;
-  so.threads = 2;
-  so.quiet = true;
+  // 4. Scoring on the validation part (the tasks made the predictions: they
+  // are checked against their checkpoints and reused).
+  auto t = Clock::now();
+  ScoreOptions so = score_options();
   for (const auto& r : runs) {
     ModelPredSpec m{"model", r.checkpoint, r.label};
     so.preds.push_back(write_model_predictions(so, m, "self", options.threads));
@@ -795,7 +1063,13 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
     render_note = "renders skipped: no mesh (head.ply) to draw on";
   }
   timing["render_s"] = since(t);
-  timing["total_s"] = since(t_all);
+  if (measured) {
+    timing["total_s"] = since(started_);
+  } else {
+    double tasks_s = 0;
+    for (const json& rec : records) tasks_s += rec.value("wall_s", 0.0);
+    timing["total_s"] = tasks_s + since(t_all);  // every task's wall time and the report's
+  }
 
   json result = {{"format", "talkbench-ablation-1"},
                  {"config", config.to_json()},
@@ -811,8 +1085,100 @@ json run_ablation(const AblationConfig& config_in, const AblateOptions& options)
                  {"threads", options.threads},
                  {"provenance", provenance},
                  {"score_run", so.out.string()}};
+  if (!measured) result["tasks"] = tasks_json;  // where and when each task ran
   write_file_atomic(options.out / "ablation.json", result.dump(2) + "\n");
   return result;
+}
+
+}  // namespace
+
+AblationConfig effective_ablation_config(const AblationConfig& config_in, const AblateOptions& options) {
+  AblationConfig config = config_in;
+  if (!options.dataset.empty()) config.dataset = options.dataset;
+  if (!options.layout.empty()) config.synth.layout = options.layout;
+  if (options.seeds > 0) {
+    config.seeds.clear();
+    for (int i = 0; i < options.seeds; ++i) config.seeds.push_back(static_cast<std::uint64_t>(i));
+  }
+  config.dataset = absolute_dataset(config.dataset);
+  config.stage1_dataset = absolute_dataset(config.stage1_dataset);
+  // A model file (ModelConfig::from_spec: a name with '/' or '.'), not a preset.
+  if (config.model.find_first_of("/.") != std::string::npos && fs::is_regular_file(config.model)) {
+    config.model = fs::absolute(config.model).lexically_normal().string();
+  }
+  config.check();
+  return config;
+}
+
+std::vector<AblationTask> ablation_tasks(const AblationConfig& config) {
+  std::vector<AblationTask> tasks;
+  tasks.push_back({0, "stage1", "", 0, "stage1"});
+  for (const auto& v : config.variants) {
+    for (const auto seed : config.seeds) {
+      const int id = static_cast<int>(tasks.size());
+      tasks.push_back({id, fmt::format("{}@s{}", v.name, seed), v.name, seed,
+                       fs::path("runs") / v.name / fmt::format("seed{}", seed)});
+    }
+  }
+  return tasks;
+}
+
+int find_ablation_task(const std::vector<AblationTask>& tasks, const std::string& spec) {
+  if (spec == "prepare") return 0;
+  if (!spec.empty() && std::all_of(spec.begin(), spec.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    const std::size_t id = spec.size() > 9 ? tasks.size() : std::stoul(spec);
+    TB_CHECK(id < tasks.size(), ConfigError, "ablate --task {}: the tasks are 0 to {} (--list-tasks lists them)", spec,
+             tasks.size() - 1);
+    return static_cast<int>(id);
+  }
+  std::vector<std::string> labels;
+  for (const auto& t : tasks) {
+    if (t.label == spec) return t.id;
+    labels.push_back(t.label);
+  }
+  labels.push_back("report");
+  const auto near = closest_names(spec, labels, 1);
+  throw ConfigError(fmt::format("ablate --task {}: no such task{}; give 0 to {}, a label (stage1, {}), or report "
+                                "(--list-tasks lists them)",
+                                spec, near.empty() ? "" : fmt::format(" (did you mean '{}'?)", near.front()),
+                                tasks.size() - 1, tasks.size() > 1 ? tasks[1].label : "..."));
+}
+
+bool ablation_task_finished(const AblationConfig& effective, const fs::path& out, const AblationTask& task) {
+  return !finished_record(out, task, config_digest(effective)).is_null();
+}
+
+void record_ablation_config(const AblationConfig& config, const AblateOptions& options) {
+  const AblationConfig c = effective_ablation_config(config, options);
+  TB_CHECK(!options.out.empty(), ConfigError, "ablate: give --out");
+  fs::create_directories(options.out);
+  const WaitingLock lock(options.out / "stage1.lock", "ablate --emit-slurm", "ablate: waiting to record the config");
+  check_config_record(c, options.out, true);
+}
+
+json run_ablation(const AblationConfig& config, const AblateOptions& options) {
+  Ablation a(effective_ablation_config(config, options), options);
+  fs::create_directories(options.out);
+  const RunLock lock(options.out, "ablate");  // one report writer at a time
+  a.prepare(true, 0);
+  for (std::size_t k = 1; k < a.tasks().size(); ++k) a.run_variant(static_cast<int>(k));
+  return a.report(true);
+}
+
+json run_ablation_task(const AblationConfig& config, const AblateOptions& options, int task) {
+  Ablation a(effective_ablation_config(config, options), options);
+  TB_CHECK(task >= 0 && static_cast<std::size_t>(task) < a.tasks().size(), ConfigError,
+           "ablate --task {}: the tasks are 0 to {}", task, a.tasks().size() - 1);
+  if (task == 0) return a.prepare(true, 0);
+  return a.run_variant(task);
+}
+
+json run_ablation_report(const AblationConfig& config, const AblateOptions& options) {
+  Ablation a(effective_ablation_config(config, options), options);
+  TB_CHECK(!options.out.empty(), ConfigError, "ablate: give --out");
+  fs::create_directories(options.out);
+  const RunLock lock(options.out, "ablate --task report");
+  return a.report(false);
 }
 
 }  // namespace tb

@@ -36,6 +36,30 @@
 // Resume: every stage keeps its outputs; a rerun with the same OUT reuses the
 // corpora, continues unfinished training runs from their resume points,
 // reuses predictions and scored sequences, and recomputes the reports.
+//
+// Tasks (a sweep on a cluster, docs/scale_out.md "Ablation sweeps"): the same
+// work cut into units that run anywhere that sees OUT, in any order and at
+// the same time. For a config with variants V_1..V_n and seeds s_1..s_k:
+//
+//   id 0                   "stage1"         the corpora and Stage I
+//   id 1 + (i-1) k + (j-1) "<V_i>@s<s_j>"   Stage II of V_i with seed s_j, then its
+//                                           predictions on the validation part
+//                                           (OUT/score/predictions/<label>)
+//   "report"               the scoring, the analysis and the tables, from the
+//                          finished tasks only
+//
+// variant-major, seeds in config order: the ids are stable for a given config
+// (ablation_tasks). A finished task leaves OUT/stage1/ablation_task.json or
+// OUT/runs/<variant>/seed<S>/ablation_task.json (rerun, it does nothing).
+// Every task (and run_ablation) first records the config, after the
+// overrides, in OUT/ablation_config.json, or checks it against the one there:
+// one OUT, one config. Corpora and Stage I are made under a lock
+// (OUT/stage1.lock, flock): the first task to take it makes them, a task that
+// finds it held waits, then reuses them, so they are written once. Every other
+// task writes only its own folders; OUT/score, OUT/laplacian and the reports
+// are written by the report alone. With the same config and --threads, the
+// report's numbers equal run_ablation's, which is task 0, then every task in
+// id order, then the report, in one process.
 
 #include <cstdint>
 #include <filesystem>
@@ -105,8 +129,52 @@ struct AblateOptions {
   std::vector<std::string> command;  // for provenance
 };
 
+struct AblationTask {
+  int id = 0;                 // 0: the corpora and Stage I; 1..M: the (variant, seed) runs
+  std::string label;          // "stage1" or "<variant>@s<seed>"
+  std::string variant;        // "" for task 0
+  std::uint64_t seed = 0;
+  std::filesystem::path dir;  // relative to OUT: stage1 or runs/<variant>/seed<S>
+};
+
+// The config a run with these options trains: the --dataset / --layout /
+// --seeds overrides applied, DIR of a LAYOUT:DIR dataset and a model file made
+// absolute (the tasks of a sweep run in other folders). Throws ConfigError
+// (check()).
+AblationConfig effective_ablation_config(const AblationConfig& config, const AblateOptions& options);
+
+// The tasks of an effective config: task 0, then variant-major, seeds in
+// config order. Example: variants {a, b}, seeds {0, 7}: stage1, a@s0, a@s7,
+// b@s0, b@s7 (ids 0..4).
+std::vector<AblationTask> ablation_tasks(const AblationConfig& config);
+
+// The task a --task value names: its id ("3"), its label ("Lap-Mod@s1") or
+// "stage1" / "prepare" (0). Throws ConfigError naming the closest label and
+// the range of ids.
+int find_ablation_task(const std::vector<AblationTask>& tasks, const std::string& spec);
+
+// Whether OUT holds the finished task (its ablation_task.json, of this config).
+bool ablation_task_finished(const AblationConfig& effective, const std::filesystem::path& out, const AblationTask& task);
+
+// Records the effective config in OUT/ablation_config.json (creating OUT), or
+// checks it against the one recorded there. Throws ConfigError naming the
+// first difference ("seeds[1]: absent there, 1 here").
+void record_ablation_config(const AblationConfig& config, const AblateOptions& options);
+
 // Runs (or resumes) the ablation; returns what ablation.json holds. Throws
-// ConfigError / DatasetError / ModelError with one line, Interrupted on Ctrl-C.
+// ConfigError / DatasetError / ModelError with one line, Interrupted on Ctrl-C,
+// IoError when another run holds OUT or one of its tasks.
 nlohmann::json run_ablation(const AblationConfig& config, const AblateOptions& options);
+
+// Runs (or resumes) one task (its id, ablation_tasks); a finished one does
+// nothing. Returns the task's record (what its ablation_task.json holds:
+// id, label, wall_s, host, ...). Throws as run_ablation, and IoError when
+// another process runs the same task.
+nlohmann::json run_ablation_task(const AblationConfig& config, const AblateOptions& options, int task);
+
+// The report from the finished tasks: scoring, analysis, ablation.json
+// (returned). Trains nothing: throws ConfigError listing the unfinished tasks
+// ("2 of 4 tasks are not finished: 1 ver_only@s0, 3 from_scratch@s0").
+nlohmann::json run_ablation_report(const AblationConfig& config, const AblateOptions& options);
 
 }  // namespace tb

@@ -5,7 +5,7 @@ tb_add_test(runners_tests
     model_commands_test.cpp       # checkpoint, infer, edit, w2v2, score --pred model:/torchscript:
     styles_test.cpp               # styles: t-SNE maps and silhouettes of style vectors
     train_test.cpp                # train: kill -9 and resume, reruns, bad inputs, Stage I
-    ablate_test.cpp               # ablate: the quick built-in end to end, killed and resumed; bad configs
+    ablate_test.cpp               # ablate: the quick built-in end to end, killed and resumed; bad configs; the sweep's tasks
   DEPS tb_runners)
 # The CLI tests run the real binary: exit codes, one-line errors, no libtorch at link time.
 add_dependencies(runners_tests talkbench)

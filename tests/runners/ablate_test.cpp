@@ -1,5 +1,8 @@
 // talkbench ablate, as a user runs it: the quick built-in end to end,
-// killed during training and resumed to the same numbers, and bad configs.
+// killed during training and resumed to the same numbers, and bad configs;
+// the sweep: task ids, --task, --task report, --emit-slurm, one config per
+// folder, tasks at once building Stage I once, and the tables of a sweep equal
+// to a one-machine run's.
 
 #include <filesystem>
 #include <fstream>
@@ -60,7 +63,178 @@ TEST(Ablate, BadConfigsAreOneLineErrors) {
   EXPECT_EQ(r.exit_code, 1) << r.out;
 }
 
+std::string bin() { return TB_TALKBENCH_BIN; }
+
+bool has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+// Every id and label of the quick built-in, stable; a bad --task names the closest.
+TEST(Ablate, TasksHaveStableIdsAndLabels) {
+  auto r = talkbench("ablate quick --list-tasks");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_EQ(r.out,
+            "0\tstage1\tthe corpora and Stage I\n"
+            "1\tver_only@s0\tver_only seed 0\n"
+            "2\tLap-Mod@s0\tLap-Mod seed 0\n"
+            "3\tfrom_scratch@s0\tfrom_scratch seed 0\n"
+            "report\treport\tthe scoring and the tables, from the finished tasks\n");
+  // --seeds 2: variant-major, seeds in order.
+  r = talkbench("ablate quick --seeds 2 --list-tasks");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_TRUE(has(r.out, "1\tver_only@s0\t") && has(r.out, "2\tver_only@s1\t") && has(r.out, "6\tfrom_scratch@s1\t"))
+      << r.out;
+  testing::TempDir dir;
+  r = talkbench("ablate quick --out " + (dir.path() / "a").string() + " --task Lap-Mod@s9");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_TRUE(has(r.out, "did you mean 'Lap-Mod@s0'")) << r.out;
+  EXPECT_EQ(lines(r.out), 1) << r.out;
+  r = talkbench("ablate quick --out " + (dir.path() / "a").string() + " --task 4");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_TRUE(has(r.out, "0 to 3")) << r.out;
+  r = talkbench("ablate quick");
+  EXPECT_EQ(r.exit_code, 2) << r.out;
+}
+
+// The report of a folder whose tasks did not run refuses in one line naming
+// them, and trains nothing.
+TEST(Ablate, ReportRefusesUnfinishedTasksAndTrainsNothing) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "a";
+  const auto r = talkbench("ablate quick --no-render --out " + out.string() + " --task report");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_EQ(lines(r.out), 1) << r.out;
+  EXPECT_TRUE(has(r.out, "4 of 4 tasks are not finished")) << r.out;
+  EXPECT_TRUE(has(r.out, "0 stage1, 1 ver_only@s0, 2 Lap-Mod@s0, 3 from_scratch@s0")) << r.out;
+  EXPECT_FALSE(fs::exists(out / "stage1" / "train.json"));
+  EXPECT_FALSE(fs::exists(out / "runs"));
+  EXPECT_FALSE(fs::exists(out / "ablation.json"));
+}
+
+// --emit-slurm: three scripts, the array of the variant tasks, afterok
+// dependencies, absolute paths, the options passed through; the config recorded.
+TEST(Ablate, EmitSlurmWritesTheSweep) {
+  testing::TempDir dir;
+  const fs::path out = fs::absolute(dir.path() / "sweep");
+  auto r = talkbench("ablate quick --threads 2 --no-render --emit-slurm " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_TRUE(has(r.out, (out / "slurm" / "submit.sh").string())) << r.out;
+  const std::string s1 = read_text(out / "slurm" / "stage1.sbatch");
+  const std::string vs = read_text(out / "slurm" / "variants.sbatch");
+  const std::string rp = read_text(out / "slurm" / "report.sbatch");
+  const std::string submit = read_text(out / "slurm" / "submit.sh");
+  const std::string words = " ablate quick --out " + out.string() + " --threads 2";
+  EXPECT_TRUE(has(s1, words + " --task stage1\n")) << s1;
+  EXPECT_TRUE(has(vs, "#SBATCH --array=1-3\n")) << vs;
+  EXPECT_TRUE(has(vs, words + " --task \"${SLURM_ARRAY_TASK_ID}\"\n")) << vs;
+  EXPECT_TRUE(has(vs, "#SBATCH --cpus-per-task=2\n")) << vs;
+  EXPECT_TRUE(has(rp, words + " --task report --no-render\n")) << rp;
+  EXPECT_FALSE(has(s1, "--array")) << s1;
+  // The executable is this build's talkbench, by its absolute path.
+  EXPECT_TRUE(has(s1, "exec " + std::string(TB_TALKBENCH_BIN) + " ablate")) << s1;
+  // submit.sh: stage1, then the array after it, then the report after the array.
+  const auto p1 = submit.find("stage1.sbatch"), p2 = submit.find("variants.sbatch"), p3 = submit.find("report.sbatch");
+  ASSERT_TRUE(p1 != std::string::npos && p2 != std::string::npos && p3 != std::string::npos) << submit;
+  EXPECT_TRUE(p1 < p2 && p2 < p3) << submit;
+  EXPECT_TRUE(has(submit, "--dependency=afterok:${job_stage1} ${only:+--array=$only} variants.sbatch")) << submit;
+  EXPECT_TRUE(has(submit, "--dependency=afterok:${job_variants} report.sbatch")) << submit;
+  EXPECT_EQ(read_text(out / "slurm" / "tasks.txt"), "0\tstage1\n1\tver_only@s0\n2\tLap-Mod@s0\n3\tfrom_scratch@s0\n");
+  EXPECT_TRUE(fs::exists(out / "ablation_config.json"));
+  EXPECT_FALSE(fs::exists(out / "stage1" / "train.json"));  // nothing trained
+  // --out naming another folder is bad usage.
+  r = talkbench("ablate quick --emit-slurm " + out.string() + " --out " + (dir.path() / "other").string());
+  EXPECT_EQ(r.exit_code, 2) << r.out;
+}
+
+// One folder, one config: a task or report with other options or another
+// config file is refused before it trains, naming the first difference.
+TEST(Ablate, ATaskWithAnotherConfigIsRefused) {
+  testing::TempDir dir;
+  const fs::path out = dir.path() / "sweep";
+  auto r = talkbench("ablate quick --emit-slurm " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  r = talkbench("ablate quick --seeds 2 --out " + out.string() + " --task 1");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_EQ(lines(r.out), 1) << r.out;
+  EXPECT_TRUE(has(r.out, "another config (there vs here, seeds: 1 item(s) vs 2)")) << r.out;
+  nlohmann::json c = read_json(out / "ablation_config.json")["config"];
+  c["stage2"]["steps"] = 5;
+  const fs::path cfg = dir.path() / "quick5.json";
+  std::ofstream(cfg) << c.dump(2);
+  r = talkbench("ablate " + cfg.string() + " --out " + out.string() + " --task ver_only@s0");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_TRUE(has(r.out, "stage2.steps: 4 vs 5")) << r.out;
+  r = talkbench("ablate " + cfg.string() + " --out " + out.string() + " --task report");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_TRUE(has(r.out, "stage2.steps")) << r.out;
+  r = talkbench("ablate " + cfg.string() + " --out " + out.string());  // the one-machine run too
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_TRUE(has(r.out, "stage2.steps")) << r.out;
+  EXPECT_FALSE(fs::exists(out / "stage1" / "train.json"));
+  EXPECT_FALSE(fs::exists(out / "runs"));
+  // With the recorded config, the folder's tasks are listed (none finished).
+  r = talkbench("ablate quick --list-tasks --out " + out.string());
+  EXPECT_TRUE(has(r.out, "0\tstage1\tthe corpora and Stage I\tnot finished")) << r.out;
+}
+
 #ifdef TB_WITH_MODEL
+// The numbers of an ablation.json that do not depend on when, where or how
+// the work was cut: every variant's metrics, ratios, epochs and per-seed
+// values (less their training times), the Stage I summary (less its time),
+// the claims with their evidence.
+nlohmann::json numbers_of(nlohmann::json a) {
+  nlohmann::json n = {{"variants", a["variants"]}, {"claims", a["claims"]}, {"stage1", a["stage1"]},
+                      {"sequences", a["dataset"]["sequences"]}};
+  for (auto& [name, v] : n["variants"].items()) {
+    for (auto& [seed, s] : v["seeds"].items()) s.erase("train_s");
+  }
+  n["stage1"].erase("elapsed_s");
+  return n;
+}
+
+// A sweep run task by task: tasks 1 and 2 started at once on a fresh folder
+// make Stage I once (one training run in its train.json); the report refuses
+// while task 3 is missing; then task 3, task 0 again (nothing to do) and the
+// report give the tables and numbers of a one-machine run of the same config.
+TEST(Ablate, SweepTaskByTaskEqualsOneMachineRun) {
+  testing::TempDir dir;
+  const fs::path one = dir.path() / "one", sweep = dir.path() / "sweep";
+  auto r = talkbench("ablate quick --no-render --out " + one.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+
+  const std::string cmd = bin() + " ablate quick --no-render --out " + sweep.string() + " --task ";
+  const fs::path log1 = dir.path() / "t1.log", log2 = dir.path() / "t2.log";
+  r = testing::run_command(cmd + "1 >" + log1.string() + " 2>&1 & a=$!; " + cmd + "Lap-Mod@s0 >" + log2.string() +
+                           " 2>&1 & b=$!; wait $a; x=$?; wait $b; y=$?; exit $((x + y))");
+  ASSERT_EQ(r.exit_code, 0) << read_text(log1) << read_text(log2);
+  const nlohmann::json s1 = read_json(sweep / "stage1" / "train.json");
+  EXPECT_EQ(s1["runs"].size(), 1u) << "Stage I trained more than once:\n" << read_text(log1) << read_text(log2);
+  EXPECT_TRUE(fs::exists(sweep / "stage1.lock"));
+  EXPECT_TRUE(has(read_text(log1) + read_text(log2), "ablate task 2/3 Lap-Mod@s0"));
+  EXPECT_TRUE(fs::exists(sweep / "score" / "predictions" / "Lap-Mod@s0.json"));  // each task makes its own
+
+  r = talkbench("ablate quick --no-render --out " + sweep.string() + " --task report");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_TRUE(has(r.out, "1 of 4 tasks are not finished")) << r.out;
+  EXPECT_TRUE(has(r.out, ": 3 from_scratch@s0;")) << r.out;
+  EXPECT_FALSE(fs::exists(sweep / "runs" / "from_scratch"));  // never trained by the report
+
+  r = testing::run_command(cmd + "3");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  r = testing::run_command(cmd + "stage1");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  r = testing::run_command(cmd + "1");  // finished: nothing to do
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_TRUE(has(r.out, "ablate task 1/3 ver_only@s0: finished already")) << r.out;
+  EXPECT_EQ(read_json(sweep / "stage1" / "train.json")["runs"].size(), 1u);
+  r = talkbench("ablate quick --no-render --out " + sweep.string() + " --task report");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+
+  const nlohmann::json ja = read_json(one / "ablation.json"), jb = read_json(sweep / "ablation.json");
+  EXPECT_EQ(numbers_of(ja), numbers_of(jb));
+  EXPECT_EQ(jb["tasks"].size(), 4u);
+  const std::string ma = read_text(one / "tables.md"), mb = read_text(sweep / "tables.md");
+  EXPECT_EQ(ma.substr(0, ma.find("## Time")), mb.substr(0, mb.find("## Time")));
+}
+
 // The quick built-in: every stage runs; killed in the middle of a training
 // run, the same command resumes and ends with the numbers of an
 // uninterrupted run.
