@@ -236,6 +236,8 @@ json write_shard_manifest(const RunDir& run, const RunFacts& facts, const std::v
 
 std::string first_json_difference(const json& a, const json& b, const std::string& path) {
   const std::string here = path.empty() ? "(top)" : path;
+  if (a.is_number() && b.is_number())  // 8 read back is unsigned, 8 made here signed: the same number
+    return a == b ? "" : fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
   if (a.type() != b.type()) return fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
   if (a.is_object()) {
     std::set<std::string> keys;
@@ -255,7 +257,7 @@ std::string first_json_difference(const json& a, const json& b, const std::strin
       std::string d = first_json_difference(a[i], b[i], fmt::format("{}[{}]", path, i));
       if (!d.empty()) return d;
     }
-    if (a.size() != b.size()) return fmt::format("{}: {} items vs {}", here, a.size(), b.size());
+    if (a.size() != b.size()) return fmt::format("{}: {} item(s) vs {}", here, a.size(), b.size());
     return "";
   }
   return a == b ? "" : fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));

@@ -89,7 +89,9 @@ TEST(ShardPartition, FirstJsonDifferenceNamesThePath) {
   EXPECT_EQ(first_json_difference(json{{"a", 1}}, json{{"a", 1}}), "");
   EXPECT_EQ(first_json_difference(json{{"a", {{"b", {1, 2}}}}}, json{{"a", {{"b", {1, 3}}}}}), "a.b[1]: 2 vs 3");
   EXPECT_EQ(first_json_difference(json{{"a", 1}}, json::object()), "a: 1 vs absent");
-  EXPECT_EQ(first_json_difference(json{1, 2}, json{1}), "(top): 2 items vs 1");
+  EXPECT_EQ(first_json_difference(json{1, 2}, json{1}), "(top): 2 item(s) vs 1");
+  EXPECT_EQ(first_json_difference(json::parse("[8, 2.5]"), json{8, 2.5}), "");  // unsigned and signed 8 agree
+  EXPECT_EQ(first_json_difference(json{{"a", 1}}, json{{"a", "1"}}), "a: 1 vs \"1\"");
 }
 
 // A corpus of 3 subjects x 3 sentences and methods whose outcomes differ by
