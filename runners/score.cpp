@@ -105,6 +105,22 @@ int emit_score_slurm(const EmitSlurm& e, const Args& score_args) {
   return 0;
 }
 
+// A finished run's tables and report.html, then (--render) its pictures; what
+// was written on stdout.
+int write_reports(const fs::path& out, const ScoreResult& r, bool render) {
+  write_run_reports(out, r.summary);
+  std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n",
+              out.string().c_str());
+  std::printf("%lld sequences scored by every method; report: %s/report.html\n",
+              static_cast<long long>(r.sequences), out.string().c_str());
+  if (render) {
+    const RenderSummary rr = render_plugin::render_run(out, RenderRequest{});
+    write_run_reports(out);  // report.html now shows the renders
+    std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.string().c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int run_score(const Args& args_in) {
@@ -243,16 +259,7 @@ int run_score(const Args& args_in) {
                 o.shard.index, o.shard.count, r.summary["assigned"].size(), out.c_str());
     return 0;
   }
-  write_run_reports(o.out, r.summary);
-  std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());
-  std::printf("%lld sequences scored by every method; report: %s/report.html\n",
-              static_cast<long long>(r.sequences), out.c_str());
-  if (render) {
-    const RenderSummary rr = render_plugin::render_run(o.out, RenderRequest{});
-    write_run_reports(o.out);  // report.html now shows the renders
-    std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.c_str());
-  }
-  return 0;
+  return write_reports(o.out, r, render);
 }
 
 int run_merge(const Args& args) {
@@ -278,16 +285,8 @@ int run_merge(const Args& args) {
   m.command = {"talkbench", "merge"};
   m.command.insert(m.command.end(), args.begin(), args.end());
   const ScoreResult r = merge_runs(m);
-  write_run_reports(m.out, r.summary);
-  std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n", out.c_str());
-  std::printf("%lld sequences scored by every method; report: %s/report.html\n",
-              static_cast<long long>(r.sequences), out.c_str());
-  if (render) {
-    const RenderSummary rr = render_plugin::render_run(m.out, RenderRequest{});
-    write_run_reports(m.out);
-    std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.c_str());
-  }
-  return 0;
+  const RunLock lock(m.out, "merge");  // held through the tables and renders
+  return write_reports(m.out, r, render);
 }
 
 }  // namespace tb
