@@ -27,15 +27,22 @@ mkdir -p "$work"
 state=/tmp/tbsl.$$  # short: munge's socket path has a length limit
 t_all=$(date +%s.%N)
 
+failures=0
+# At exit, however the script ends: the daemons stopped, their folder removed,
+# and the work folder too when it was ours and every check held.
+cleanup() {
+  "$root/scripts/slurm_local.sh" stop "$state" > /dev/null 2>&1 || echo "slurm_check: stopping $state failed" >&2
+  rm -rf "$state"
+  if [ -z "$keep" ] && [ "$failures" -eq 0 ]; then rm -rf "$work"; fi
+}
+trap cleanup EXIT
 "$root/scripts/slurm_local.sh" start "$state" > "$work/slurm_start.log"
-trap '"$root/scripts/slurm_local.sh" stop "$state" > "$work/slurm_stop.log" 2>&1 || true' EXIT
 # shellcheck disable=SC1091
 . "$state/env"
 export TB_TALKBENCH=$tb TB_PROGRESS=off
 
 checks=${TB_CHECKS:-score ablate train}
 want() { [[ " $checks " == *" $1 "* ]]; }
-failures=0
 t0=0
 begin() { t0=$(date +%s.%N); printf '%-72s' "$1"; }
 ok() { printf 'ok   %6.1f s\n' "$(echo "$(date +%s.%N) - $t0" | bc)"; }
@@ -147,5 +154,4 @@ fi
 fi
 
 printf 'slurm_check: %d failure(s) in %.0f s (work in %s)\n' "$failures" "$(echo "$(date +%s.%N) - $t_all" | bc)" "$work"
-[ "$failures" -eq 0 ] || exit 1
-[ -n "$keep" ] || rm -rf "$work"
+[ "$failures" -eq 0 ]
