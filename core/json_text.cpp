@@ -1,5 +1,8 @@
 #include "core/json_text.h"
 
+#include <algorithm>
+#include <set>
+
 #include "core/strings.h"
 
 namespace tb {
@@ -39,6 +42,57 @@ nlohmann::json sanitised(const nlohmann::json& j) {
 
 std::string dump_json(const nlohmann::json& j, int indent) {
   return all_valid(j) ? j.dump(indent) : sanitised(j).dump(indent);
+}
+
+}  // namespace tb
+
+namespace tb {
+
+namespace {
+
+// A value shortened for a one-line message.
+std::string short_text(const nlohmann::json& v) {
+  std::string s = dump_json(v);
+  return s.size() > 80 ? s.substr(0, 77) + "..." : s;
+}
+
+JsonDifference difference_at(const nlohmann::json& a, const nlohmann::json& b, const std::string& path) {
+  const std::string here = path.empty() ? "(top)" : path;
+  auto values = [&]() { return JsonDifference{here, short_text(a) + " vs " + short_text(b)}; };
+  if (a.is_number() && b.is_number()) return a == b ? JsonDifference{} : values();
+  if (a.type() != b.type()) return values();
+  if (a.is_object()) {
+    std::set<std::string> keys;
+    for (auto it = a.begin(); it != a.end(); ++it) keys.insert(it.key());
+    for (auto it = b.begin(); it != b.end(); ++it) keys.insert(it.key());
+    for (const auto& k : keys) {
+      const std::string sub = path.empty() ? k : path + "." + k;
+      if (!a.contains(k)) return {sub, "absent vs " + short_text(b[k])};
+      if (!b.contains(k)) return {sub, short_text(a[k]) + " vs absent"};
+      JsonDifference d = difference_at(a[k], b[k], sub);
+      if (d.found()) return d;
+    }
+    return {};
+  }
+  if (a.is_array()) {
+    for (std::size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
+      JsonDifference d = difference_at(a[i], b[i], path + "[" + std::to_string(i) + "]");
+      if (d.found()) return d;
+    }
+    if (a.size() != b.size())
+      return {here, std::to_string(a.size()) + " item(s) vs " + std::to_string(b.size())};
+    return {};
+  }
+  return a == b ? JsonDifference{} : values();
+}
+
+}  // namespace
+
+JsonDifference json_difference(const nlohmann::json& a, const nlohmann::json& b) { return difference_at(a, b, ""); }
+
+std::string first_json_difference(const nlohmann::json& a, const nlohmann::json& b) {
+  const JsonDifference d = json_difference(a, b);
+  return d.found() ? d.path + ": " + d.detail : "";
 }
 
 }  // namespace tb

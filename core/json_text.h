@@ -16,4 +16,19 @@ namespace tb {
 // j.dump(indent) with invalid UTF-8 escaped as above. Throws nothing but bad_alloc.
 std::string dump_json(const nlohmann::json& j, int indent = -1);
 
+// Where two JSON values first differ (keys in sorted order, arrays item by
+// item; numbers compare by value, so 8 read back unsigned equals 8 made
+// signed): the path ("a.b[2]", "(top)" for the values themselves; "" when
+// they are equal) and what differs there, the values shortened ("2 vs 3",
+// "1 vs absent", "2 item(s) vs 1").
+struct JsonDifference {
+  std::string path;
+  std::string detail;
+  bool found() const { return !path.empty(); }
+};
+JsonDifference json_difference(const nlohmann::json& a, const nlohmann::json& b);
+// "path: detail", or "" when equal. Example:
+// first_json_difference({{"a", {1, 2}}}, {{"a", {1, 3}}}) == "a[1]: 2 vs 3".
+std::string first_json_difference(const nlohmann::json& a, const nlohmann::json& b);
+
 }  // namespace tb

@@ -58,4 +58,9 @@ class Progress {
 // "1.4 s", "2 min 05 s", "1 h 02 min".
 std::string format_duration(double seconds);
 
+// Seconds of the steady clock since t0.
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
 }  // namespace tb

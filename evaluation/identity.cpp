@@ -9,12 +9,12 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/progress.h"
 
 namespace tb {
 
 namespace {
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 }  // namespace
 
 Identity parse_identity(const std::string& text) {

@@ -7,7 +7,11 @@
 //
 //   RunLock lock(out, "score");   // creates OUT; throws IoError when held or not writable
 //
-// The file holds "pid <N> <what>" of the current holder.
+// The file holds "pid <N>, <what>" of the current holder.
+//
+// WaitingLock is the same lock on any file, waiting instead of refusing:
+// while another process holds it, it says so once on stderr (naming the
+// holder) and polls, so Ctrl-C and SIGTERM still stop the wait (Interrupted).
 
 #include <filesystem>
 #include <string>
@@ -24,6 +28,20 @@ class RunLock {
   ~RunLock();
   RunLock(const RunLock&) = delete;
   RunLock& operator=(const RunLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+class WaitingLock {
+ public:
+  // Creates `file` when needed; `waiting` is the stderr line's start while it
+  // waits. Throws IoError when the file cannot be created or locked,
+  // Interrupted on Ctrl-C.
+  WaitingLock(const std::filesystem::path& file, const std::string& what, const std::string& waiting);
+  ~WaitingLock();
+  WaitingLock(const WaitingLock&) = delete;
+  WaitingLock& operator=(const WaitingLock&) = delete;
 
  private:
   int fd_ = -1;

@@ -7,6 +7,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/progress.h"
 #include "core/json_text.h"
 #include "core/provenance.h"
 #include "datasets/formats/mesh.h"
@@ -23,7 +24,6 @@ using nlohmann::json;
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // The mean of the per-vertex maps in `files` (V floats each, read back as
 // written; a missing or damaged one is left out); empty when there is none.
@@ -169,8 +169,17 @@ RunFacts RunFacts::from_json(const json& j, const std::string& what) {
   }
 }
 
+void count_outcomes(const std::vector<std::vector<EntryOutcome>>& outcomes, ScoreResult& result) {
+  for (const auto& row : outcomes)
+    for (const EntryOutcome& o : row) {
+      if (o.result && o.reused) ++result.reused;
+      if (o.result && o.scored_now) ++result.scored;
+    }
+}
+
 RunResults assemble_results(const RunFacts& facts, const std::vector<SampleInfo>& samples,
                             std::vector<std::vector<EntryOutcome>>& outcomes, ScoreResult& result) {
+  count_outcomes(outcomes, result);
   RunResults rr;
   rr.entries = facts.entries;
   for (std::size_t mi = 0; mi < facts.preds.size(); ++mi) {
@@ -190,8 +199,6 @@ RunResults assemble_results(const RunFacts& facts, const std::vector<SampleInfo>
         if (!o.result) continue;
         rr.non_finite[entry] += o.result->non_finite;
         rr.results[entry][samples[i].id] = std::move(*o.result);
-        if (o.reused) ++result.reused;
-        if (o.scored_now) ++result.scored;
       }
     }
     const auto it = facts.adapter_skipped.find(spec.label);

@@ -76,9 +76,13 @@ struct EntryOutcome {
   bool scored_now = false;
 };
 
+// Adds the outcomes' counts (those with a result) to result.reused and result.scored.
+void count_outcomes(const std::vector<std::vector<EntryOutcome>>& outcomes, ScoreResult& result);
+
 // outcomes[sample][entry] -> RunResults in the split's order, method by
 // method: the loader's skipped items first, then every sequence's, then the
-// files the adapter ignored. Adds the reused and scored counts to `result`.
+// files the adapter ignored. Adds the reused and scored counts to `result`
+// (count_outcomes).
 RunResults assemble_results(const RunFacts& facts, const std::vector<SampleInfo>& samples,
                             std::vector<std::vector<EntryOutcome>>& outcomes, ScoreResult& result);
 

@@ -45,7 +45,6 @@ using nlohmann::json;
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // A per-vertex map times `scale`, as float.
 std::vector<float> scaled(const std::vector<float>& v, double scale) {
@@ -352,8 +351,6 @@ ScoreResult score_run(const ScoreOptions& options) {
   const SampleChoice sample_choice = parse_sample_choice(options.samples);
   const bool greedy = identity.mode == Identity::Mode::kGreedy;
   RunResults rr;
-  std::int64_t alignment_events = 0, aligned_events = 0, geometry_events = 0;
-  std::int64_t frames_dropped_total = 0;
 
   std::vector<MethodPlan> plans;
   for (std::size_t mi = 0; mi < options.preds.size(); ++mi) {
@@ -688,11 +685,7 @@ ScoreResult score_run(const ScoreOptions& options) {
   if (options.shard.active()) {
     const auto t_write = Clock::now();
     extras.write_template();  // without a mesh, the merge notes it as a single run does
-    for (const auto& row : outcomes)
-      for (const EntryOutcome& o : row) {
-        if (o.result && o.reused) ++result.reused;
-        if (o.result && o.scored_now) ++result.scored;
-      }
+    count_outcomes(outcomes, result);
     result.write_s += seconds_since(t_write);
     result.total_s = seconds_since(t_start);
     result.summary = write_shard_manifest(run, facts, split_samples, samples, outcomes, shared.template_index,

@@ -234,35 +234,6 @@ json write_shard_manifest(const RunDir& run, const RunFacts& facts, const std::v
   return j;
 }
 
-std::string first_json_difference(const json& a, const json& b, const std::string& path) {
-  const std::string here = path.empty() ? "(top)" : path;
-  if (a.is_number() && b.is_number())  // 8 read back is unsigned, 8 made here signed: the same number
-    return a == b ? "" : fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
-  if (a.type() != b.type()) return fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
-  if (a.is_object()) {
-    std::set<std::string> keys;
-    for (const auto& [k, v] : a.items()) keys.insert(k);
-    for (const auto& [k, v] : b.items()) keys.insert(k);
-    for (const auto& k : keys) {
-      const std::string sub = path.empty() ? k : path + "." + k;
-      if (!a.contains(k)) return fmt::format("{}: absent vs {}", sub, short_text(b[k]));
-      if (!b.contains(k)) return fmt::format("{}: {} vs absent", sub, short_text(a[k]));
-      std::string d = first_json_difference(a[k], b[k], sub);
-      if (!d.empty()) return d;
-    }
-    return "";
-  }
-  if (a.is_array()) {
-    for (std::size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
-      std::string d = first_json_difference(a[i], b[i], fmt::format("{}[{}]", path, i));
-      if (!d.empty()) return d;
-    }
-    if (a.size() != b.size()) return fmt::format("{}: {} item(s) vs {}", here, a.size(), b.size());
-    return "";
-  }
-  return a == b ? "" : fmt::format("{}: {} vs {}", here, short_text(a), short_text(b));
-}
-
 ScoreResult merge_runs(const MergeOptions& options) {
   const auto t_start = Clock::now();
   auto stage = [&](const std::string& line) {
@@ -320,7 +291,7 @@ ScoreResult merge_runs(const MergeOptions& options) {
   for (const auto& s : shards) {
     const std::string where = manifest_path(s.dir).string();
     const std::string first = manifest_path(ref->dir).string();
-    std::string d = first_json_difference(s.manifest.at("split"), ref_split, "split");
+    std::string d = first_json_difference(json{{"split", s.manifest.at("split")}}, json{{"split", ref_split}});
     TB_CHECK(d.empty(), ConfigError, "merge: {} and {} are shards of different splits: {}", where, first, d);
     if (!s.complete) continue;
     TB_CHECK(s.manifest.value("talkbench", "") == ref_version, ConfigError,
@@ -493,8 +464,10 @@ ScoreResult merge_runs(const MergeOptions& options) {
         json m = json::parse(read_file(man_src));
         if (fs::is_regular_file(man_dst, ec)) {
           json merged = json::parse(read_file(man_dst));
-          for (const char* key : {"sequences", "left_out"})
-            for (const auto& [k2, v] : m.value(key, json::object()).items()) merged[key][k2] = v;
+          for (const char* key : {"sequences", "left_out"}) {
+            const json part = m.value(key, json::object());  // kept alive: items() refers to it
+            for (const auto& [k2, v] : part.items()) merged[key][k2] = v;
+          }
           m = merged;
         }
         write_file_atomic(man_dst, dump_json(m, 2) + "\n");
@@ -519,12 +492,12 @@ ScoreResult merge_runs(const MergeOptions& options) {
                     options.out.string()));
 
   RunResults rr = assemble_results(facts, split, outcomes, result);
-  const double before = std::chrono::duration<double>(Clock::now() - t_start).count();
+  const double before = seconds_since(t_start);
   json summary = write_run_outputs(facts, rr, split, extras, result, before);
   result.sequences = static_cast<std::int64_t>(summary["run"]["n_sequences"].get<std::size_t>());
   result.summary = std::move(summary);
   stage(fmt::format("merge: {} sequences x {} entries in {}", result.sequences, rr.entries.size(),
-                    format_duration(std::chrono::duration<double>(Clock::now() - t_start).count())));
+                    format_duration(seconds_since(t_start))));
   return result;
 }
 

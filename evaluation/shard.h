@@ -35,6 +35,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/json_text.h"  // first_json_difference, which merge names differences with
 #include "datasets/dataset.h"
 #include "evaluation/inputs.h"
 #include "evaluation/score.h"
@@ -82,9 +83,5 @@ struct MergeOptions {
 // The tables and report.html follow from summary.json (write_run_reports).
 // Throws FormatError for a damaged shard.json or result, IoError.
 ScoreResult merge_runs(const MergeOptions& options);
-
-// The first place where two JSON values differ, as "a.b[2]: X vs Y" (values
-// shortened); "" when they are equal.
-std::string first_json_difference(const nlohmann::json& a, const nlohmann::json& b, const std::string& path = "");
 
 }  // namespace tb

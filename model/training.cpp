@@ -15,6 +15,7 @@
 
 #include "core/digest.h"
 #include "core/error.h"
+#include "core/json_text.h"
 #include "datasets/formats/safetensors.h"
 #include "model/checkpoint.h"
 #include "model/distributed.h"
@@ -200,23 +201,6 @@ torch::Tensor bytes_of_hex(const std::string& s, const std::string& what) {
 
 torch::Tensor from_array(const NdArray& a) { return tensor_from_array(a); }
 
-// The first key path where two JSON values differ ("options.loss.lambda"), or "".
-std::string first_difference(const json& a, const json& b, const std::string& path) {
-  if (a.is_object() && b.is_object()) {
-    std::set<std::string> keys;
-    for (const auto& i : a.items()) keys.insert(i.key());
-    for (const auto& i : b.items()) keys.insert(i.key());
-    for (const auto& k : keys) {
-      const std::string p = path.empty() ? k : path + "." + k;
-      if (!a.contains(k) || !b.contains(k)) return p;
-      const auto d = first_difference(a[k], b[k], p);
-      if (!d.empty()) return d;
-    }
-    return "";
-  }
-  return a == b ? "" : (path.empty() ? "(the whole request)" : path);
-}
-
 }  // namespace
 
 json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events) {
@@ -386,7 +370,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
             fmt::format("{}: the training state's metadata is not JSON: {}", state_path.string(), e.what()));
       }
       if (s.value("request_digest", "") != request_digest) {
-        const std::string d = first_difference(s.value("request", json()), request_json, "");
+        const std::string d = json_difference(s.value("request", json()), request_json).path;
         throw ConfigError(fmt::format(
             "{} holds the training state of another run ({} differs); give another --out, or remove the folder to "
             "start again",

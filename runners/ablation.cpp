@@ -1,21 +1,14 @@
 #include "runners/ablation.h"
 
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <map>
 #include <optional>
 #include <set>
 #include <sstream>
-#include <thread>
 #include <tuple>
 
 #include <fmt/format.h>
@@ -24,6 +17,7 @@
 #include "core/digest.h"
 #include "core/error.h"
 #include "core/interrupt.h"
+#include "core/progress.h"
 #include "core/provenance.h"
 #include "core/strings.h"
 #include "core/topology.h"
@@ -58,7 +52,6 @@ namespace {
 
 const std::vector<std::string> kMetrics = {"d_ver", "d_lmk", "d_close_3"};
 
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 StageTwoLoss loss_of(bool mask, bool landmarks, const std::string& reg, double lambda) {
   StageTwoLoss l;
@@ -348,49 +341,6 @@ std::string absolute_dataset(const std::string& spec) {
   return layout.empty() ? abs : layout + ":" + abs;
 }
 
-// A blocking advisory lock (flock) on FILE, held for its life; while another
-// process holds it, it says so once on stderr and polls (so that Ctrl-C and
-// SIGTERM still stop the wait). The file holds "pid <N>, <what>" of the holder.
-// The lock dies with its process: a stale file never blocks.
-class WaitingLock {
- public:
-  WaitingLock(const fs::path& file, const std::string& what, const std::string& waiting) {
-    fd_ = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    TB_CHECK(fd_ >= 0, IoError, "{}: cannot create the lock file: {}", file.string(), std::strerror(errno));
-    bool said = false;
-    while (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-      const int err = errno;
-      if (err != EWOULDBLOCK && err != EINTR) {
-        ::close(fd_);
-        throw IoError(fmt::format("{}: cannot lock: {}", file.string(), std::strerror(err)));
-      }
-      if (!said) {
-        char buf[256] = {};
-        const ssize_t n = ::pread(fd_, buf, sizeof buf - 1, 0);
-        std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string("another process");
-        while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
-        std::fprintf(stderr, "%s (%s is held by %s)\n", waiting.c_str(), file.c_str(), holder.c_str());
-        said = true;
-      }
-      if (interrupted()) {
-        ::close(fd_);
-        throw_if_interrupted(waiting);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    }
-    const std::string line = fmt::format("pid {}, {}\n", ::getpid(), what);
-    if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, line.data(), line.size(), 0) != static_cast<ssize_t>(line.size())) {
-      // The holder's name is a courtesy; the lock is what matters.
-    }
-  }
-  ~WaitingLock() { ::close(fd_); }
-  WaitingLock(const WaitingLock&) = delete;
-  WaitingLock& operator=(const WaitingLock&) = delete;
-
- private:
-  int fd_ = -1;
-};
-
 constexpr const char* kTaskFormat = "talkbench-ablation-task-1";
 constexpr const char* kConfigFormat = "talkbench-ablation-config-1";
 
@@ -477,7 +427,7 @@ class Ablation {
                                [](const AblationVariant& v) { return v.stage1; });
     std::pair<std::string, fs::path> s1_corpus;
     if (need_stage1_) s1_corpus = corpus_of(config_.stage1_dataset, config_.stage1_synth, make);
-    timing["corpus_s"] = since(t);
+    timing["corpus_s"] = seconds_since(t);
 
     model_ = ModelConfig::from_spec(config_.model);
     model_.fps = family_->fps;
@@ -511,14 +461,14 @@ class Ablation {
                           {"elapsed_s", r.summary["elapsed_s"]}, {"train_items", r.summary["train_items"]},
                           {"final_loss", r.summary["history"]["train"].back()[1]}};
       }
-      timing["stage1_s"] = since(t);
+      timing["stage1_s"] = seconds_since(t);
       json rec = {{"format", kTaskFormat},
                   {"task", 0},
                   {"label", t0.label},
                   {"config_digest", digest_},
                   {"stage1", stage1_summary},
                   {"timing_s", timing},
-                  {"wall_s", since(t_start)},
+                  {"wall_s", seconds_since(t_start)},
                   {"threads", options_.threads},
                   {"host", provenance_.value("host", "")},
                   {"command", options_.command},
@@ -567,11 +517,11 @@ class Ablation {
     spec.title = fmt::format("ablation {}: {}, seed {}", config_.name, v.name, task.seed);
     spec.provenance = provenance_;
     const TrainRunResult r = run_training(data_for(v.loss), spec);
-    const double train_s = since(t_start);
+    const double train_s = seconds_since(t_start);
     // Its predictions on the validation part, into its own label's folder.
     auto t = Clock::now();
     write_model_predictions(score_options(), ModelPredSpec{"model", r.checkpoint, task.label}, "self", options_.threads);
-    const double predict_s = since(t);
+    const double predict_s = seconds_since(t);
     json rec = {{"format", kTaskFormat},
                 {"task", k},
                 {"label", task.label},
@@ -580,7 +530,7 @@ class Ablation {
                 {"config_digest", digest_},
                 {"train_status", r.summary.value("status", "")},
                 {"timing_s", {{"stage2_s", train_s}, {"predict_s", predict_s}}},
-                {"wall_s", since(t_start)},
+                {"wall_s", seconds_since(t_start)},
                 {"threads", options_.threads},
                 {"host", provenance_.value("host", "")},
                 {"command", options_.command},
@@ -748,7 +698,7 @@ json Ablation::report(bool measured) {
   }
   const ScoreResult scored = score_run(so);
   write_run_reports(so.out, scored.summary);
-  timing["score_s"] = since(t);
+  timing["score_s"] = seconds_since(t);
 
   // 5. Laplacian energy and outliers, from the predictions and the ground truth.
   t = Clock::now();
@@ -828,7 +778,7 @@ json Ablation::report(bool measured) {
     }
     extras[r.label]["convergence_epoch"] = convergence_epoch(r.train);
   }
-  timing["analysis_s"] = since(t);
+  timing["analysis_s"] = seconds_since(t);
 
   // 6. Per variant: mean and CI over (seed, sequence) items.
   AggregateOptions ao;
@@ -1062,13 +1012,13 @@ json Ablation::report(bool measured) {
   } else if (options.render) {
     render_note = "renders skipped: no mesh (head.ply) to draw on";
   }
-  timing["render_s"] = since(t);
+  timing["render_s"] = seconds_since(t);
   if (measured) {
-    timing["total_s"] = since(started_);
+    timing["total_s"] = seconds_since(started_);
   } else {
     double tasks_s = 0;
     for (const json& rec : records) tasks_s += rec.value("wall_s", 0.0);
-    timing["total_s"] = tasks_s + since(t_all);  // every task's wall time and the report's
+    timing["total_s"] = tasks_s + seconds_since(t_all);  // every task's wall time and the report's
   }
 
   json result = {{"format", "talkbench-ablation-1"},

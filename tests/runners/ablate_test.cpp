@@ -13,30 +13,14 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/runners/cli_test_util.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
 namespace {
 
 namespace fs = std::filesystem;
-
-testing::CommandResult talkbench(const std::string& args) {
-  return testing::run_command(std::string(TB_TALKBENCH_BIN) + " " + args);
-}
-
-nlohmann::json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return nlohmann::json::parse(ss.str());
-}
-
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using namespace cli_test;  // talkbench(), q(), read_text(), read_json()
 
 int lines(const std::string& s) {
   int n = 0;

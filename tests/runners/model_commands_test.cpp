@@ -17,25 +17,14 @@
 #include "datasets/formats/wav.h"
 #include "datasets/synth/synth.h"
 #include "model/spline.h"
+#include "tests/runners/cli_test_util.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
 namespace {
 
 namespace fs = std::filesystem;
-
-testing::CommandResult talkbench(const std::string& args) {
-  return testing::run_command(std::string(TB_TALKBENCH_BIN) + " " + args);
-}
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-nlohmann::json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return nlohmann::json::parse(ss.str());
-}
+using namespace cli_test;  // talkbench(), q(), read_text(), read_json()
 
 class ModelCommands : public ::testing::Test {
  protected:

@@ -17,29 +17,18 @@
 #include "datasets/formats/npy.h"
 #include "datasets/formats/wav.h"
 #include "datasets/synth/synth.h"
+#include "tests/runners/cli_test_util.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
 namespace {
 
 namespace fs = std::filesystem;
-
-testing::CommandResult talkbench(const std::string& args) {
-  return testing::run_command(std::string(TB_TALKBENCH_BIN) + " " + args);
-}
+using namespace cli_test;  // talkbench(), q(), read_text(), read_json()
 
 // One libtorch thread: many small style-encoder calls on a busy 2-core machine
 // are many times slower with two threads spinning than with one.
 const std::string kOneThread = " --threads 1";
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // The width of a PNG from its IHDR; -1 when the file is not a PNG.
 int png_width(const fs::path& p) {

@@ -24,27 +24,14 @@
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
 #include "runners/training_run.h"
+#include "tests/runners/cli_test_util.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
 namespace {
 
 namespace fs = std::filesystem;
-
-testing::CommandResult talkbench(const std::string& args) {
-  return testing::run_command(std::string(TB_TALKBENCH_BIN) + " " + args);
-}
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-std::string bytes_of(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(bytes_of(p)); }
+using namespace cli_test;  // talkbench(), q(), read_text(), read_json()
 
 // The lines of a command's output that start with "talkbench:" (its errors).
 std::vector<std::string> error_lines(const std::string& out) {
@@ -65,7 +52,7 @@ struct CheckpointParts {
 };
 
 CheckpointParts parts_of(const fs::path& p) {
-  const std::string b = bytes_of(p);
+  const std::string b = read_text(p);
   CheckpointParts c;
   if (b.size() < 8) return c;
   std::uint64_t n = 0;
@@ -200,13 +187,13 @@ TEST_F(TrainCommand, ARerunOfAFinishedRunTrainsNothingAndLeavesTheCheckpointAsIt
   testing::TempDir tmp;
   const fs::path out = copy_of_reference(tmp);
   ASSERT_FALSE(out.empty());
-  const std::string checkpoint = bytes_of(out / "checkpoint.safetensors");
-  const std::string state = bytes_of(out / "state.safetensors");
+  const std::string checkpoint = read_text(out / "checkpoint.safetensors");
+  const std::string state = read_text(out / "state.safetensors");
   const auto r = talkbench(train_args(out));
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_NE(r.out.find("trained to step 8/8 (completed)"), std::string::npos) << r.out;
-  EXPECT_TRUE(bytes_of(out / "checkpoint.safetensors") == checkpoint) << "the checkpoint was rewritten";
-  EXPECT_TRUE(bytes_of(out / "state.safetensors") == state) << "the resume point was rewritten";
+  EXPECT_TRUE(read_text(out / "checkpoint.safetensors") == checkpoint) << "the checkpoint was rewritten";
+  EXPECT_TRUE(read_text(out / "state.safetensors") == state) << "the resume point was rewritten";
   EXPECT_FALSE(fs::exists(out / "checkpoint.safetensors.finished"));
   const auto runs = read_json(out / "train.json")["runs"];
   ASSERT_EQ(runs.size(), 2u) << runs.dump();
@@ -218,16 +205,16 @@ TEST_F(TrainCommand, ChangedOptionsWithTheSameOutAreRefusedNamingTheOption) {
   testing::TempDir tmp;
   const fs::path out = copy_of_reference(tmp);
   ASSERT_FALSE(out.empty());
-  const std::string checkpoint = bytes_of(out / "checkpoint.safetensors");
-  const std::string report = bytes_of(out / "train.json");
+  const std::string checkpoint = read_text(out / "checkpoint.safetensors");
+  const std::string report = read_text(out / "train.json");
   const auto r = talkbench(train_args(out) + " --lambda 10");
   EXPECT_EQ(r.exit_code, 1) << r.out;
   const auto errors = error_lines(r.out);
   ASSERT_EQ(errors.size(), 1u) << r.out;
   EXPECT_NE(errors[0].find("options.loss.lambda differs"), std::string::npos) << errors[0];
   EXPECT_NE(errors[0].find("give another --out"), std::string::npos) << errors[0];
-  EXPECT_TRUE(bytes_of(out / "checkpoint.safetensors") == checkpoint);
-  EXPECT_TRUE(bytes_of(out / "train.json") == report);
+  EXPECT_TRUE(read_text(out / "checkpoint.safetensors") == checkpoint);
+  EXPECT_TRUE(read_text(out / "train.json") == report);
   EXPECT_FALSE(fs::exists(out / "checkpoint.safetensors.finished"));
 }
 
@@ -326,7 +313,7 @@ TEST_F(TrainCommand, StageOneOnATinyEsdCorpusCompletesAndWritesItsReports) {
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_NE(r.out.find("trained to step 4/4 (completed)"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(out / "checkpoint.safetensors"));
-  EXPECT_EQ(bytes_of(out / "loss_curve.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  EXPECT_EQ(read_text(out / "loss_curve.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
   const auto report = read_json(out / "train.json");
   EXPECT_EQ(report["status"], "completed");
   EXPECT_EQ(report["step"], 4);
@@ -471,7 +458,7 @@ TEST_F(TrainCommand, TwoRanksThroughAFileRendezvousWriteOneRunFolder) {
   const auto r = testing::run_command("{ RANK=1 WORLD_SIZE=2 " + cmd + " > " + q(tmp / "rank1.log") +
                                       " 2>&1 & RANK=0 WORLD_SIZE=2 " + cmd + "; echo \"rank 0 exit $?\"; wait $!; " +
                                       "echo \"rank 1 exit $?\"; }");
-  const std::string rank1 = bytes_of(tmp / "rank1.log");
+  const std::string rank1 = read_text(tmp / "rank1.log");
   EXPECT_NE(r.out.find("rank 0 exit 0"), std::string::npos) << r.out << rank1;
   EXPECT_NE(r.out.find("rank 1 exit 0"), std::string::npos) << r.out << rank1;
   EXPECT_NE(r.out.find("trained to step 8/8 (completed)"), std::string::npos) << r.out;
