@@ -273,10 +273,14 @@ ModelConfig ModelConfig::from_json(const json& j, const std::string& what) {
   read_field(heads, "mel_bins", &c.mel_bins, what, "heads.");
   read_field(heads, "vertex_hidden", &c.vertex_hidden, what, "heads.");
   const json& output = required(j, "output", what, "");
-  known_keys(output, {"vertices", "fps"}, what, "output.");
+  known_keys(output, {"vertices", "fps", "mode"}, what, "output.");
   for (const char* k : {"vertices", "fps"}) required(output, k, what, "output.");
   read_field(output, "vertices", &c.vertices, what, "output.");
   read_field(output, "fps", &c.fps, what, "output.");
+  // Written by every talkbench that has the choice; a configuration without
+  // it is one of the checkpoints made before, which were absolute.
+  c.output_mode = "absolute";
+  if (output.contains("mode")) read_field(output, "mode", &c.output_mode, what, "output.");
   c.check(what);
   return c;
 }
@@ -298,7 +302,7 @@ json ModelConfig::to_json() const {
             {"dim", style_dim},
             {"dropout", style_dropout}}},
           {"heads", {{"mel_bins", mel_bins}, {"vertex_hidden", vertex_hidden}}},
-          {"output", {{"vertices", vertices}, {"fps", fps}}}};
+          {"output", {{"vertices", vertices}, {"fps", fps}, {"mode", output_mode}}}};
 }
 
 void ModelConfig::check(const std::string& what) const {
@@ -327,6 +331,8 @@ void ModelConfig::check(const std::string& what) const {
            what, vertices);
   TB_CHECK(std::isfinite(fps) && fps > 0.0 && fps <= 1000.0, ConfigError, "{}: output.fps: {} is not in (0, 1000]",
            what, fps);
+  TB_CHECK(output_mode == "displacement" || output_mode == "absolute", ConfigError,
+           "{}: output.mode: '{}' is not displacement or absolute", what, output_mode);
 }
 
 std::int64_t wav2vec2_parameter_count(const Wav2Vec2Config& c) {

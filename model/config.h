@@ -8,7 +8,7 @@
 //    "decoder": {"layers": 6, "heads": 2, "hidden": 256, "filter": 1024, "kernels": [9, 1], "dropout": 0.2},
 //    "style": {"speaker": W2V2, "emotion": W2V2, "hidden": 64, "dim": 256, "dropout": 0.2},
 //    "heads": {"mel_bins": 80, "vertex_hidden": 100},
-//    "output": {"vertices": 5023, "fps": 30}}
+//    "output": {"vertices": 5023, "fps": 30, "mode": "displacement"}}
 //
 // W2V2 is a Wav2Vec2 network's architecture with Hugging Face's config.json
 // key names, so a checkpoint's config.json parses through the same code
@@ -20,6 +20,14 @@
 // layers of 512 channels, kernels 10,3,3,3,3,2,2, strides 5,2,2,2,2,2,2;
 // 768 wide, 12 layers of 12 heads, 3072 inner, position convolution of kernel
 // 128 in 16 groups) for both networks.
+//
+// output.mode: "displacement" (the presets): the network's output is the
+// motion, added to the animated subject's neutral template (VOCA, FaceFormer
+// and CodeTalker do this; docs/model.md says why it is the reading of the
+// paper), so inference needs the template; "absolute": the network outputs
+// whole meshes and must tell the speaker's head shape from the style vector
+// (a variant the ablation can run). A configuration without "mode" is
+// "absolute": the checkpoints written before the choice existed.
 //
 // "small" has the same structure with fewer and narrower layers, sized so
 // that training and inference fit a 2-core CPU (see model_config_preset).
@@ -99,6 +107,8 @@ struct ModelConfig {
   int vertex_hidden = 100;      // F_s2 = Linear(vertex_hidden) + Tanh + Linear(3 vertices)
   int vertices = 5023;          // N_v of the head topology (5023 FLAME/VOCAset, 23370 BIWI)
   double fps = 30.0;            // the dataset's frame rate (30 VOCAset, 25 BIWI)
+  std::string output_mode = "displacement";  // "displacement" (+ the subject's template) | "absolute"
+  bool displacement() const { return output_mode == "displacement"; }
   bool operator==(const ModelConfig&) const = default;
 
   // "paper" (tab:moduleparams exactly) or "small"; ConfigError naming the
@@ -115,7 +125,8 @@ struct ModelConfig {
   nlohmann::json to_json() const;
   // Throws ConfigError naming `what`, the field ("decoder.heads") and its
   // value: everything listed above, encoder.hidden != decoder.hidden,
-  // style_dim != decoder.hidden, vertices < 1, fps not in (0, 1000].
+  // style_dim != decoder.hidden, vertices < 1, fps not in (0, 1000],
+  // output_mode not displacement or absolute.
   void check(const std::string& what) const;
 };
 

@@ -278,6 +278,7 @@ int train(const char* request_json, const TbTrainData* d, const TbTrainEvents* e
       it.style_audio.assign(s.style_audio, s.style_audio + s.n_style);
       it.target.assign(s.target, s.target + s.target_frames * dim);
       it.target_frames = s.target_frames;
+      if (s.template_v3 != nullptr && s.n_template > 0) it.template_v3.assign(s.template_v3, s.template_v3 + s.n_template);
       it.validation = s.validation != 0;
       data.items.push_back(std::move(it));
     }

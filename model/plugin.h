@@ -19,7 +19,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#define TB_MODEL_ABI_VERSION 3
+#define TB_MODEL_ABI_VERSION 4
 
 extern "C" {
 
@@ -56,6 +56,8 @@ struct TbTrainItem {
   const float* target;            // Stage I: log-Mel [frames, mel_bins]; Stage II: vertices [frames, 3 V], scaled
   std::int64_t target_frames;
   int validation;                 // 1: the split's validation part
+  const float* template_v3;       // Stage II: the subject's neutral template [n_template = 3 V], scaled; or null
+  std::int64_t n_template;
 };
 struct TbTrainData {
   const TbTrainItem* items;

@@ -20,6 +20,7 @@
 #include "model/checkpoint.h"
 #include "model/distributed.h"
 #include "model/losses.h"
+#include "metrics/aggregate.h"
 
 namespace tb {
 
@@ -39,15 +40,22 @@ struct Batch {
   std::int64_t size = 0;
 };
 
-Batch make_batch(const TrainData& data, const std::vector<std::int32_t>& index, std::int64_t dim) {
+// style_of[k]: the item whose audio item k's style encoder hears (empty: its own).
+Batch make_batch(const TrainData& data, const std::vector<std::int32_t>& index, std::int64_t dim,
+                 const std::vector<std::int32_t>& style_of = {}) {
+  auto style_item = [&](std::size_t k) -> const TrainItem& {
+    return data.items[static_cast<std::size_t>(style_of.empty() ? index[k] : style_of[k])];
+  };
   Batch b;
   b.size = static_cast<std::int64_t>(index.size());
   std::int64_t p = 1, s = 1, f = 1;
   for (const auto i : index) {
     const TrainItem& it = data.items[static_cast<std::size_t>(i)];
     p = std::max<std::int64_t>(p, static_cast<std::int64_t>(it.phone_ids.size()));
-    s = std::max<std::int64_t>(s, static_cast<std::int64_t>(it.style_audio.size()));
     f = std::max(f, it.target_frames);
+  }
+  for (std::size_t k = 0; k < index.size(); ++k) {
+    s = std::max<std::int64_t>(s, static_cast<std::int64_t>(style_item(k).style_audio.size()));
   }
   b.ids = torch::zeros({b.size, p}, torch::kInt64);
   b.durations = torch::zeros({b.size, p}, torch::kInt64);
@@ -61,8 +69,9 @@ Batch make_batch(const TrainData& data, const std::vector<std::int32_t>& index, 
     std::copy(it.phone_ids.begin(), it.phone_ids.end(), b.ids[k].data_ptr<std::int64_t>());
     std::copy(it.durations.begin(), it.durations.end(), b.durations[k].data_ptr<std::int64_t>());
     (void)np;
-    std::copy(it.style_audio.begin(), it.style_audio.end(), b.audio[k].data_ptr<float>());
-    b.samples[k] = static_cast<std::int64_t>(it.style_audio.size());
+    const auto& style = style_item(static_cast<std::size_t>(k)).style_audio;
+    std::copy(style.begin(), style.end(), b.audio[k].data_ptr<float>());
+    b.samples[k] = static_cast<std::int64_t>(style.size());
     std::copy(it.target.begin(), it.target.end(), b.target[k].data_ptr<float>());
     b.pad[k].slice(0, 0, it.target_frames).fill_(false);
     b.frames.push_back(it.target_frames);
@@ -167,10 +176,40 @@ double mean_vertex_distance(const torch::Tensor& pred, const torch::Tensor& gt, 
   return ((d * valid).sum() / valid.sum().clamp_min(1.0)).item<double>();
 }
 
-bool trained_in(int stage, const std::string& name) {
+// Stage I trains all but F_s2; Stage II from a Stage I checkpoint freezes
+// its phoneme encoder and F_s1, and from scratch trains everything but F_s1
+// (a phoneme encoder frozen at its random weights would be noise).
+bool trained_in(int stage, bool from_scratch, const std::string& name) {
   const auto starts = [&](const char* p) { return name.rfind(p, 0) == 0; };
   if (stage == 1) return !starts("vertex_head.");
-  return !starts("encoder.") && !starts("mel_linear.");
+  if (starts("mel_linear.")) return false;
+  return from_scratch || !starts("encoder.");
+}
+
+// The items whose audio the style encoder hears for a training batch
+// (TrainOptions::style_reference "other"): per item, another training item of
+// its subject drawn by (seed, step, position); its own when it has none.
+std::vector<std::int32_t> style_references(const TrainData& data, const std::vector<std::int32_t>& batch,
+                                           const std::map<std::string, std::vector<std::int32_t>>& by_subject,
+                                           std::uint64_t seed, std::int64_t step) {
+  std::vector<std::int32_t> out;
+  for (std::size_t k = 0; k < batch.size(); ++k) {
+    const TrainItem& it = data.items[static_cast<std::size_t>(batch[k])];
+    const auto found = by_subject.find(it.subject);
+    if (found == by_subject.end() || found->second.size() < 2) {
+      out.push_back(batch[k]);
+      continue;
+    }
+    const auto& pool = found->second;
+    SplitMix64 rng(seed ^ (0xD1B54A32D192ED03ull * static_cast<std::uint64_t>(step + 1)) ^
+                   (0x8CB92BA72F3D8DD7ull * static_cast<std::uint64_t>(k + 1)));
+    // One of the others: a draw among pool.size() - 1, skipping the item itself.
+    const auto self = static_cast<std::size_t>(std::find(pool.begin(), pool.end(), batch[k]) - pool.begin());
+    std::size_t j = static_cast<std::size_t>(rng.below(pool.size() - 1));
+    if (j >= self) ++j;
+    out.push_back(pool[j]);
+  }
+  return out;
 }
 
 // Whether the checkpoint at `path` reads and carries `meta` and `config`
@@ -280,9 +319,16 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     init_info = {{"checkpoint", request.init.string()}, {"tensors_copied", copied}};
   }
   // The output layer's bias starts at the training items' mean target frame
-  // (the mean face for Stage II, the mean spectrum for Stage I), so training
-  // learns the motion around it: at lr 0.01 a bias moves by at most about
-  // lr per step, and VOCAset's faces (x 100) lie about 10 units from 0.
+  // (the mean displacement, or the mean face, for Stage II; the mean spectrum
+  // for Stage I), so training learns the motion around it: a bias moves by
+  // at most about lr per step, and VOCAset's faces (x 100) lie about 10 units
+  // from 0. Stage II's output weights start at zero (as FaceFormer's do): a
+  // Kaiming-initialised 3 N_v x D layer would add about 0.5 cm of noise to
+  // every vertex before the first step, more than the motion.
+  if (stage == 2) {
+    torch::NoGradGuard no_grad;
+    net->vertex_out->weight.zero_();
+  }
   {
     std::vector<double> mean(static_cast<std::size_t>(dim), 0.0);
     std::int64_t frames = 0;
@@ -305,7 +351,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   std::int64_t total_params = 0, trained_params = 0;
   for (auto& p : net->named_parameters()) {
     total_params += p.value().numel();
-    if (trained_in(stage, p.key())) {
+    if (trained_in(stage, request.init.empty(), p.key())) {
       names.push_back(p.key());
       params.push_back(p.value());
       trained_params += p.value().numel();
@@ -353,6 +399,8 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   if (writer) fs::create_directories(request.out_dir);
   const fs::path state_path = request.out_dir / "state.safetensors";
   const fs::path ckpt_path = request.out_dir / "checkpoint.safetensors";
+  const fs::path last_path = request.out_dir / "last.safetensors";
+  const fs::path best_path = request.out_dir / "best.safetensors";  // during the run: the best weights so far
   json request_json = {{"options", o.to_json()},
                        {"config", request.config.to_json()},
                        {"init", init_info.empty() ? json() : json(digest_file(request.init).hex())},
@@ -365,6 +413,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   double elapsed_s = 0;
   json history = {{"train", json::array()}, {"val", json::array()}, {"terms", json::array()}};
   std::int64_t resumed_from = -1;
+  json best;  // {"step", "score", "by"} of the weights checkpoint.safetensors holds; null before any validation
   json provenance = request.provenance;  // a resumed run keeps its first start's
   auto gen = at::detail::getDefaultCPUGenerator();
   if (rank > 0) {
@@ -410,6 +459,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       elapsed_s = s.value("elapsed_s", 0.0);
       history = s.at("history");
       provenance = s.value("provenance", provenance);
+      best = s.value("best", json());
       std::lock_guard<std::mutex> lock(gen.mutex());
       gen.set_state(bytes_of_hex(s.at("generator").get<std::string>(), state_path.string()));
       resumed_from = step;
@@ -449,6 +499,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       elapsed_s = st.value("elapsed_s", 0.0);
       history = st.at("history");
       provenance = st.value("provenance", provenance);
+      best = st.value("best", json());
       const json& g = st.at("generators");
       TB_CHECK(g.is_array() && static_cast<int>(g.size()) == world, FormatError,
                "{}: the training state holds no dropout generator for rank {}", state_path.string(), rank);
@@ -522,13 +573,12 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     }
     json s = {{"step", step},           {"elapsed_s", elapsed_s}, {"history", history},
               {"generator", generator}, {"request", request_json}, {"request_digest", request_digest},
-              {"provenance", provenance}};
+              {"provenance", provenance}, {"best", best}};
     if (request.threads > 0) s["threads"] = request.threads;
     if (group) s["generators"] = generators;
     write_safetensors(state_path, tensors, {{"format", kStateFormat}, {"talkbench.train_state", s.dump()}});
   };
 
-  const double peak = o.peak_lr(request.config.decoder.hidden);
   const auto per_epoch = static_cast<std::int64_t>(
       (train_index.size() + static_cast<std::size_t>(o.batch_size) - 1) / static_cast<std::size_t>(o.batch_size));
   auto batches_of = [&](std::int64_t epoch) {
@@ -538,6 +588,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     }
     return local;
   };
+  std::map<std::string, std::vector<std::int32_t>> by_subject;  // training items per subject
+  for (const auto i : train_index) by_subject[data.items[static_cast<std::size_t>(i)].subject].push_back(i);
+  const bool other_style = stage == 2 && o.style_reference == "other";
   std::int64_t cached_epoch = -1;
   std::vector<std::vector<std::int32_t>> epoch_plan;
 
@@ -548,7 +601,8 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     if (val_index.empty()) return;
     torch::NoGradGuard no_grad;
     net->eval();
-    double loss_sum = 0, dver_sum = 0;
+    double loss_sum = 0, dver_sum = 0, still_sum = 0;
+    bool still_known = true;
     std::int64_t n = 0;
     std::vector<std::int32_t> sorted = val_index;
     for (std::size_t i = 0; i < sorted.size(); i += static_cast<std::size_t>(o.batch_size)) {
@@ -572,19 +626,47 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
         loss_sum += stage_two_loss(net, pred, b, o.loss, lc, sh).total.item<double>() * size;
         const double dver = mean_vertex_distance(pred, b.target, b.pad);
         dver_sum += (sh != nullptr ? dver * sh->frames : dver) * size;
+        // Doing nothing: the displacement 0, or the subject's template held still.
+        torch::Tensor still = torch::zeros_like(pred);
+        if (!request.config.displacement()) {
+          for (std::size_t k = 0; k < idx.size(); ++k) {
+            const TrainItem& it = data.items[static_cast<std::size_t>(idx[k])];
+            if (static_cast<std::int64_t>(it.template_v3.size()) != dim) {
+              still_known = false;
+              continue;
+            }
+            still[static_cast<std::int64_t>(k)].copy_(
+                torch::from_blob(const_cast<float*>(it.template_v3.data()), {1, dim}, torch::kFloat32)
+                    .expand({pred.size(1), dim}));
+          }
+        }
+        const double sd = mean_vertex_distance(still, b.target, b.pad);
+        still_sum += (sh != nullptr ? sd * sh->frames : sd) * size;
       }
     }
     if (group) {
-      auto sums = torch::tensor({loss_sum, dver_sum}, torch::kFloat64);
+      auto sums = torch::tensor({loss_sum, dver_sum, still_sum, still_known ? 0.0 : 1.0}, torch::kFloat64);
       group->allreduce_sum(sums);
       loss_sum = sums[0].item<double>();
       dver_sum = sums[1].item<double>();
+      still_sum = sums[2].item<double>();
+      still_known = sums[3].item<double>() == 0;
     }
     json e = {{"step", at_step}, {"epoch", static_cast<double>(at_step) / static_cast<double>(per_epoch)},
               {"val_loss", loss_sum / n}};
-    if (stage == 2) e["val_dver"] = dver_sum / n;
+    if (stage == 2) {
+      e["val_dver"] = dver_sum / n;
+      if (still_known) e["val_dver_still"] = still_sum / n;
+    }
     history["val"].push_back(e);
     if (events.on_event) events.on_event(e);
+    // The best weights so far by validation d_ver (Stage I: the loss), kept as
+    // the checkpoint; the last weights go to last.safetensors at the end.
+    const double score = stage == 2 ? dver_sum / n : loss_sum / n;
+    if (std::isfinite(score) && (best.is_null() || score < best["score"].get<double>())) {
+      best = {{"step", at_step}, {"score", score}, {"by", stage == 2 ? "val_dver" : "val_loss"}};
+      if (writer) save_checkpoint(best_path, net, {{"talkbench.best", best.dump()}});
+    }
   };
 
   json phase_s = json::object();  // seconds per phase of the steps run now
@@ -620,10 +702,18 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     const std::vector<std::int32_t> part = group ? part_of(whole, rank, world) : whole;
     const Share share = group ? share_of(data, part, whole, writer) : Share{};
     const Share* sh = group ? &share : nullptr;
-    const Batch b = part.empty() ? Batch{} : make_batch(data, part, dim);
-    const double lr = noam_lr(step + 1, o.warmup, peak);
+    std::vector<std::int32_t> style_of;
+    if (other_style && !part.empty()) {
+      // Drawn for the whole batch, so every rank's part hears what one process would.
+      const auto all = style_references(data, whole, by_subject, o.seed, step);
+      const std::size_t at = static_cast<std::size_t>(std::find(whole.begin(), whole.end(), part.front()) - whole.begin());
+      style_of.assign(all.begin() + static_cast<std::ptrdiff_t>(at),
+                      all.begin() + static_cast<std::ptrdiff_t>(at + part.size()));
+    }
+    const Batch b = part.empty() ? Batch{} : make_batch(data, part, dim, style_of);
+    const double lr = scheduled_lr(o, step + 1, request.config.decoder.hidden);
     net->train();
-    if (stage == 2) net->encoder->eval();
+    if (stage == 2 && !request.init.empty()) net->encoder->eval();
     for (auto& p : params) p.mutable_grad() = torch::Tensor();
     auto lap = [&](const char* phase, std::chrono::steady_clock::time_point& since) {
       const auto now = std::chrono::steady_clock::now();
@@ -776,13 +866,47 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
                      {"final_loss", history["train"].empty() ? json() : history["train"].back()[1]}};
     if (!history["val"].empty()) training["final_val"] = history["val"].back();
     if (group) training["world_size"] = world;
-    const std::map<std::string, std::string> meta = {{"talkbench.provenance", provenance.dump()},
-                                                     {"talkbench.training", training.dump()}};
     // A rerun that trained no step has the state's network, which the
-    // checkpoint of the same metadata holds already: nothing to write (a
+    // checkpoints of the same metadata hold already: nothing to write (a
     // finished run on a full disk, or a read-only folder, reruns fine).
-    if (resumed_from != step || !checkpoint_holds(ckpt_path, meta, net->config)) save_checkpoint(ckpt_path, net, meta);
+    const bool trained_now = resumed_from != step;
+    auto meta_of = [&](json t) {
+      return std::map<std::string, std::string>{{"talkbench.provenance", provenance.dump()},
+                                                {"talkbench.training", t.dump()}};
+    };
+    if (best.is_null()) {
+      // No validation item: the last weights are the checkpoint.
+      training["weights"] = "last";
+      const auto meta = meta_of(training);
+      if (trained_now || !checkpoint_holds(ckpt_path, meta, net->config)) save_checkpoint(ckpt_path, net, meta);
+    } else {
+      json last = training;
+      last["weights"] = "last";
+      const auto last_meta = meta_of(last);
+      if (trained_now || !checkpoint_holds(last_path, last_meta, net->config)) save_checkpoint(last_path, net, last_meta);
+      training["weights"] = "best";
+      training["best"] = best;
+      const auto meta = meta_of(training);
+      if (trained_now || !checkpoint_holds(ckpt_path, meta, net->config)) {
+        // The best weights: the network itself when the last step was the
+        // best, else the file each improvement wrote.
+        if (best["step"].get<std::int64_t>() != step) {
+          const std::map<std::string, std::string> best_meta = {{"talkbench.best", best.dump()}};
+          TB_CHECK(checkpoint_holds(best_path, best_meta, net->config), ModelError,
+                   "{}: does not hold the best weights of step {} (removed or changed during the run); "
+                   "{} holds the last weights",
+                   best_path.string(), best["step"].get<std::int64_t>(), last_path.string());
+          const SafeTensors st = SafeTensors::read(best_path);
+          torch::NoGradGuard no_grad;
+          for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
+        }
+        save_checkpoint(ckpt_path, net, meta);
+      }
+      std::error_code ec;
+      fs::remove(best_path, ec);  // the checkpoint holds them now
+    }
     summary["checkpoint"] = ckpt_path.string();
+    summary["best"] = best;
   }
   // No rank returns before rank 0's files are complete.
   if (group) group->barrier();

@@ -7,22 +7,29 @@
 // Stage I: Mel reconstruction. Every parameter but F_s2 is trained; the loss
 //   is the MAE of F_s1's Mel frames against the item's log-Mel spectrum over
 //   its valid frames.
-// Stage II: vertices. The network starts from a Stage I checkpoint (every
-//   tensor but F_s2, which starts from the seed) or from the seed alone; the
-//   phoneme encoder (encoder.*, with the phone embedding) and F_s1 are frozen
-//   (and the encoder runs without dropout); the style encoder, the decoder and
-//   F_s2 are trained with model/losses.h's terms:
+// Stage II: vertices (the motion around the subject's template, or whole
+//   meshes: ModelConfig::output_mode; the runners make the targets). The
+//   network starts from a Stage I checkpoint (every tensor but F_s2, which
+//   starts from the seed) or from the seed alone. From a Stage I checkpoint
+//   the phoneme encoder (encoder.*, with the phone embedding) and F_s1 are
+//   frozen (and the encoder runs without dropout); from scratch only F_s1 is.
+//   The style encoder hears another training utterance of the item's subject
+//   (TrainOptions::style_reference). The trained modules learn model/losses.h's terms:
 //     L = vertex_mae(w) [+ temporal_mae(w)] [+ landmark_mae(lw) (+ its temporal term)]
 //         + lambda * (lap_mod(W) | tikhonov(W) | 0)
 //   w the weighting mask (all ones without vertex_mask), lw the landmark weights.
 // Before the first step, the output layer's bias (F_s1's, or F_s2's last) is
-// set to the training items' mean target frame.
+// set to the training items' mean target frame, and F_s2's last weights to 0.
 // The optimiser is Adam written out here (so its state is plain tensors that
 // a resume point holds exactly):
 //   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2;
 //   p -= lr_t * (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps)
 // after the gradients' total L2 norm is clipped to `clip`; lr_t the schedule
 // of model/training_plan.h.
+// Validation (every eval_every steps, or every epoch, and after the last
+// step) records val_loss, and for Stage II val_dver (the mean vertex
+// distance, in the targets' scaled units) and val_dver_still (the same of
+// doing nothing: each subject's template held still).
 //
 // Files in out_dir:
 //   state.safetensors      the resume point: parameters, "adam.m.<name>",
@@ -31,9 +38,18 @@
 //                          the history, elapsed seconds, the request's digest);
 //                          written atomically every checkpoint_every steps and
 //                          when the run stops; and the thread count
-//   checkpoint.safetensors the trained network (model/checkpoint.h), written at
-//                          the end (steps reached or budget spent), metadata
-//                          "talkbench.training" = the run's summary
+//   checkpoint.safetensors the trained network (model/checkpoint.h): the
+//                          weights of the best validation pass (Stage II: the
+//                          lowest val_dver; Stage I: val_loss), written at
+//                          the end with metadata "talkbench.training" = the
+//                          run's summary, "weights": "best", "best": {"step",
+//                          "score", "by"}; the last weights when the split has
+//                          no validation item ("weights": "last")
+//   last.safetensors       the last weights ("weights": "last"), beside a best
+//                          checkpoint
+//   best.safetensors       during the run: the best weights so far (written at
+//                          each improvement, metadata "talkbench.best"), so an
+//                          interrupted run keeps them; removed at the end
 // A run that trains no step (a rerun of a finished one) writes nothing: the
 // state is as it was, and the checkpoint too when its metadata is the run's
 // (a missing or damaged one is written again).
@@ -123,7 +139,7 @@ struct TrainEvents {
 // Runs (or continues) the training. Returns the summary: {"status":
 // "completed" | "budget" | "interrupted", "step", "steps", "resumed_from",
 // "history": {"train": [[step, loss], ...], "val": [{"step", "epoch",
-// "val_loss", "val_dver"?}, ...]}, "elapsed_s", "parameters", "trained_parameters",
+// "val_loss", "val_dver"?, "val_dver_still"?}, ...]}, "best", "elapsed_s", "parameters", "trained_parameters",
 // "init": {...}}. Throws ConfigError (no training items, a state of another
 // request), ModelError (a Stage I checkpoint that does not fit).
 nlohmann::json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events);

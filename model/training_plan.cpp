@@ -147,7 +147,7 @@ void StageTwoLoss::read(const ConfigFields& f) {
 
 std::vector<std::string> TrainOptions::keys(const std::vector<std::string>& except) {
   std::vector<std::string> k;
-  for (const char* name : {"stage", "steps", "batch_size", "lr", "warmup", "beta1", "beta2", "eps", "clip", "seed",
+  for (const char* name : {"stage", "steps", "batch_size", "schedule", "lr", "warmup", "style_reference", "beta1", "beta2", "eps", "clip", "seed",
                            "checkpoint_every", "eval_every", "budget_minutes", "loss"}) {
     if (std::find(except.begin(), except.end(), name) == except.end()) k.push_back(name);
   }
@@ -160,8 +160,10 @@ void TrainOptions::read(const ConfigFields& f) {
   f.get("stage", &stage, 1, 2);
   f.get("steps", &steps, 1, kMaxSteps);
   f.get("batch_size", &batch_size, 1, 4096);
+  f.get("schedule", &schedule, {"cosine", "noam"});
   f.get("lr", &lr, 0.0, 10.0);
   f.get("warmup", &warmup, 1, kMaxSteps);
+  f.get("style_reference", &style_reference, {"other", "own"});
   f.get("beta1", &beta1, 0.0, 1.0, false, /*hi_open=*/true);
   f.get("beta2", &beta2, 0.0, 1.0, false, /*hi_open=*/true);
   f.get("eps", &eps, 0.0, 1.0, /*lo_open=*/true, /*hi_open=*/true);
@@ -190,6 +192,10 @@ void TrainOptions::check() const {
            batch_size);
   TB_CHECK(std::isfinite(lr) && lr <= 10, ConfigError, "training: lr must be a finite number up to 10, not {}", lr);
   TB_CHECK(warmup >= 1, ConfigError, "training: warmup must be at least 1, not {}", warmup);
+  TB_CHECK(schedule == "cosine" || schedule == "noam", ConfigError,
+           "training: schedule must be cosine or noam, not '{}'", schedule);
+  TB_CHECK(style_reference == "other" || style_reference == "own", ConfigError,
+           "training: style_reference must be other or own, not '{}'", style_reference);
   TB_CHECK(beta1 >= 0 && beta1 < 1, ConfigError, "training: beta1 must be in [0, 1), not {}", beta1);
   TB_CHECK(beta2 >= 0 && beta2 < 1, ConfigError, "training: beta2 must be in [0, 1), not {}", beta2);
   TB_CHECK(eps > 0 && eps < 1, ConfigError, "training: eps must be in (0, 1), not {}", eps);
@@ -213,8 +219,10 @@ json TrainOptions::to_json() const {
   return {{"stage", stage},
           {"steps", steps},
           {"batch_size", batch_size},
+          {"schedule", schedule},
           {"lr", lr},
           {"warmup", warmup},
+          {"style_reference", style_reference},
           {"beta1", beta1},
           {"beta2", beta2},
           {"eps", eps},
@@ -244,6 +252,20 @@ double noam_lr(std::int64_t step, std::int64_t warmup, double peak) {
            step, warmup);
   const double s = static_cast<double>(step), w = static_cast<double>(warmup);
   return peak * std::min(s / w, std::sqrt(w / s));
+}
+
+double cosine_lr(std::int64_t step, std::int64_t warmup, std::int64_t steps, double peak) {
+  TB_CHECK(step >= 1 && warmup >= 1 && steps >= 1, ConfigError,
+           "the learning-rate schedule needs step, warmup and steps >= 1, not {}, {} and {}", step, warmup, steps);
+  if (step <= warmup) return peak * static_cast<double>(step) / static_cast<double>(warmup);
+  if (step > steps) return 0.0;
+  const double x = static_cast<double>(step - warmup) / static_cast<double>(steps - warmup + 1);
+  return peak * 0.5 * (1.0 + std::cos(std::acos(-1.0) * x));
+}
+
+double scheduled_lr(const TrainOptions& o, std::int64_t step, int d_model) {
+  const double peak = o.peak_lr(d_model);
+  return o.schedule == "noam" ? noam_lr(step, o.warmup, peak) : cosine_lr(step, o.warmup, o.steps, peak);
 }
 
 std::vector<std::vector<std::int32_t>> epoch_batches(const std::vector<std::int64_t>& lengths, int batch_size,

@@ -5,12 +5,21 @@
 // drawn. The training loop (model/training.h) runs them; the runners check
 // and record them. Everything here is pure and deterministic.
 //
-// The schedule (Vaswani et al., "Attention is all you need", eq. 3), written
-// with its peak value:
-//   lr(s) = peak * min(s / warmup, sqrt(warmup / s)),  s = 1, 2, ... (the step about to run)
-// which is d_model^-0.5 * min(s^-0.5, s * warmup^-1.5) for peak =
-// (d_model * warmup)^-0.5. Stage I's default peak is that value for the
-// decoder's width; Stage II's is the paper's 0.01 with 1600 warm-up steps.
+// Two schedules, s = 1, 2, ... the step about to run:
+//   "cosine" (Stage II's default): a linear warm-up, then a cosine decay to 0
+//     one step after the last:
+//       lr(s) = peak * s / warmup                                       s <= warmup
+//       lr(s) = peak * (1 + cos(pi (s - warmup) / (steps - warmup + 1))) / 2   after
+//     with peak 1e-3 and 100 warm-up steps. A short budget needs it: at the
+//     paper's 0.01 one Adam step moves every output coordinate by about the
+//     size of the motion itself (docs/model.md "The schedule").
+//   "noam" (Vaswani et al., "Attention is all you need", eq. 3; the paper's,
+//     and Stage I's default), written with its peak value:
+//       lr(s) = peak * min(s / warmup, sqrt(warmup / s))
+//     which is d_model^-0.5 * min(s^-0.5, s * warmup^-1.5) for peak =
+//     (d_model * warmup)^-0.5. Stage I's default peak is that value for the
+//     decoder's width; the paper's Stage II is 0.01 with 1600 warm-up steps
+//     (train --schedule paper).
 //
 // Batches (length-bucketed): the items are sorted by length (ties by index)
 // and cut into consecutive batches of batch_size (the last one may be
@@ -111,8 +120,17 @@ struct TrainOptions {
   int stage = 2;                  // 1: Mel reconstruction (F_s1); 2: vertices (F_s2)
   std::int64_t steps = 1000;      // optimiser steps in all, >= 1
   int batch_size = 8;             // items per batch, >= 1
-  double lr = 0.01;               // the schedule's peak; <= 0: Stage I's (d_model * warmup)^-0.5
-  std::int64_t warmup = 1600;     // warm-up steps, >= 1
+  std::string schedule = "cosine";  // "cosine" | "noam" (see the file comment)
+  double lr = 1e-3;               // the schedule's peak; <= 0: Stage I's (d_model * warmup)^-0.5
+  std::int64_t warmup = 100;      // warm-up steps, >= 1
+  // Stage II: the audio the style encoder hears for a training item. "other":
+  // another training utterance of the item's subject, drawn anew at every step
+  // (seeded by the seed and the step, so a resumed run draws the same), so the
+  // style vector can describe the speaker but not name the sequence (with its
+  // own audio the network memorises the training sequences through it); an
+  // item whose subject has no other training utterance hears its own. "own":
+  // its own audio. Validation items always hear their own, as inference does.
+  std::string style_reference = "other";
   double beta1 = 0.9, beta2 = 0.98, eps = 1e-9;  // Adam
   double clip = 1.0;              // gradient-norm clip (total L2 norm); 0: none
   std::uint64_t seed = 0;         // parameter initialisation, data order, dropout
@@ -149,6 +167,11 @@ struct TrainItem {
   std::vector<float> target;                       // Stage I: Mel [T, mel_bins]; Stage II: vertices [F, 3V] (scaled)
   std::int64_t target_frames = 0;
   bool validation = false;
+  // Stage II: the subject's neutral template (scaled as the target, [3V]) when
+  // the dataset has one; with a displacement output the target is the motion
+  // (the frames minus it), and the still template's error is reported beside
+  // the validation error.
+  std::vector<float> template_v3;
 };
 
 struct TrainData {
@@ -163,8 +186,12 @@ struct TrainData {
   std::string digest;                    // of everything above (the runners compute it)
 };
 
-// The schedule above. step >= 1, warmup >= 1.
+// The schedules above. step >= 1, warmup >= 1 (cosine: steps >= 1; a step
+// past `steps` has lr 0).
 double noam_lr(std::int64_t step, std::int64_t warmup, double peak);
+double cosine_lr(std::int64_t step, std::int64_t warmup, std::int64_t steps, double peak);
+// The options' schedule at `step` for a decoder of width d_model.
+double scheduled_lr(const TrainOptions& o, std::int64_t step, int d_model);
 
 // The batches of one epoch: item indices into `lengths`. Throws ConfigError
 // when batch_size < 1; an empty `lengths` gives no batch.

@@ -213,8 +213,7 @@ DemoResult demo_run(const DemoOptions& options) {
       spec.options.stage = 2;
       spec.options.steps = options.model_steps;
       spec.options.batch_size = 4;
-      spec.options.lr = 0.01;
-      spec.options.warmup = std::max(1, options.model_steps / 4);
+      spec.options.warmup = std::clamp<std::int64_t>(options.model_steps / 10, 1, 100);  // the cosine schedule's
       spec.options.checkpoint_every = options.model_steps;
       spec.options.seed = options.seed;
       spec.config = c;

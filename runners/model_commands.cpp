@@ -96,7 +96,8 @@ namespace {
 
 int run_model(const Args& args, bool edit) {
   const std::string cmd = edit ? "edit" : "infer";
-  std::string checkpoint, audio_path, text, alignment_path, style_path, out, threads_text, condition, mesh_path;
+  std::string checkpoint, audio_path, text, alignment_path, style_path, out, threads_text, condition, mesh_path,
+      template_spec;
   std::vector<std::string> replaces, mutes;
   bool ply = false;
   ArgParser p(cmd, edit ? "Animate audio with words of its content replaced or muted (optionally in another style)."
@@ -106,6 +107,8 @@ int run_model(const Args& args, bool edit) {
   p.option("--text", "\"...\"", "its transcript: aligned to the audio here (speech/aligner.h)", &text);
   p.option("--alignment", "FILE.TextGrid", "its MFA-style alignment (instead of --text)", &alignment_path);
   p.option("--style-audio", "FILE", "the style's reference audio (default: the driving audio itself)", &style_path);
+  p.option("--template", "FILE.npy|FILE.ply|FILE.obj|FILE.pkl:SUBJECT",
+           "the animated subject's neutral template (needed by a displacement checkpoint: the default)", &template_spec);
   if (edit) {
     p.multi("--replace", "\"WORDS=NEW WORDS\"", "replace words of the content", &replaces);
     p.multi("--mute", "\"WORDS\"", "turn words of the content into silence", &mutes);
@@ -123,6 +126,9 @@ int run_model(const Args& args, bool edit) {
       "  <audio>.TextGrid                the alignment used (after the edits for 'edit')\n"
       "  <audio>_" + cmd + ".json          what was run: checkpoint, inputs and their digests, spans, timing\n"
       "  frames/<audio>_NNNNN.ply        with --ply\n"
+      "A checkpoint of output.mode displacement (the default) animates the motion around the neutral\n"
+      "template of the subject: give it with --template (a templates.pkl entry as VOCAset and BIWI ship\n"
+      "them, a mesh, or a (V, 3) npy); an absolute checkpoint (output.mode absolute) takes none.\n"
       "Examples:\n" +
       (edit ? std::string("  talkbench edit --checkpoint ck.safetensors --audio s.wav --alignment s.TextGrid \\\n"
                           "    --replace \"watch cartoons=read books\" --style-audio other.wav --out edited/\n")
@@ -162,8 +168,19 @@ int run_model(const Args& args, bool edit) {
 
   ModelSession model = ModelSession::open(checkpoint, threads);
   const ModelConfig& c = model.config();
-  const InferInputs in = prepare_inputs(driving, alignment, style, c.fps,
-                                        alignment_path.empty() ? audio_path : alignment_path);
+  InferInputs in = prepare_inputs(driving, alignment, style, c.fps,
+                                  alignment_path.empty() ? audio_path : alignment_path);
+  if (c.displacement()) {
+    TB_CHECK(!template_spec.empty(), ConfigError,
+             "{}: {} animates the motion around the subject's neutral template (output.mode displacement): give "
+             "--template FILE.npy|FILE.ply|FILE.obj|FILE.pkl:SUBJECT",
+             cmd, checkpoint);
+    in.template_v3 = read_template_spec(template_spec, c.vertices, "--template");
+  } else {
+    TB_CHECK(template_spec.empty(), ConfigError,
+             "{} --template {}: {} outputs whole meshes (output.mode absolute) and takes no template", cmd,
+             template_spec, checkpoint);
+  }
   const auto t1 = std::chrono::steady_clock::now();
   const auto outputs = model.infer(in);
   const auto t2 = std::chrono::steady_clock::now();
@@ -203,6 +220,7 @@ int run_model(const Args& args, bool edit) {
       {"checkpoint", {{"file", checkpoint}, {"xxh3", digest_file(checkpoint).hex()}, {"config", c.name}}},
       {"audio", driving.to_json()},
       {"style_audio", style.to_json()},
+      {"template", template_spec.empty() ? nlohmann::json() : nlohmann::json(template_spec)},
       {"content", content},
       {"phones", in.track.ids.size()},
       {"mel_frames", in.track.total_frames},

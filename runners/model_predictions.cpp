@@ -32,8 +32,10 @@ std::string hex64(std::uint64_t v) { return fmt::format("{:016x}", v); }
 
 // The digest of what a prediction depends on besides the model: the driving
 // samples, the phones and their frames, the style samples.
-std::string inputs_digest(const std::vector<float>& audio, const PhoneTrack* track, const std::vector<float>& style) {
+std::string inputs_digest(const std::vector<float>& audio, const PhoneTrack* track, const std::vector<float>& style,
+                          const std::vector<float>& template_v3) {
   Xxh3 h;
+  h.update(template_v3.data(), template_v3.size() * sizeof(float));
   h.update(audio.data(), audio.size() * sizeof(float));
   if (track != nullptr) {
     h.update(track->ids.data(), track->ids.size() * sizeof(std::int64_t));
@@ -179,6 +181,7 @@ PredSpec write_model_predictions(const ScoreOptions& options, const ModelPredSpe
     if (s.alignment) {
       try {
         in = prepare_inputs(driving, *s.alignment, style_audio, model ? model->config().fps : ds->fps(), info.id);
+        in->template_v3 = s.template_v3;  // the subject's, from the dataset
       } catch (const Error& e) {
         why = e.what();
       }
@@ -186,12 +189,17 @@ PredSpec write_model_predictions(const ScoreOptions& options, const ModelPredSpe
       why = s.alignment_error.empty() ? "no alignment (alignments/<id>.TextGrid; 'talkbench align' makes them)"
                                       : s.alignment_error;
     }
+    if (model && in && model->config().displacement() && s.template_v3.empty()) {
+      in.reset();
+      why = fmt::format("no neutral template of subject {} (the checkpoint outputs the motion around it)", info.subject);
+    }
     if (model && !in) {
       manifest["left_out"][info.id] = why;
       progress.tick();
       continue;
     }
-    const std::string key = inputs_digest(driving.samples, in ? &in->track : nullptr, style_audio.samples);
+    const std::string key = inputs_digest(driving.samples, in ? &in->track : nullptr, style_audio.samples,
+                                          model && model->config().displacement() ? s.template_v3 : std::vector<float>{});
     const std::string file = fmt::format("{}_condition_{}.npy", info.id, condition);
     const auto& prev = manifest["sequences"];
     if (prev.contains(info.id) && prev[info.id].value("inputs", "") == key && prev[info.id].value("file", "") == file &&

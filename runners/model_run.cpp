@@ -3,10 +3,15 @@
 #include <cmath>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "core/error.h"
 #include "core/interrupt.h"
 #include "core/json_text.h"
+#include "core/strings.h"
+#include "datasets/formats/mesh.h"
+#include "datasets/formats/npy.h"
+#include "datasets/loader_common.h"
 #include "model/spline.h"
 #include "runners/model_loader.h"
 
@@ -58,6 +63,59 @@ InferInputs prepare_inputs(const SpeechAudio& driving, const Alignment& alignmen
   in.style_audio = style.samples;
   in.driving_duration_s = driving.duration_s();
   return in;
+}
+
+std::vector<float> read_template_spec(const std::string& spec, std::int64_t vertices, const std::string& what) {
+  namespace fs = std::filesystem;
+  TB_CHECK(!spec.empty(), ConfigError, "{}: give FILE.npy, FILE.ply, FILE.obj or FILE.pkl:SUBJECT", what);
+  std::vector<float> t;
+  const auto pkl = spec.rfind(".pkl:");
+  auto lower_ext = [](const fs::path& p) {
+    std::string e = p.extension().string();
+    for (auto& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return e;
+  };
+  if (pkl != std::string::npos) {
+    const fs::path file = spec.substr(0, pkl + 4);
+    const std::string subject = spec.substr(pkl + 5);
+    TB_CHECK(!subject.empty(), ConfigError, "{} {}: name the subject after the colon (FILE.pkl:SUBJECT)", what, spec);
+    std::vector<SkippedItem> skipped;
+    const auto templates = read_templates(file, vertices, skipped);
+    const auto it = templates.find(subject);
+    if (it == templates.end()) {
+      std::vector<std::string> names;
+      for (const auto& [name, v] : templates) names.push_back(name);
+      for (const auto& sk : skipped) {
+        if (sk.item == subject) {
+          throw ShapeError(fmt::format("{} {}: {}'s template cannot be used: {}", what, spec, subject, sk.reason));
+        }
+      }
+      const auto near = closest_names(subject, names, 1);
+      throw ConfigError(fmt::format("{} {}: {} has no template of {}{} ({} subjects)", what, spec, file.string(),
+                                    subject, near.empty() ? "" : fmt::format(" (did you mean {}?)", near.front()),
+                                    names.size()));
+    }
+    t = it->second;
+  } else if (const std::string ext = lower_ext(spec); ext == ".npy") {
+    const NdArray a = read_npy(spec);
+    const auto n = a.element_count();
+    const bool shaped = (a.shape.size() == 2 && a.shape[1] == 3) || (a.shape.size() == 2 && a.shape[0] == 1) ||
+                        a.shape.size() == 1;
+    TB_CHECK(shaped, ShapeError, "{} {}: a template is (V, 3), (1, 3V) or (3V,); this array is ({})", what, spec,
+             fmt::join(a.shape, ", "));
+    t = a.to_vector<float>();
+    (void)n;
+  } else if (ext == ".ply" || ext == ".obj") {
+    t = read_mesh(spec).positions;
+  } else {
+    throw ConfigError(fmt::format("{} {}: give FILE.npy, FILE.ply, FILE.obj or FILE.pkl:SUBJECT", what, spec));
+  }
+  TB_CHECK(static_cast<std::int64_t>(t.size()) == 3 * vertices, ShapeError,
+           "{} {}: the template has {} vertices; the checkpoint animates {}", what, spec, t.size() / 3, vertices);
+  for (const float x : t) {
+    TB_CHECK(std::isfinite(x), FormatError, "{} {}: the template holds a non-finite coordinate", what, spec);
+  }
+  return t;
 }
 
 ModelSession ModelSession::open(const std::filesystem::path& checkpoint, int threads) {
@@ -118,6 +176,17 @@ std::map<std::string, FloatArray> ModelSession::infer(const InferInputs& in, boo
   if (target_scale_ != 1.0 && out.count("vertices") != 0) {
     const auto k = static_cast<float>(1.0 / target_scale_);
     for (auto& x : out["vertices"].values) x *= k;
+  }
+  if (config_.displacement() && out.count("vertices") != 0) {
+    const auto width = static_cast<std::size_t>(3 * static_cast<std::int64_t>(config_.vertices));
+    TB_CHECK(!in.template_v3.empty(), ConfigError,
+             "{}: the checkpoint outputs the motion around the subject's neutral template (output.mode "
+             "displacement); give the template (infer/edit --template, or a dataset with templates)",
+             path_.string());
+    TB_CHECK(in.template_v3.size() == width, ShapeError, "{}: a template of {} vertices for a checkpoint of {}",
+             path_.string(), in.template_v3.size() / 3, config_.vertices);
+    auto& v = out["vertices"].values;
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] += in.template_v3[i % width];
   }
   return out;
 }
@@ -245,6 +314,8 @@ nlohmann::json train_model(const nlohmann::json& request, const TrainData& data,
     t.target = it.target.data();
     t.target_frames = it.target_frames;
     t.validation = it.validation ? 1 : 0;
+    t.template_v3 = it.template_v3.empty() ? nullptr : it.template_v3.data();
+    t.n_template = static_cast<std::int64_t>(it.template_v3.size());
     items.push_back(t);
   }
   TbTrainData d{};

@@ -38,7 +38,19 @@ struct InferInputs {
   std::vector<float> style_audio;    // 16 kHz mono, peak 1
   std::int64_t out_frames = 0;       // frames at the model's fps
   double driving_duration_s = 0.0;
+  // The animated subject's neutral template [3 N_v] in the dataset's units:
+  // a displacement checkpoint's output is added to it (model/config.h
+  // output.mode); an absolute one's ignores it.
+  std::vector<float> template_v3;
 };
+
+// A template named on the command line (infer/edit --template): FILE.npy
+// ((V, 3), (1, 3V) or (3V,)), FILE.ply / FILE.obj (the mesh's positions), or
+// FILE.pkl:SUBJECT (a templates.pkl's entry, as VOCAset's and BIWI's). `what`
+// names the option in messages. Throws ConfigError (a bad form, a subject the
+// pickle lacks: the closest named), ShapeError (not `vertices` vertices),
+// FormatError / IoError from the readers.
+std::vector<float> read_template_spec(const std::string& spec, std::int64_t vertices, const std::string& what);
 
 // The phone track of `alignment` over `driving`'s Mel frames, the output
 // frame count at `fps` (model/spline.h), and the style audio. `name` names the
@@ -63,7 +75,8 @@ class ModelSession {
   // "vertices" [out_frames, 3 N_v], "style" [style_dim], and "mel" when asked.
   // "vertices" are in the dataset's units: a trained checkpoint's outputs are
   // divided by the scale its targets had (metadata talkbench.training
-  // target_scale; VOCAset 100).
+  // target_scale; VOCAset 100), and a displacement checkpoint's are added to
+  // in.template_v3 (ConfigError when it is empty or of another size).
   std::map<std::string, FloatArray> infer(const InferInputs& in, bool want_mel = false) const;
   // The style vector [style_dim] of 16 kHz audio (plugin style_vector).
   std::vector<float> style_vector(const std::vector<float>& audio) const;

@@ -53,7 +53,7 @@ StageTwoLoss loss_preset(const std::string& name) {
 
 int run_train(const Args& args) {
   std::string stage_text = "2", dataset, out, config = "small", init, split, steps, batch, lr, warmup, seed, every,
-              eval_every, budget, threads = "1", loss, regulariser, lambda, laplacian, inner, options_file,
+              eval_every, budget, threads = "1", schedule, style_ref, loss, regulariser, lambda, laplacian, inner, options_file,
               landmarks, mesh, alignments, max_items, clip, rendezvous, rendezvous_timeout;
   bool no_mask = false, no_landmarks = false, no_temporal = false;
   ArgParser p("train", "Train the reference model: Stage I (Mel, ESD / LJSpeech) or Stage II (vertices, VOCAset / BIWI).");
@@ -68,8 +68,14 @@ int run_train(const Args& args) {
            &options_file);
   p.option("--steps", "N", "optimiser steps (default 1000)", &steps);
   p.option("--batch-size", "N", "items per batch, length-bucketed (default 8)", &batch);
-  p.option("--lr", "X", "the schedule's peak (Stage II default 0.01; Stage I (d_model * warmup)^-0.5)", &lr);
-  p.option("--warmup", "N", "warm-up steps (Stage II default 1600; Stage I 4000)", &warmup);
+  p.option("--schedule", "cosine|noam|paper",
+           "the learning rate: cosine (Stage II default: linear warm-up, cosine decay to 0), noam (Stage I's), "
+           "paper (the paper's Stage II: noam, lr 0.01, warm-up 1600)", &schedule);
+  p.option("--lr", "X", "the schedule's peak (Stage II default 0.001; Stage I (d_model * warmup)^-0.5)", &lr);
+  p.option("--warmup", "N", "warm-up steps (Stage II default 100; Stage I 4000)", &warmup);
+  p.option("--style-reference", "other|own",
+           "Stage II: the audio the style encoder hears for a training item: another utterance of its subject "
+           "(default) or its own", &style_ref);
   p.option("--clip", "X", "gradient-norm clip (default 1.0; 0: none)", &clip);
   p.option("--seed", "N", "initialisation, data order and dropout (default 0)", &seed);
   p.option("--checkpoint-every", "N", "steps between resume points (default 100)", &every);
@@ -95,8 +101,10 @@ int run_train(const Args& args) {
            "data-parallel: seconds to wait for the other ranks, at the start and at every step (default 300)",
            &rendezvous_timeout);
   p.epilog(
-      "Writes OUT/checkpoint.safetensors, OUT/state.safetensors (the resume point), OUT/train.json and\n"
-      "OUT/loss_curve.png. Killed or interrupted, the same command continues from the last resume point\n"
+      "Writes OUT/checkpoint.safetensors (the weights of the best validation pass: Stage II the lowest\n"
+      "validation d_ver), OUT/last.safetensors (the last weights, when there was a validation pass),\n"
+      "OUT/state.safetensors (the resume point), OUT/train.json and OUT/loss_curve.png (with validation\n"
+      "d_ver beside the still template's: each subject's template held still, doing nothing). Killed or interrupted, the same command continues from the last resume point\n"
       "and ends with the same checkpoint, bit for bit, as an uninterrupted run of the same command (same\n"
       "--threads; the checkpoint's provenance is the first start's command, without times). A rerun of a\n"
       "finished run trains nothing and leaves the checkpoint as it was.\n"
@@ -121,8 +129,23 @@ int run_train(const Args& args) {
   if (!options_file.empty()) o = TrainOptions::from_json(parse_json(read_input_text(options_file), options_file), options_file);
   o.stage = static_cast<int>(p.to_int("--stage", stage_text, 1, 2));
   if (o.stage == 1 && options_file.empty()) {
+    o.schedule = "noam";
     o.lr = 0;  // the Noam peak for the decoder's width
     o.warmup = 4000;
+  }
+  if (schedule == "paper") {
+    o.schedule = "noam";
+    o.lr = 0.01;
+    o.warmup = 1600;
+  } else if (!schedule.empty()) {
+    TB_CHECK(schedule == "cosine" || schedule == "noam", ConfigError,
+             "train --schedule {}: not cosine, noam or paper", schedule);
+    o.schedule = schedule;
+  }
+  if (!style_ref.empty()) {
+    TB_CHECK(style_ref == "other" || style_ref == "own", ConfigError, "train --style-reference {}: not other or own",
+             style_ref);
+    o.style_reference = style_ref;
   }
   if (!steps.empty()) o.steps = p.to_int("--steps", steps, 1, 100000000);
   if (!batch.empty()) o.batch_size = static_cast<int>(p.to_int("--batch-size", batch, 1, 4096));
@@ -226,6 +249,15 @@ int run_train(const Args& args) {
     const auto& v = s["history"]["val"].back();
     line += fmt::format(", validation loss {:.5g}", v.value("val_loss", NAN));
     if (v.contains("val_dver")) line += fmt::format(", validation d_ver {:.5g}", v["val_dver"].get<double>());
+    if (v.contains("val_dver_still")) {
+      line += fmt::format(" (the still template's {:.5g})", v["val_dver_still"].get<double>());
+    }
+  }
+  if (s.contains("best") && s["best"].is_object()) {
+    const auto& b = s["best"];
+    line += fmt::format("; the checkpoint holds the best validation pass, step {} ({} {:.5g}), {}/last.safetensors "
+                        "the last",
+                        b.value("step", 0), b.value("by", ""), b.value("score", NAN), out);
   }
   line += fmt::format("; {}/train.json, {}/loss_curve.png", out, out);
   std::fputs((line + "\n").c_str(), stdout);

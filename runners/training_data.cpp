@@ -183,9 +183,22 @@ PreparedTraining prepare_training_data(const TrainingDataOptions& options, const
                "{}: the sequences have {} vertices; the model configuration animates {} (a checkpoint is trained for "
                "one topology)",
                options.dataset_dir.string(), v.vertices(), config.vertices);
-      it.target.resize(v.size());
       const float k = static_cast<float>(out.scale);
-      for (std::size_t i = 0; i < v.size(); ++i) it.target[i] = v.data()[i] * k;
+      const auto width = static_cast<std::size_t>(3 * v.vertices());
+      if (s.template_v3.size() == width) {
+        it.template_v3.resize(width);
+        for (std::size_t i = 0; i < width; ++i) it.template_v3[i] = s.template_v3[i] * k;
+      } else if (config.displacement()) {
+        out.left_out.push_back({info->id, fmt::format("no neutral template of subject {} (the model's output is the "
+                                                      "motion added to it: output.mode displacement)",
+                                                      info->subject)});
+        continue;
+      }
+      it.target.resize(v.size());
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        const float base = config.displacement() ? s.template_v3[i % width] : 0.0f;
+        it.target[i] = (v.data()[i] - base) * k;
+      }
       it.target_frames = v.frames();
       if (!is_val) {
         // Per-vertex temporal variation of this sequence: sqrt(sum_a var_t).
@@ -287,6 +300,7 @@ PreparedTraining prepare_training_data(const TrainingDataOptions& options, const
     hash_vec(h, it.durations);
     hash_vec(h, it.style_audio);
     hash_vec(h, it.target);
+    hash_vec(h, it.template_v3);
     const std::int64_t flags[2] = {it.target_frames, it.validation ? 1 : 0};
     h.update(flags, sizeof flags);
   }

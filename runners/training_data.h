@@ -8,7 +8,10 @@
 //   (speech/mel.h), and its own audio as the style reference.
 // Stage II (vocaset, biwi): per sequence, the same phones and style audio,
 //   and the ground-truth vertices times the family's scale (VOCAset 100, the
-//   paper's; datasets/family.h) as the target; then
+//   paper's; datasets/family.h) as the target: for a displacement output
+//   (model/config.h output.mode, the default) the frames minus the subject's
+//   neutral template (a sequence whose subject has none is left out), for an
+//   absolute one the frames; the template (scaled) beside it; then
 //   - the weighting mask (metrics/weight_masks.h) from the per-vertex temporal
 //     variation of the TRAIN part (sqrt of the summed per-axis variance over
 //     time, metrics/vertex_pass.h's gt_std, averaged over the sequences), the

@@ -159,7 +159,35 @@ void write_loss_curve(const json& summary, const std::string& title, const fs::p
     }
   }
   chart.series = {train, val};
-  write_png(png, draw_line_chart(chart));
+  RgbImage image = draw_line_chart(chart);
+  // Stage II: validation d_ver beside doing nothing (the still template), below.
+  LineSeries dver{"validation d_ver", {}, {}, false}, still{"still template (doing nothing)", {}, {}, true};
+  if (h.contains("val")) {
+    for (const auto& e : h["val"]) {
+      if (e.contains("val_dver") && e["val_dver"].is_number()) {
+        dver.x.push_back(e["step"].get<double>());
+        dver.y.push_back(e["val_dver"].get<double>());
+      }
+      if (e.contains("val_dver_still") && e["val_dver_still"].is_number()) {
+        still.x.push_back(e["step"].get<double>());
+        still.y.push_back(e["val_dver_still"].get<double>());
+      }
+    }
+  }
+  if (!dver.x.empty()) {
+    LineChart lower;
+    lower.title = "validation d_ver (the targets' scaled units)";
+    lower.x_label = "step";
+    lower.y_label = "d_ver";
+    lower.series = {dver};
+    if (!still.x.empty()) lower.series.push_back(still);
+    const RgbImage below = draw_line_chart(lower);
+    if (below.width == image.width) {
+      image.rgb.insert(image.rgb.end(), below.rgb.begin(), below.rgb.end());
+      image.height += below.height;
+    }
+  }
+  write_png(png, image);
 }
 
 TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& spec) {
@@ -242,8 +270,10 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
   const fs::path curve = spec.out_dir / "loss_curve.png";
   if (writer && !reported) write_file_atomic(report_path, report.dump(2) + "\n");
   if (writer && (!reported || !fs::exists(curve))) {
+    const std::string title = spec.title.empty() ? spec.label : spec.title;
     write_loss_curve(report,
-                     fmt::format("{} (stage {})", spec.title.empty() ? spec.label : spec.title, spec.options.stage),
+                     title.find("stage") != std::string::npos ? title
+                                                               : fmt::format("{} (stage {})", title, spec.options.stage),
                      curve);
   }
   TrainRunResult r;

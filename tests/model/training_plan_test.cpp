@@ -29,6 +29,33 @@ TEST(TrainingPlan, NoamPeaksAtTheWarmupAndMatchesVaswaniForItsPeak) {
   EXPECT_DOUBLE_EQ(o.peak_lr(256), peak);
 }
 
+TEST(TrainingPlan, CosineWarmsUpLinearlyThenDecaysToZeroAfterTheLastStep) {
+  // warmup 10, steps 110: s / 10 up to 10, then (1 + cos(pi (s - 10) / 101)) / 2.
+  EXPECT_DOUBLE_EQ(cosine_lr(1, 10, 110, 1e-3), 1e-4);
+  EXPECT_DOUBLE_EQ(cosine_lr(10, 10, 110, 1e-3), 1e-3);
+  EXPECT_NEAR(cosine_lr(60, 10, 110, 1e-3), 1e-3 * 0.5 * (1 + std::cos(M_PI * 50.0 / 101.0)), 1e-18);
+  EXPECT_NEAR(cosine_lr(110, 10, 110, 1e-3), 1e-3 * 0.5 * (1 + std::cos(M_PI * 100.0 / 101.0)), 1e-18);
+  EXPECT_GT(cosine_lr(110, 10, 110, 1e-3), 0.0);  // the last step still learns
+  EXPECT_EQ(cosine_lr(111, 10, 110, 1e-3), 0.0);
+  double previous = 1;
+  for (std::int64_t s = 10; s <= 110; ++s) {
+    const double lr = cosine_lr(s, 10, 110, 1.0);
+    EXPECT_LE(lr, previous);
+    previous = lr;
+  }
+  EXPECT_THROW(cosine_lr(0, 10, 110, 1), ConfigError);
+  TrainOptions o;
+  EXPECT_EQ(o.schedule, "cosine");
+  EXPECT_DOUBLE_EQ(scheduled_lr(o, o.warmup, 64), o.lr);
+  o.schedule = "noam";
+  EXPECT_DOUBLE_EQ(scheduled_lr(o, 4 * o.warmup, 64), o.lr / 2);
+  o.schedule = "linear";
+  EXPECT_THROW(o.check(), ConfigError);
+  o.schedule = "cosine";
+  o.style_reference = "self";
+  EXPECT_THROW(o.check(), ConfigError);
+}
+
 TEST(TrainingPlan, BatchesBucketByLengthAndCoverEveryItemOncePerEpoch) {
   const std::vector<std::int64_t> lengths = {5, 1, 4, 2, 9, 3, 7};
   const auto b0 = epoch_batches(lengths, 2, 0, 0);

@@ -181,21 +181,88 @@ TEST(Training, StageTwoLowersTheLossAndTrainsOnlyItsParts) {
   EXPECT_TRUE(s["history"]["terms"][0].contains("lap_mod"));
   ASSERT_FALSE(s["history"]["val"].empty());
   EXPECT_TRUE(std::isfinite(s["history"]["val"].back()["val_dver"].get<double>()));
-  const LoadedCheckpoint after = load_checkpoint(out / "checkpoint.safetensors");
+  // From scratch every module learns but F_s1 (its phoneme encoder too).
+  const LoadedCheckpoint after = load_checkpoint(out / "last.safetensors");
   const auto b = before->named_parameters();
-  int changed = 0, frozen_changed = 0;
+  int changed = 0, frozen_changed = 0, encoder_changed = 0;
   for (const auto& p : after.net->named_parameters()) {
     const bool same = torch::equal(p.value(), b[p.key()]);
-    const bool frozen = p.key().rfind("encoder.", 0) == 0 || p.key().rfind("mel_linear.", 0) == 0;
+    const bool frozen = p.key().rfind("mel_linear.", 0) == 0;
     if (frozen && !same) ++frozen_changed;
     if (!frozen && !same) ++changed;
+    if (p.key().rfind("encoder.", 0) == 0 && !same) ++encoder_changed;
   }
   EXPECT_EQ(frozen_changed, 0);
   EXPECT_GT(changed, 10);
+  EXPECT_GT(encoder_changed, 3);
   EXPECT_FALSE(torch::equal(after.net->vertex_out->weight, before->vertex_out->weight));
   const nlohmann::json training = nlohmann::json::parse(after.metadata.at("talkbench.training"));
   EXPECT_EQ(training["step"], 40);
   EXPECT_EQ(training["data"], d.digest);
+  EXPECT_EQ(training["weights"], "last");
+  // The checkpoint holds the best validation pass's weights.
+  const LoadedCheckpoint best = load_checkpoint(out / "checkpoint.safetensors");
+  const nlohmann::json bt = nlohmann::json::parse(best.metadata.at("talkbench.training"));
+  EXPECT_EQ(bt["weights"], "best");
+  double lowest = INFINITY;
+  std::int64_t at = -1;
+  for (const auto& e : s["history"]["val"]) {
+    if (e["val_dver"].get<double>() < lowest) {
+      lowest = e["val_dver"].get<double>();
+      at = e["step"].get<std::int64_t>();
+    }
+  }
+  EXPECT_EQ(bt["best"]["step"], at);
+  EXPECT_DOUBLE_EQ(bt["best"]["score"].get<double>(), lowest);
+  EXPECT_EQ(s["best"]["step"], at);
+  EXPECT_FALSE(fs::exists(out / "best.safetensors"));  // removed at the end
+}
+
+TEST(Training, TheCheckpointHoldsTheBestValidationPassAndLastTheLastWeights) {
+  // The noam schedule does not depend on the number of steps, so a run of
+  // fewer steps is the longer run's beginning: its last weights at the best
+  // step are what the longer run's checkpoint must hold.
+  torch::set_num_threads(1);
+  const TrainData d = planted_data(2, 10, 11);
+  TrainRequest r = request(2, fresh_dir("best_long"), 30);
+  r.options.schedule = "noam";
+  r.options.lr = 0.05;  // large, so validation goes up and down
+  r.options.eval_every = 1;
+  const nlohmann::json s = train_network(r, d, {});
+  const std::int64_t at = s["best"]["step"].get<std::int64_t>();
+  ASSERT_GE(at, 1);
+  TrainRequest shorter = r;
+  shorter.out_dir = fresh_dir("best_short");
+  shorter.options.steps = at;
+  train_network(shorter, d, {});
+  const auto weights = [](const fs::path& p) {
+    const SafeTensors st = SafeTensors::read(p);
+    std::map<std::string, std::vector<float>> out;
+    for (const auto& info : st.tensors()) out[info.name] = st.tensor(info.name).to_vector<float>();
+    return out;
+  };
+  EXPECT_TRUE(weights(r.out_dir / "checkpoint.safetensors") == weights(shorter.out_dir / "last.safetensors"));
+  if (at != 30) {
+    EXPECT_FALSE(weights(r.out_dir / "checkpoint.safetensors") == weights(r.out_dir / "last.safetensors"));
+  }
+  // The still template's error beside it: with a displacement output, doing
+  // nothing is the displacement 0, so it is the validation targets' mean norm
+  // (over the frames: the two validation items are one batch).
+  double sum = 0;
+  std::int64_t n = 0;
+  for (const TrainItem& it : d.items) {
+    if (!it.validation) continue;
+    for (std::int64_t f = 0; f < it.target_frames; ++f, ++n) {
+      double frame = 0;
+      for (int v = 0; v < kV; ++v) {
+        const float* p = it.target.data() + (f * kV + v) * 3;
+        frame += std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+      }
+      sum += frame / kV;
+    }
+  }
+  ASSERT_TRUE(s["history"]["val"][0].contains("val_dver_still"));
+  EXPECT_NEAR(s["history"]["val"][0]["val_dver_still"].get<double>(), sum / static_cast<double>(n), 1e-5 * sum / static_cast<double>(n));
 }
 
 TEST(Training, StageOneLowersTheMelLoss) {
@@ -219,10 +286,12 @@ TEST(Training, AStoppedRunResumesToTheSameCheckpointBitForBit) {
   EXPECT_EQ(first["status"], "interrupted");
   EXPECT_EQ(first["step"], 6);
   EXPECT_FALSE(fs::exists(b / "checkpoint.safetensors"));
+  EXPECT_TRUE(fs::exists(b / "best.safetensors"));  // the best weights so far survive the stop
   const nlohmann::json second = train_network(request(2, b, 14), d, {});
   EXPECT_EQ(second["resumed_from"], 6);
   EXPECT_EQ(second["step"], 14);
   EXPECT_TRUE(bytes_of(a / "checkpoint.safetensors") == bytes_of(b / "checkpoint.safetensors"));
+  EXPECT_TRUE(bytes_of(a / "last.safetensors") == bytes_of(b / "last.safetensors"));
   // And again: a finished run is left as it is.
   const nlohmann::json third = train_network(request(2, b, 14), d, {});
   EXPECT_EQ(third["resumed_from"], 14);
@@ -460,8 +529,9 @@ TEST(Training, TwoRanksThroughGlooEndWithTheWeightsOfOneProcess) {
   // Rank 1 wrote nothing (its out_dir is its own here, so that shows).
   EXPECT_FALSE(fs::exists(rank1));
   EXPECT_FALSE(fs::exists(tmp.path() / "rdv" / "store"));  // the file store is removed at a clean exit
-  const LoadedCheckpoint a = load_checkpoint(one / "checkpoint.safetensors");
-  const LoadedCheckpoint b = load_checkpoint(rank0 / "checkpoint.safetensors");
+  // The last weights (the best pass's step could differ by rounding between the runs).
+  const LoadedCheckpoint a = load_checkpoint(one / "last.safetensors");
+  const LoadedCheckpoint b = load_checkpoint(rank0 / "last.safetensors");
   const double diff = max_abs_difference(a, b, false), key = max_abs_difference(a, b, true);
   const double pred = max_prediction_difference(a.net, b.net, data_parallel_data());
   RecordProperty("max_abs_parameter_difference", std::to_string(diff));
@@ -515,6 +585,7 @@ TEST(Training, TwoRanksWithDropoutResumeToTheUninterruptedRunBitForBit) {
   }
   EXPECT_TRUE(bytes_of(tmp.path() / "a" / "checkpoint.safetensors") ==
               bytes_of(tmp.path() / "b" / "checkpoint.safetensors"));
+  EXPECT_TRUE(bytes_of(tmp.path() / "a" / "last.safetensors") == bytes_of(tmp.path() / "b" / "last.safetensors"));
 }
 
 // A TCP port that was free a moment ago (bound to port 0, then closed).

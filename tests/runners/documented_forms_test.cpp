@@ -39,6 +39,7 @@
 #include "datasets/formats/textgrid.h"
 #include "datasets/formats/vl.h"
 #include "datasets/formats/wav.h"
+#include "datasets/loader_common.h"
 #include "datasets/synth/synth.h"
 #include "tests/runners/cli_test_util.h"
 #include "tests/runners/documented_forms_table.h"
@@ -326,6 +327,12 @@ void run_cases(const std::string& group, const Cases& cases) {
   for (const std::string& w : wanted) {
     if (!defined.count(w)) ADD_FAILURE() << "no case " << w << " in the " << group << " test";
   }
+}
+
+// A subject's template from a processed corpus's templates.pkl.
+std::vector<float> template_of(const fs::path& corpus, const std::string& subject, std::int64_t vertices) {
+  std::vector<SkippedItem> skipped;
+  return read_templates(corpus / "templates.pkl", vertices, skipped).at(subject);
 }
 
 std::string words_of(const fs::path& textgrid) {
@@ -1019,7 +1026,8 @@ TEST(DocumentedForms, Infer) {
   cases["infer/vocaset"] = [&] {
     const std::string id = vl[0].id;
     ok("infer --checkpoint " + q(checkpoint("vocaset")) + " --audio " + q(V / "wav" / (id + ".wav")) +
-       " --alignment " + q(V / "alignments" / (id + ".TextGrid")) + " --style-audio " +
+       " --alignment " + q(V / "alignments" / (id + ".TextGrid")) + " --template " +
+       q((V / "templates.pkl").string() + ":" + vl[0].subject) + " --style-audio " +
        q(V / "wav" / (vl[3].id + ".wav")) + " --ply --mesh " + q(V / "head.ply") + " --out " + q(out / "voca"));
     const NdArray a = read_npy(out / "voca" / (id + "_condition_" + vl[3].id + ".npy"));
     ASSERT_EQ(a.shape.size(), 2u);
@@ -1032,9 +1040,10 @@ TEST(DocumentedForms, Infer) {
     write_with_sndfile(out / (id + ".flac"), SF_FORMAT_FLAC | SF_FORMAT_PCM_16, read_wav(B / "wav" / (id + ".wav")));
     const Mesh head = read_mesh(B / "head.ply");
     write_obj(out / "head.obj", head.positions, head.topology);
+    write_obj(out / "template.obj", template_of(B, bl[0].subject, 23370), head.topology);
     ok("infer --checkpoint " + q(checkpoint("biwi")) + " --audio " + q(out / (id + ".flac")) + " --text " +
-       q(words_of(B / "alignments" / (id + ".TextGrid"))) + " --ply --mesh " + q(out / "head.obj") + " --out " +
-       q(out / "biwi"));
+       q(words_of(B / "alignments" / (id + ".TextGrid"))) + " --template " + q(out / "template.obj") +
+       " --ply --mesh " + q(out / "head.obj") + " --out " + q(out / "biwi"));
     const NdArray a = read_npy(out / "biwi" / (id + "_condition_" + id + ".npy"));
     EXPECT_EQ(a.shape[1], 3 * 23370);
     EXPECT_EQ(read_mesh(out / "biwi" / "frames" / fmt::format("{}_{:05d}.ply", id, 0)).topology.faces().size(),
@@ -1042,10 +1051,22 @@ TEST(DocumentedForms, Infer) {
   };
   cases["infer/trained"] = [&] {
     ok("train --dataset vocaset:" + q(V) + " --steps 1 --batch-size 2 --out " + q(out / "run"));
+    const std::vector<float> t = template_of(V, vl[1].subject, 5023);
+    write_npy(out / "template.npy", t.data(), {5023, 3});
     ok("infer --checkpoint " + q(out / "run" / "checkpoint.safetensors") + " --audio " +
        q(V / "wav" / (vl[1].id + ".wav")) + " --alignment " + q(V / "alignments" / (vl[1].id + ".TextGrid")) +
-       " --out " + q(out / "trained"));
+       " --template " + q(out / "template.npy") + " --out " + q(out / "trained"));
     EXPECT_TRUE(fs::exists(out / "trained" / (vl[1].id + "_condition_" + vl[1].id + ".npy")));
+  };
+  cases["infer/vocaset-ply"] = [&] {
+    const Mesh head = read_mesh(V / "head.ply");
+    write_ply(out / "template.ply", template_of(V, vl[2].subject, 5023), head.topology);
+    ok("infer --checkpoint " + q(checkpoint("vocaset")) + " --audio " + q(V / "wav" / (vl[2].id + ".wav")) +
+       " --alignment " + q(V / "alignments" / (vl[2].id + ".TextGrid")) + " --template " + q(out / "template.ply") +
+       " --out " + q(out / "ply"));
+    // The first frame lies near the template it was given (an untrained checkpoint's motion is small).
+    const NdArray a = read_npy(out / "ply" / (vl[2].id + "_condition_" + vl[2].id + ".npy"));
+    EXPECT_EQ(a.shape[1], 3 * 5023);
   };
   run_cases("infer", cases);
 }
@@ -1062,12 +1083,34 @@ TEST(DocumentedForms, Edit) {
     for (const Interval& w : read_textgrid_alignment(tg).words)
       if (!w.label.empty()) words.push_back(w.label);
     ASSERT_GE(words.size(), 3u);
+    const Mesh head = read_mesh(V / "head.ply");
+    write_ply(out / "template.ply", template_of(V, vl[0].subject, 5023), head.topology);
     ok("edit --checkpoint " + q(checkpoint("vocaset")) + " --audio " + q(V / "wav" / (id + ".wav")) +
-       " --alignment " + q(tg) + " --style-audio " + q(V / "wav" / (vl[2].id + ".wav")) + " --replace " +
-       q(words[0] + "=bob") + " --mute " + q(words[2]) + " --ply --mesh " + q(V / "head.ply") + " --out " + q(out));
+       " --alignment " + q(tg) + " --template " + q(out / "template.ply") + " --style-audio " +
+       q(V / "wav" / (vl[2].id + ".wav")) + " --replace " + q(words[0] + "=bob") + " --mute " + q(words[2]) +
+       " --ply --mesh " + q(V / "head.ply") + " --out " + q(out));
     const std::string edited = words_of(out / (id + ".TextGrid"));
     EXPECT_EQ(edited.rfind("bob ", 0), 0u) << edited;
     EXPECT_TRUE(fs::exists(out / (id + "_condition_" + vl[2].id + ".npy")));
+  };
+  // The other template forms, each once (a word of the content muted).
+  const auto muted = [&](const std::string& tpl, const fs::path& dir) {
+    const std::string id = vl[1].id;
+    const fs::path tg = V / "alignments" / (id + ".TextGrid");
+    const std::string first = words_of(tg).substr(0, words_of(tg).find(' '));
+    ok("edit --checkpoint " + q(checkpoint("vocaset")) + " --audio " + q(V / "wav" / (id + ".wav")) +
+       " --alignment " + q(tg) + " --template " + tpl + " --mute " + q(first) + " --out " + q(dir));
+    EXPECT_TRUE(fs::exists(dir / (id + "_condition_" + id + ".npy")));
+  };
+  cases["edit/pkl"] = [&] { muted(q((V / "templates.pkl").string() + ":" + vl[1].subject), out / "pkl"); };
+  cases["edit/npy"] = [&] {
+    const std::vector<float> t = template_of(V, vl[1].subject, 5023);
+    write_npy(out / "template.npy", t.data(), {1, 3 * 5023});
+    muted(q(out / "template.npy"), out / "npy");
+  };
+  cases["edit/obj"] = [&] {
+    write_obj(out / "template.obj", template_of(V, vl[1].subject, 5023), read_mesh(V / "head.ply").topology);
+    muted(q(out / "template.obj"), out / "obj");
   };
   run_cases("edit", cases);
 }

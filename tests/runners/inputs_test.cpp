@@ -243,7 +243,8 @@ TEST_F(Inputs, CheckpointsAreInspectedAndHostileMetadataIsOneLine) {
   const std::string too_deep = ": byte 128: arrays and objects nest deeper than 128 levels";
   for (const auto& [file, key] : {std::pair{bad_config, "talkbench.config"}, std::pair{bad_training, "talkbench.training"}}) {
     SCOPED_TRACE(key);
-    expect_one_line(run("infer --checkpoint " + q(file) + " --audio " + wav + " --alignment " + tg + " --out " +
+    expect_one_line(run("infer --checkpoint " + q(file) + " --audio " + wav + " --alignment " + tg + " --template " +
+                        q((corpus() / "templates.pkl").string() + ":FaceTalk_190101_10017_TA") + " --out " +
                         q(root() / "inf")),
                     1, file.string() + ": " + key + too_deep);
     expect_one_line(run("score --dataset vocaset:" + q(corpus()) + " --pred model:" + q(file) + " --metrics d_ver --out " +

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "datasets/formats/npy.h"
+#include "datasets/loader_common.h"
 #include "datasets/formats/wav.h"
 #include "datasets/synth/synth.h"
 #include "model/spline.h"
@@ -55,17 +56,24 @@ class ModelCommands : public ::testing::Test {
   }
   static fs::path corpus() { return dir_->path() / "voca"; }
   static fs::path ck() { return dir_->path() / "ck.safetensors"; }
+  // The animated subject's template (the small configuration's checkpoints are displacement ones).
+  static std::string tmpl() { return " --template " + q((corpus() / "templates.pkl").string() + ":FaceTalk_190101_10017_TA") + " "; }
   static fs::path wav(const std::string& id) { return corpus() / "wav" / (id + ".wav"); }
   static fs::path tg(const std::string& id) { return corpus() / "alignments" / (id + ".TextGrid"); }
   static inline testing::TempDir* dir_ = nullptr;
 };
 
 const std::string kSeq = "FaceTalk_190101_10017_TA_sentence01";
+
+std::vector<float> read_template_from(const fs::path& pkl, const std::string& subject) {
+  std::vector<SkippedItem> skipped;
+  return read_templates(pkl, 5023, skipped).at(subject);
+}
 const std::string kOther = "FaceTalk_190102_10154_TA_sentence02";
 
 TEST_F(ModelCommands, InferWritesVerticesAtTheDatasetRateInFaceFormersLayout) {
   testing::TempDir out;
-  const auto r = talkbench("infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
+  const auto r = talkbench("infer --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
                            " --style-audio " + q(wav(kOther)) + " --out " + q(out.path()));
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const fs::path v = out / (kSeq + "_condition_" + kOther + ".npy");
@@ -82,14 +90,14 @@ TEST_F(ModelCommands, InferWritesVerticesAtTheDatasetRateInFaceFormersLayout) {
   EXPECT_TRUE(fs::exists(out / (kSeq + ".TextGrid")));
   // The same call again gives the same bytes (inference is deterministic).
   testing::TempDir out2;
-  ASSERT_EQ(talkbench("infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
+  ASSERT_EQ(talkbench("infer --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
                       " --style-audio " + q(wav(kOther)) + " --out " + q(out2.path()))
                 .exit_code,
             0);
   EXPECT_EQ(read_npy(out2 / (kSeq + "_condition_" + kOther + ".npy")).to_vector<float>(), a.to_vector<float>());
   // Another style gives another animation of the same content.
   testing::TempDir out3;
-  ASSERT_EQ(talkbench("infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
+  ASSERT_EQ(talkbench("infer --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
                       " --out " + q(out3.path()))
                 .exit_code,
             0);
@@ -98,7 +106,7 @@ TEST_F(ModelCommands, InferWritesVerticesAtTheDatasetRateInFaceFormersLayout) {
 
 TEST_F(ModelCommands, EditReplacesAndMutesWordsAndNamesAMissingOne) {
   testing::TempDir out;
-  const auto r = talkbench("edit --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
+  const auto r = talkbench("edit --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
                            " --replace 'watch cartoons=read books' --mute afternoon --out " + q(out.path()));
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const auto j = read_json(out / (kSeq + "_edit.json"));
@@ -109,7 +117,7 @@ TEST_F(ModelCommands, EditReplacesAndMutesWordsAndNamesAMissingOne) {
   EXPECT_NE(ss.str().find("\"books\""), std::string::npos);
   EXPECT_EQ(ss.str().find("\"cartoons\""), std::string::npos);
   EXPECT_EQ(ss.str().find("\"afternoon\""), std::string::npos);
-  const auto bad = talkbench("edit --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " +
+  const auto bad = talkbench("edit --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --alignment " +
                              q(tg(kSeq)) + " --mute cartoonz --out " + q(out.path()));
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.out.find("cartoons"), std::string::npos) << bad.out;
@@ -136,14 +144,56 @@ TEST_F(ModelCommands, BadInputsAreOneLineAndExitOne) {
   tiny.sample_rate_hz = 16000;
   tiny.samples.assign(200, 0.1f);
   write_wav(out / "tiny.wav", tiny);
-  r = talkbench("infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
+  r = talkbench("infer --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
                 " --style-audio " + q(out / "tiny.wav") + " --out " + q(out.path()));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.out.find("the style audio has 200 samples"), std::string::npos) << r.out;
   EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
   // Neither --text nor --alignment.
-  r = talkbench("infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --out " + q(out.path()));
+  r = talkbench("infer --checkpoint " + q(ck()) + tmpl() + " --audio " + q(wav(kSeq)) + " --out " + q(out.path()));
   EXPECT_EQ(r.exit_code, 2);
+  // A displacement checkpoint without its template, or with one it cannot use.
+  const std::string base = "infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq)) +
+                           " --out " + q(out.path());
+  r = talkbench(base);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("give --template"), std::string::npos) << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+  r = talkbench(base + " --template " + q((corpus() / "templates.pkl").string() + ":FaceTalk_190101_10017_TB"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("has no template of FaceTalk_190101_10017_TB (did you mean FaceTalk_190101_10017_TA?)"),
+            std::string::npos)
+      << r.out;
+  const std::vector<float> wrong(3 * 100, 0.0f);
+  write_npy(out / "wrong.npy", wrong.data(), {100, 3});
+  r = talkbench(base + " --template " + q(out / "wrong.npy"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("the template has 100 vertices; the checkpoint animates 5023"), std::string::npos) << r.out;
+  r = talkbench(base + " --template " + q(out / "c.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("give FILE.npy, FILE.ply, FILE.obj or FILE.pkl:SUBJECT"), std::string::npos) << r.out;
+}
+
+// A displacement checkpoint animates the motion around the template it is
+// given: another template moves every frame by the difference, exactly.
+TEST_F(ModelCommands, TheTemplateIsAddedToTheMotion) {
+  testing::TempDir out;
+  const std::string base = "infer --checkpoint " + q(ck()) + " --audio " + q(wav(kSeq)) + " --alignment " + q(tg(kSeq));
+  ASSERT_EQ(talkbench(base + tmpl() + " --out " + q(out / "a")).exit_code, 0);
+  const std::vector<float> shifted = read_npy(out / "a" / (kSeq + "_condition_" + kSeq + ".npy")).to_vector<float>();
+  // The same template moved by (0.01, -0.02, 0.03), as a (V, 3) npy.
+  std::vector<float> tpl = read_template_from(corpus() / "templates.pkl", "FaceTalk_190101_10017_TA");
+  const float d[3] = {0.01f, -0.02f, 0.03f};
+  for (std::size_t i = 0; i < tpl.size(); ++i) tpl[i] += d[i % 3];
+  write_npy(out / "moved.npy", tpl.data(), {static_cast<std::int64_t>(tpl.size() / 3), 3});
+  const auto r = talkbench(base + " --template " + q(out / "moved.npy") + " --out " + q(out / "b"));
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const std::vector<float> b = read_npy(out / "b" / (kSeq + "_condition_" + kSeq + ".npy")).to_vector<float>();
+  ASSERT_EQ(b.size(), shifted.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < b.size(); ++i) worst = std::max(worst, std::abs(double(b[i]) - shifted[i] - d[i % 3]));
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_EQ(read_json(out / "b" / (kSeq + "_infer.json"))["template"], (out / "moved.npy").string());
 }
 
 // The CLI's hidden states equal PyTorch's for the tiny Hugging Face checkpoint.

@@ -386,7 +386,9 @@ TEST_F(TrainCommand, InferenceOnTheTrainedCheckpointGivesVerticesInMetres) {
   testing::TempDir out;
   const auto r = talkbench("infer --checkpoint " + q(reference / "checkpoint.safetensors") + " --audio " +
                            q(voca() / "wav" / (kSeq + ".wav")) + " --alignment " +
-                           q(voca() / "alignments" / (kSeq + ".TextGrid")) + " --out " + q(out.path()));
+                           q(voca() / "alignments" / (kSeq + ".TextGrid")) + " --template " +
+                           q((voca() / "templates.pkl").string() + ":" + kSeq.substr(0, kSeq.rfind("_sentence"))) +
+                           " --out " + q(out.path()));
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const NdArray pred = read_npy(out / (kSeq + "_condition_" + kSeq + ".npy"));
   ASSERT_EQ(pred.shape.size(), 2u);
