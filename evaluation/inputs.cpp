@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "baselines/still.h"
 #include "core/error.h"
 #include "core/strings.h"
 #include "datasets/family.h"
@@ -46,6 +47,18 @@ bool is_valid_label(const std::string& label) { return label_problem(label).empt
 
 PredSpec parse_pred_spec(const std::string& value) {
   PredSpec p;
+  if (value == kStillAdapter || value.rfind(std::string(kStillAdapter) + "=", 0) == 0) {
+    p.adapter = kStillAdapter;
+    p.label = value.size() > p.adapter.size() ? value.substr(p.adapter.size() + 1) : kStillLabel;
+    const std::string why = label_problem(p.label);
+    TB_CHECK(why.empty(), ConfigError, "--pred {}: the label {}", printable_utf8(value), why);
+    p.reference = kStillDescription;
+    return p;
+  }
+  TB_CHECK(value.rfind(std::string(kStillAdapter) + ":", 0) != 0, ConfigError,
+           "--pred {}: the still template reads no folder (it is the dataset's template held still); give "
+           "still or still=LABEL",
+           printable_utf8(value));
   const auto colon = value.find(':');
   TB_CHECK(colon != std::string::npos && colon > 0, ConfigError,
            "--pred {}: expected ADAPTER:DIR[=LABEL], e.g. faceformer:/runs/ff/result=FaceFormer", value);
@@ -276,6 +289,10 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
       o.source_fps = options.generic_fps;
     }
     if (spec.adapter == "emotalk") o.blendshape_basis = options.blendshape_basis;
+    if (spec.adapter == kStillAdapter) {
+      in->adapters.push_back(open_still_adapter(ds, in->samples));
+      continue;
+    }
     in->adapters.push_back(open_adapter(spec.adapter, spec.dir, o));
   }
   in->open_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_open).count();

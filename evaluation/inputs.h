@@ -36,16 +36,19 @@
 
 namespace tb {
 
-// One --pred value: "ADAPTER:DIR[=LABEL]".
+// One --pred value: "ADAPTER:DIR[=LABEL]", or "still[=LABEL]" (the still
+// template, baselines/still.h: no folder; label "still-template" by default).
 struct PredSpec {
   std::string adapter;        // "faceformer", ...
   std::filesystem::path dir;  // the method's output folder
   std::string label;          // the method's name in tables; default: the adapter's name
   std::string simulation;     // non-empty: this method is a simulation, described so
   std::string description;    // non-empty: how the method was made (a trained checkpoint's training), for the report
+  std::string reference;      // non-empty: a reference row (the still template), not a model, described so
 };
-// Parses "ADAPTER:DIR[=LABEL]". Throws ConfigError naming the value when the
-// adapter or the folder is missing or the label is not valid (is_valid_label).
+// Parses "ADAPTER:DIR[=LABEL]" or "still[=LABEL]". Throws ConfigError naming
+// the value when the adapter or the folder is missing, a folder is given to
+// still, or the label is not valid (is_valid_label).
 PredSpec parse_pred_spec(const std::string& value);
 // A method label names files and table rows: 1 to kMaxLabelBytes letters,
 // digits and . _ + - @, and not "." or "..".

@@ -75,7 +75,7 @@ json RunFacts::to_json() const {
   json preds_j = json::array();
   for (const auto& p : preds)
     preds_j.push_back({{"adapter", p.adapter}, {"dir", p.dir.string()}, {"label", p.label},
-                       {"simulation", p.simulation}, {"description", p.description}});
+                       {"simulation", p.simulation}, {"description", p.description}, {"reference", p.reference}});
   json entries_j = json::array();
   for (const auto& e : entries) entries_j.push_back({{"label", e.label}, {"method", e.method}, {"condition", e.condition}});
   json adapter_j = json::object();
@@ -147,6 +147,7 @@ RunFacts RunFacts::from_json(const json& j, const std::string& what) {
       s.label = p.at("label").get<std::string>();
       s.simulation = p.at("simulation").get<std::string>();
       s.description = p.at("description").get<std::string>();
+      s.reference = p.value("reference", std::string());  // absent in the shards of earlier versions
       f.preds.push_back(s);
     }
     for (const auto& e : j.at("entries"))
@@ -291,6 +292,11 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
                       "planted degradation does to the metrics (see Methods)",
                       fmt::join(sims, ", "), sims.size() == 1 ? "is a" : "are", sims.size() == 1 ? "" : "s"));
   }
+  for (const auto& p : facts.preds)
+    if (!p.reference.empty())
+      notes.push_back(fmt::format("{} is a reference row, not a model: {}; a model that does not beat it has not "
+                                  "learned to animate",
+                                  p.label, p.reference));
 
   SummaryOptions so;
   so.metrics = facts.metrics;

@@ -286,7 +286,8 @@ ScoreResult score_run(const ScoreOptions& options) {
   json preds_json = json::array();
   for (const auto& p : options.preds)
     preds_json.push_back(
-        {{"adapter", p.adapter}, {"dir", p.dir.string()}, {"label", p.label}, {"simulation", p.simulation}});
+        {{"adapter", p.adapter}, {"dir", p.dir.string()}, {"label", p.label}, {"simulation", p.simulation},
+         {"reference", p.reference}});
   config["preds"] = preds_json;
   json base_fp = {{"talkbench", version()},   {"layout", layout},
                   {"dataset", root.string()}, {"metrics", metric_list},
@@ -396,7 +397,9 @@ ScoreResult score_run(const ScoreOptions& options) {
     json method_fp = base_fp;
     method_fp["samples"] = options.samples;
     method_fp["adapter"] = spec.adapter;
-    method_fp["pred_dir"] = fs::absolute(spec.dir).lexically_normal().string();
+    // The still template reads no folder of its own: its inputs are the ground truth's.
+    method_fp["pred_dir"] = spec.adapter == "still" ? std::string("still template")
+                                                     : fs::absolute(spec.dir).lexically_normal().string();
     if (spec.adapter == "generic") method_fp["generic_fps"] = options.generic_fps;
     if (spec.adapter == "emotalk") {
       const FileDigest d = digest_file(options.blendshape_basis);

@@ -104,6 +104,7 @@ json methods_json(const RunResults& rr, const std::vector<std::string>& common, 
     if (!e.condition.empty()) mj["condition"] = e.condition;
     if (!spec.simulation.empty()) mj["simulation"] = spec.simulation;
     if (!spec.description.empty()) mj["description"] = spec.description;
+    if (!spec.reference.empty()) mj["reference"] = spec.reference;
     // --samples all: how the samples of each sequence spread, averaged over the sequences.
     {
       std::vector<double> diversity;

@@ -94,9 +94,11 @@ std::string method_desc(const json& m) {
   std::string s;
   if (m.contains("simulation") && m.at("simulation").is_string() && !m.at("simulation").get<std::string>().empty())
     s += m.at("simulation").get<std::string>();
+  if (m.contains("reference") && m.at("reference").is_string() && !m.at("reference").get<std::string>().empty())
+    s += (s.empty() ? "" : "; ") + m.at("reference").get<std::string>();
   if (m.contains("description") && m.at("description").is_string() && !m.at("description").get<std::string>().empty())
     s += (s.empty() ? "" : "; ") + m.at("description").get<std::string>();
-  if (m.contains("adapter")) {
+  if (m.contains("adapter") && !str(m, "dir").empty()) {
     if (!s.empty()) s += "; ";
     s += fmt::format("{} files in {}", str(m, "adapter"), str(m, "dir"));
   }
@@ -122,6 +124,7 @@ td.sig { color: #222; }
 .note { background: #fff8e1; border-left: 4px solid #f0b400; padding: 6px 10px; margin: 6px 0; font-size: 14px; }
 .tag { display: inline-block; font-size: 11px; padding: 1px 6px; border-radius: 8px; background: #eee; color: #444; font-weight: 400; }
 .tag.sim { background: #e3ecfa; color: #1d4f91; }
+.tag.ref { background: #eee8d5; color: #5b4a12; }
 .tag.paper { background: #fde8e8; color: #8a1f1f; }
 dl.facts { display: grid; grid-template-columns: max-content auto; gap: 2px 14px; font-size: 14px; }
 dl.facts dt { color: #666; } dl.facts dd { margin: 0; }
@@ -177,9 +180,12 @@ std::string report_html(const json& summary, const json& paper, const std::strin
   for (const auto& label : methods) {
     const json& m = summary.at("methods").at(label);
     const bool sim = m.contains("simulation") && m.at("simulation").is_string() && !m.at("simulation").get<std::string>().empty();
+    const bool ref = m.contains("reference") && m.at("reference").is_string() && !m.at("reference").get<std::string>().empty();
     const std::size_t skipped = m.contains("skipped") && m.at("skipped").is_array() ? m.at("skipped").size() : 0;
     h += fmt::format("<tr><td>{}{}</td><td style=\"text-align:left\">{}</td><td>{}</td><td>{}</td></tr>\n",
-                     html_escape(label), sim ? " <span class=\"tag sim\">simulation</span>" : "",
+                     html_escape(label),
+                     std::string(sim ? " <span class=\"tag sim\">simulation</span>" : "") +
+                         (ref ? " <span class=\"tag ref\">reference</span>" : ""),
                      html_escape(method_desc(m)), html_escape(str(m, "n_sequences")), skipped);
   }
   h += "</table>\n";
@@ -206,7 +212,7 @@ std::string report_html(const json& summary, const json& paper, const std::strin
     }
     h += "</tr>\n";
     for (const auto& label : methods) {
-      h += fmt::format("<tr><td>{}</td>", html_escape(label));
+      h += fmt::format("<tr><td>{}</td>", html_escape(row_name(summary, label)));
       const json& mm = summary.at("methods").at(label).at("metrics");
       for (const auto& m : group.metrics) {
         if (!mm.contains(m)) {

@@ -24,6 +24,16 @@ const json* metric_entry(const json& summary, const std::string& method, const s
   return &*it;
 }
 
+}  // namespace
+
+std::string row_name(const json& summary, const std::string& label) {
+  const json& m = summary.at("methods").at(label);
+  const auto it = m.find("reference");
+  return it != m.end() && it->is_string() && !it->get<std::string>().empty() ? label + " (reference)" : label;
+}
+
+namespace {
+
 double num(const json& j, const char* key) {
   auto it = j.find(key);
   if (it == j.end() || !it->is_number()) return std::nan("");
@@ -247,7 +257,7 @@ std::string markdown_tables(const json& summary) {
     std::map<std::string, std::vector<std::string>> best;
     for (const auto& m : group.metrics) best[m] = best_methods(summary, m);
     for (const auto& label : methods) {
-      out += fmt::format("| {} |", md_escape(label));
+      out += fmt::format("| {} |", md_escape(row_name(summary, label)));
       for (const auto& m : group.metrics) {
         const json* e = metric_entry(summary, label, m);
         if (!e) {
@@ -336,7 +346,7 @@ std::string latex_tables(const json& summary) {
     std::map<std::string, std::vector<std::string>> best;
     for (const auto& m : group.metrics) best[m] = best_methods(summary, m);
     for (const auto& label : methods) {
-      out += latex_escape(label);
+      out += latex_escape(row_name(summary, label));
       for (const auto& m : group.metrics) {
         const json* e = metric_entry(summary, label, m);
         if (!e) {

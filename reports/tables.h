@@ -5,7 +5,8 @@
 // The summary's shape (written by the score runner; docs/run_dir.md):
 //   {"methods": {"<label>": {"metrics": {"<metric>": {"mean", "std", "median",
 //      "ci95": [lo, hi], "n", "unit", "direction" (optional)}}, "n_sequences",
-//      "skipped": [{"item", "reason"}], "simulation" (optional text)}},
+//      "skipped": [{"item", "reason"}], "simulation" (optional text),
+//      "reference" (optional text: a reference row, the still template)}},
 //    "comparisons": [{"a", "b", "metric", "diff_mean", "ci95": [lo, hi]}],
 //    "run": {...} (optional: dataset, split, notes), "provenance": {...}}
 // Methods keep the summary's "method_order" when present, else JSON order.
@@ -39,6 +40,12 @@ struct TableGroup {
   std::string title;                 // "Paper metrics"
   std::vector<std::string> metrics;  // present in the summary, in display order
 };
+
+// A method's row name: its label, and " (reference)" after it when the
+// method is a reference row ("reference" non-empty: the still template).
+// Example: {"methods": {"still-template": {"reference": "..."}}} gives
+// "still-template (reference)".
+std::string row_name(const nlohmann::json& summary, const std::string& label);
 
 // The groups for a summary (metrics found in any method).
 std::vector<TableGroup> table_groups(const nlohmann::json& summary);

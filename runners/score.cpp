@@ -142,7 +142,9 @@ int run_score(const Args& args_in) {
            &split);
   p.option("--part", "train|val|test", "which part of the split (default test)", &part);
   p.multi("--pred", "ADAPTER:DIR[=LABEL]", "a method's predictions (repeat for several methods); model:CKPT[=LABEL] "
-          "runs a talkbench checkpoint, torchscript:FILE.pt[=LABEL] a TorchScript model, on every sequence", &preds);
+          "runs a talkbench checkpoint, torchscript:FILE.pt[=LABEL] a TorchScript model, on every sequence; "
+          "still[=LABEL] is the reference that does nothing: each subject's template held still for the ground "
+          "truth's frame count (label still-template)", &preds);
   p.option("--style-audio", "self|SUBJECT:SENTENCE", "model: and torchscript: methods: the style's reference audio "
            "(default self: each sequence's own)", &style_audio);
   p.option("--metrics", "a,b,..", "metrics to compute (default all that the inputs allow)", &metrics);

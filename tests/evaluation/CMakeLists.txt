@@ -6,4 +6,5 @@ tb_add_test(evaluation_tests
     faults_test.cpp   # bad inputs and faults (docs/faults.md)
     align_auto_test.cpp  # score --align auto
     shard_test.cpp    # score --shard I/N and merge against one machine
+    still_test.cpp    # the still template: what it predicts, its metrics by hand
   DEPS tb_evaluation tb_reports tb_synth)

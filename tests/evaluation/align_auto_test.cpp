@@ -159,7 +159,7 @@ TEST(AlignAutoOptions, TranscriptsNeedAutoAndAlignIsChecked) {
   ScoreOptions o;
   o.dataset_dir = "x";
   o.out = "y";
-  o.preds = {PredSpec{"faceformer", "p", "a", ""}};
+  o.preds = {parse_pred_spec("faceformer:p=a")};
   o.align = "sometimes";
   EXPECT_THROW(o.check(), ConfigError);
   o.align = "given";

@@ -243,6 +243,10 @@ fs::path predictions(const std::string& layout, const fs::path& corpus, const st
         std::vector<float> still;
         for (std::int64_t t = 0; t < T; ++t) still.insert(still.end(), tmpl.begin(), tmpl.end());
         write_npy(dir / fmt::format("{}_condition_{}.npy", id, cond), still.data(), {T, V * 3});
+      } else if (adapter == "still-own") {  // each sequence's own subject template held still, as codetalker files
+        std::vector<float> still;
+        for (std::int64_t t = 0; t < T; ++t) still.insert(still.end(), s.template_v3.begin(), s.template_v3.end());
+        write_npy(dir / fmt::format("{}_condition_{}.npy", id, cond), still.data(), {T, V * 3});
       } else if (adapter == "diffspeaker") {
         const auto idx = std::find(subjects.begin(), subjects.end(), cond) - subjects.begin();
         write_pickle_arrays(dir / fmt::format("{}_condition_{}.pkl", id, idx),
@@ -526,6 +530,29 @@ TEST(DocumentedForms, Score) {
     EXPECT_EQ(summary(out / "emotalk")["methods"]["emotalk"]["n_scored"], 4);
     EXPECT_DOUBLE_EQ(mean_of(out / "emotalk", "emotalk", "d_ver"), mean_of(out / "emotalk", "still", "d_ver"));
   };
+  cases["score/still"] = [&] {
+    // The reference that does nothing: each subject's template held still for
+    // the ground truth's frame count, the same numbers as those files written
+    // by hand; labelled as a reference in summary.json and the tables.
+    const fs::path run = out / "still";
+    ok("score --dataset vocaset:" + q(V) + " --pred still --pred still=Nothing --pred codetalker:" +
+       q(predictions("vocaset", V, "still-own")) + "=manual --out " + q(run));
+    const json s = summary(run);
+    EXPECT_EQ(s["methods"]["still-template"]["n_scored"], 4);
+    EXPECT_GT(mean_of(run, "still-template", "d_ver"), 0.0);
+    for (const char* m : {"d_ver", "d_lmk", "lip_max_mm", "d_close_3"}) {
+      EXPECT_DOUBLE_EQ(mean_of(run, "still-template", m), mean_of(run, "manual", m)) << m;
+      EXPECT_DOUBLE_EQ(mean_of(run, "Nothing", m), mean_of(run, "manual", m)) << m;
+    }
+    EXPECT_FALSE(s["methods"]["still-template"].value("reference", "").empty());
+    EXPECT_FALSE(s["methods"]["manual"].contains("reference"));
+    EXPECT_NE(read_text(run / "tables.md").find("| still-template (reference) |"), std::string::npos);
+    EXPECT_NE(read_text(run / "report.html").find("tag ref"), std::string::npos);
+    // A rerun reuses every result.
+    const std::string again = ok("score --dataset vocaset:" + q(V) + " --pred still --pred still=Nothing --pred codetalker:" +
+                                 q(predictions("vocaset", V, "still-own")) + "=manual --out " + q(run));
+    EXPECT_NE(again.find("(12 reused, 0 scored now"), std::string::npos) << again;
+  };
   cases["score/identity"] = [&] {
     // Every sequence predicted under both subjects' conditions.
     const auto list = open_dataset("vocaset", V)->list();
@@ -756,6 +783,15 @@ TEST(DocumentedForms, ScoreBiwi) {
     const fs::path run = out / "split-biwi-test-a";
     ok("score --dataset biwi:" + q(R) + " --split biwi-test-a --pred faceformer:" + q(p) + " --out " + q(run));
     EXPECT_EQ(summary(run)["run"]["sequences"], json({"F2_e37", "F2_e38"}));
+  };
+  cases["score-biwi/still"] = [&] {
+    const fs::path run = out / "biwi-still";
+    ok("score --dataset biwi:" + q(B) + " --pred still --pred codetalker:" + q(predictions("biwi", B, "still-own")) +
+       "=manual --out " + q(run));
+    EXPECT_EQ(summary(run)["methods"]["still-template"]["n_scored"], 4);
+    EXPECT_GT(mean_of(run, "still-template", "d_ver"), 0.0);
+    EXPECT_DOUBLE_EQ(mean_of(run, "still-template", "d_ver"), mean_of(run, "manual", "d_ver"));
+    EXPECT_DOUBLE_EQ(mean_of(run, "still-template", "d_close_3"), mean_of(run, "manual", "d_close_3"));
   };
   cases["score-biwi/biwi-regions"] = [&] {
     const fs::path assets = testing::shared_assets_dir();
