@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <map>
 #include <random>
 #include <set>
 #include <string_view>
@@ -143,6 +144,56 @@ Split parse_ratio_spec(const std::string& spec) {
   return s;
 }
 
+// "sentences:train=1-8:val=9-12[:test=13,14-15]": rules of sentence numbers
+// for every subject. A part's ranges are comma-separated, each N or A-B
+// (inclusive, 1 <= A <= B); no number may be in two parts; train and val are
+// required, test may be left out (empty).
+Split parse_sentences_spec(const std::string& spec) {
+  Split s;
+  s.name = spec;
+  s.description = "whole sentences held out for every subject (by sentence number)";
+  const std::string form = "sentences:train=A-B:val=C-D[:test=E-F]";
+  const std::vector<std::string> parts = split_fields(spec, ':');
+  const auto number = [&](const std::string& text) -> int {
+    TB_CHECK(!text.empty() && text.size() <= 6 &&
+                 std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; }),
+             ConfigError, "split '{}': a sentence number must be a positive integer, got '{}' (expected {})", spec,
+             text, form);
+    const int n = std::stoi(text);
+    TB_CHECK(n >= 1, ConfigError, "split '{}': sentence numbers start at 1, got {}", spec, n);
+    return n;
+  };
+  std::map<int, std::string> owner;  // each number's part, for the overlap check (ranges are small)
+  std::set<std::string> seen;
+  for (std::size_t i = 1; i < parts.size(); ++i) {
+    const std::string& p = parts[i];
+    const auto eq = p.find('=');
+    const std::string key = p.substr(0, eq);
+    TB_CHECK(eq != std::string::npos && (key == "train" || key == "val" || key == "test"), ConfigError,
+             "split '{}': unknown field '{}' (expected {})", spec, p, form);
+    TB_CHECK(seen.insert(key).second, ConfigError, "split '{}': {} is given twice", spec, key);
+    std::vector<SplitRule>& rules = key == "train" ? s.train : (key == "val" ? s.val : s.test);
+    for (const std::string& range : split_fields(p.substr(eq + 1), ',')) {
+      const auto dash = range.find('-');
+      SplitRule r;
+      r.first_sentence = number(range.substr(0, dash));
+      r.last_sentence = dash == std::string::npos ? r.first_sentence : number(range.substr(dash + 1));
+      TB_CHECK(r.first_sentence <= r.last_sentence, ConfigError, "split '{}': the range {} runs backwards", spec,
+               range);
+      TB_CHECK(r.last_sentence - r.first_sentence < 100000, ConfigError, "split '{}': the range {} is too long", spec,
+               range);
+      for (int n = r.first_sentence; n <= r.last_sentence; ++n) {
+        const auto [it, fresh] = owner.emplace(n, key);
+        TB_CHECK(fresh, ConfigError, "split '{}': sentence {} is in both {} and {}", spec, n, it->second, key);
+      }
+      rules.push_back(r);
+    }
+  }
+  TB_CHECK(!s.train.empty() && !s.val.empty(), ConfigError, "split '{}': give train= and val= (expected {})", spec,
+           form);
+  return s;
+}
+
 // The candidates' positions in ds.list(), permuted and cut into 3 parts.
 std::vector<std::size_t> ratio_part(const Dataset& ds, const Split& split, SplitPart part) {
   const auto& all = ds.list();
@@ -251,12 +302,15 @@ Split load_split(const std::string& name) {
     return s;
   }
   if (name.rfind("ratio:", 0) == 0) return parse_ratio_spec(name);
+  if (name.rfind("sentences:", 0) == 0) return parse_sentences_spec(name);
   for (const auto& [n, text] : detail::embedded_splits()) {
     if (n == name) return parse_split_json(std::string(text), "split " + name);
   }
   const std::vector<std::string> names = split_names();
   const std::vector<std::string> closest = closest_names(name, names, 1);
-  throw ConfigError(fmt::format("unknown split '{}'; {}known: {}, or ratio:A-B-C[:seed=S][:n=N]", name,
+  throw ConfigError(fmt::format("unknown split '{}'; {}known: {}, or ratio:A-B-C[:seed=S][:n=N], or "
+                                "sentences:train=A-B:val=C-D[:test=E-F]",
+                                name,
                                 closest.empty() ? "" : fmt::format("closest: {}; ", closest.front()),
                                 join(names, ", ")));
 }

@@ -21,6 +21,17 @@
 //   ratio:A-B-C[:seed=S][:n=N]   every sample (or a seeded sample of N),
 //                                shuffled with seed S (default 0), split A-B-C
 //                                percent; for corpora with their own subjects.
+//   sentences:train=A-B:val=C-D[:test=E-F]
+//                                whole sentences held out for every subject:
+//                                each part the samples whose sentence number is
+//                                in its comma-separated ranges (N or A-B,
+//                                inclusive), whatever the subject; no number
+//                                in two parts; test empty when left out. In a
+//                                corpus whose sentence N has one text for
+//                                every subject (BIWI, the synthetic corpus),
+//                                no validation text is ever trained on.
+//                                Example: sentences:train=1-9:val=10-12 on 8
+//                                subjects x 12 sentences: 72 train, 24 val.
 //
 // The JSON shape (datasets/splits/<name>.json):
 //   {"name": .., "description": .., "layouts": ["vocaset", ...],

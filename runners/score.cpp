@@ -138,7 +138,8 @@ int run_score(const Args& args_in) {
   ArgParser p("score", "Score methods' predictions against a dataset split; write tables and report.html into --out.");
   p.option("--dataset", "LAYOUT:DIR", "the dataset (layouts: vocaset, vocaset-original, biwi, biwi-raw; LAYOUT may be "
                                       "left out: DIR alone detects it)", &dataset, true);
-  p.option("--split", "NAME|all", "split name (vocaset-faceformer, biwi-test-a, ratio:80-10-10, ...) or all (default)",
+  p.option("--split", "NAME|all", "split name (vocaset-faceformer, biwi-test-a, ratio:80-10-10, "
+           "sentences:train=A-B:val=C-D[:test=E-F] holding out whole sentences for every subject, ...) or all (default)",
            &split);
   p.option("--part", "train|val|test", "which part of the split (default test)", &part);
   p.multi("--pred", "ADAPTER:DIR[=LABEL]", "a method's predictions (repeat for several methods); model:CKPT[=LABEL] "

@@ -240,5 +240,47 @@ TEST(Split, PaperRatioAndAllAndOnTheFlyRatio) {
   EXPECT_EQ(select(small, r, SplitPart::kTest).size(), 2u);
 }
 
+// sentences:...: whole sentences held out for every subject, so no
+// validation sentence is spoken by anyone in training.
+TEST(Split, SentencesHoldsOutWholeSentencesForEverySubject) {
+  const FakeDataset ds = vocaset_like();  // 12 subjects x 40 sentences
+  const Split s = load_split("sentences:train=1-30:val=31-32,40:test=33-35");
+  EXPECT_EQ(s.name, "sentences:train=1-30:val=31-32,40:test=33-35");
+  const auto train = select(ds, s, SplitPart::kTrain), val = select(ds, s, SplitPart::kVal),
+             test = select(ds, s, SplitPart::kTest);
+  EXPECT_EQ(train.size(), 12u * 30);
+  EXPECT_EQ(val.size(), 12u * 3);
+  EXPECT_EQ(test.size(), 12u * 3);
+  std::set<int> train_sentences, val_sentences;
+  std::set<std::string> val_subjects;
+  for (const auto& i : train) train_sentences.insert(i.sentence_number);
+  for (const auto& i : val) {
+    val_sentences.insert(i.sentence_number);
+    val_subjects.insert(i.subject);
+  }
+  EXPECT_EQ(val_sentences, (std::set<int>{31, 32, 40}));
+  EXPECT_EQ(val_subjects.size(), 12u);  // every subject, seen in training
+  for (int n : val_sentences) EXPECT_EQ(train_sentences.count(n), 0u) << n;
+  EXPECT_EQ(condition_subjects(ds, s).size(), 12u);
+  EXPECT_TRUE(part_may_hold(s, SplitPart::kVal, val.front()));
+  EXPECT_FALSE(part_may_hold(s, SplitPart::kVal, train.front()));
+  // Test may be left out; a single number is a range of one.
+  const Split t = load_split("sentences:train=1-39:val=40");
+  EXPECT_EQ(select(ds, t, SplitPart::kVal).size(), 12u);
+  EXPECT_TRUE(select(ds, t, SplitPart::kTest).empty());
+  for (const std::string bad : {"sentences:", "sentences:train=1-5", "sentences:val=1-5", "sentences:train=1-5:val=5-6",
+                                "sentences:train=5-1:val=6", "sentences:train=0-3:val=4", "sentences:train=1-3:val=x",
+                                "sentences:train=1-3:val=4:tset=5", "sentences:train=1-3:train=4:val=5",
+                                "sentences:train=1-3:val=4-", "sentences:train=1-3:val=4:test=2"}) {
+    EXPECT_THROW(load_split(bad), ConfigError) << bad;
+  }
+  try {
+    load_split("sentences:train=1-5:val=5-6");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("sentence 5 is in both train and val"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace tb

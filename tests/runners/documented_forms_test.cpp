@@ -495,6 +495,22 @@ TEST(DocumentedForms, Score) {
     }
     EXPECT_EQ(seen.size(), 2u);
   };
+  cases["score/split-sentences"] = [&] {
+    // The corpus's 2 subjects x 2 sentences: sentence 2 held out for both.
+    const fs::path val = out / "sentences-val", test = out / "sentences-test";
+    ok("score --dataset vocaset:" + q(V) + " --split sentences:train=1:val=2 --part val --pred faceformer:" + q(ff) +
+       " --out " + q(val));
+    const json seqs = summary(val)["run"]["sequences"];
+    ASSERT_EQ(seqs.size(), 2u);
+    for (const auto& id : seqs) EXPECT_NE(id.get<std::string>().find("_sentence02"), std::string::npos) << id;
+    // With a test part: a corpus of 3 sentences, the third for testing.
+    const fs::path V3 = synth_corpus("vocaset", 2, 3);
+    ok("score --dataset vocaset:" + q(V3) + " --split sentences:train=1:val=2:test=3 --part test --pred faceformer:" +
+       q(predictions("vocaset", V3, "faceformer")) + " --out " + q(test));
+    const json t = summary(test)["run"]["sequences"];
+    ASSERT_EQ(t.size(), 2u);
+    for (const auto& id : t) EXPECT_NE(id.get<std::string>().find("_sentence03"), std::string::npos) << id;
+  };
   cases["score/adapters"] = [&] {
     // The same predictions in every peer's file format give the same numbers.
     const fs::path run = out / "adapters";
