@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 #include "core/error.h"
 
@@ -196,6 +197,171 @@ PairedComparison compare_paired(const std::vector<SequenceValue>& a, const std::
   c.ci_high = quantile_of(diffs, 1.0 - alpha);
   const double B = static_cast<double>(diffs.size());
   c.p_two_sided = std::min(1.0, 2.0 * std::min(static_cast<double>(le), static_cast<double>(ge)) / B);
+  return c;
+}
+
+void SeedGrid::check() const {
+  TB_CHECK(seeds >= 0 && sequences >= 0 && static_cast<std::int64_t>(values.size()) == seeds * sequences, ShapeError,
+           "seed grid: {} values for {} seeds x {} sequences", values.size(), seeds, sequences);
+}
+
+namespace {
+
+// The grid restricted to the seeds and sequences with a defined value, as
+// per-sequence rows (row i: the sequence's values under each kept seed).
+struct Clusters {
+  std::vector<std::vector<double>> rows;
+  std::int64_t seeds = 0;
+  std::int64_t items = 0;
+};
+
+Clusters clusters_of(const SeedGrid& x) {
+  x.check();
+  std::vector<bool> seed_used(static_cast<std::size_t>(x.seeds), false), seq_used(static_cast<std::size_t>(x.sequences), false);
+  for (std::int64_t s = 0; s < x.seeds; ++s)
+    for (std::int64_t i = 0; i < x.sequences; ++i)
+      if (std::isfinite(x.at(s, i))) seed_used[static_cast<std::size_t>(s)] = seq_used[static_cast<std::size_t>(i)] = true;
+  Clusters c;
+  for (std::int64_t i = 0; i < x.sequences; ++i) {
+    if (!seq_used[static_cast<std::size_t>(i)]) continue;
+    std::vector<double> row;
+    for (std::int64_t s = 0; s < x.seeds; ++s) {
+      if (!seed_used[static_cast<std::size_t>(s)]) continue;
+      row.push_back(x.at(s, i));
+      c.items += std::isfinite(x.at(s, i)) ? 1 : 0;
+    }
+    c.rows.push_back(std::move(row));
+  }
+  for (bool u : seed_used) c.seeds += u ? 1 : 0;
+  return c;
+}
+
+// m over the drawn sequences and seeds; NaN when nothing is defined.
+double cluster_mean(const Clusters& c, const std::vector<std::size_t>& seqs, const std::vector<std::size_t>& seeds) {
+  double total = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i : seqs) {
+    double sum = 0.0;
+    std::size_t k = 0;
+    for (std::size_t s : seeds) {
+      const double v = c.rows[i][s];
+      if (!std::isfinite(v)) continue;
+      sum += v;
+      ++k;
+    }
+    if (k == 0) continue;
+    total += sum / static_cast<double>(k);
+    ++n;
+  }
+  return n > 0 ? total / static_cast<double>(n) : std::nan("");
+}
+
+constexpr std::uint64_t kSeedStream = 0x5EED5EED5EED5EEDull;
+
+// Calls f(seqs, seeds) for the identity draw (resample -1) and then B resamples.
+template <typename F>
+void cluster_resamples(std::size_t n, std::size_t k, const AggregateOptions& options, SeedResampling mode, F f) {
+  std::vector<std::size_t> seqs(n), seeds(k);
+  for (std::size_t i = 0; i < n; ++i) seqs[i] = i;
+  for (std::size_t s = 0; s < k; ++s) seeds[s] = s;
+  f(seqs, seeds);
+  SplitMix64 rng(options.seed), seed_rng(options.seed ^ kSeedStream);
+  for (int b = 0; b < options.bootstrap_resamples; ++b) {
+    for (std::size_t i = 0; i < n; ++i) seqs[i] = static_cast<std::size_t>(rng.below(n));
+    if (mode == SeedResampling::kShared)
+      for (std::size_t s = 0; s < k; ++s) seeds[s] = static_cast<std::size_t>(seed_rng.below(k));
+    f(seqs, seeds);
+  }
+}
+
+// The percentile CI of the finite statistics (NaN, NaN when none is).
+std::pair<double, double> percentile_ci(std::vector<double> stats, double confidence) {
+  stats.erase(std::remove_if(stats.begin(), stats.end(), [](double v) { return !std::isfinite(v); }), stats.end());
+  if (stats.empty()) return {std::nan(""), std::nan("")};
+  const double alpha = 0.5 * (1.0 - confidence);
+  std::sort(stats.begin(), stats.end());
+  return {quantile_of_sorted(stats, alpha), quantile_of_sorted(stats, 1.0 - alpha)};
+}
+
+}  // namespace
+
+ClusterAggregate cluster_aggregate(const SeedGrid& x, const AggregateOptions& options, SeedResampling mode) {
+  options.check();
+  const Clusters c = clusters_of(x);
+  ClusterAggregate a;
+  a.n_sequences = static_cast<std::int64_t>(c.rows.size());
+  a.n_seeds = c.seeds;
+  a.items = c.items;
+  if (a.n_sequences == 0) {
+    a.mean = a.ci_low = a.ci_high = std::nan("");
+    return a;
+  }
+  std::vector<double> stats;
+  stats.reserve(static_cast<std::size_t>(options.bootstrap_resamples));
+  bool first = true;
+  cluster_resamples(c.rows.size(), static_cast<std::size_t>(c.seeds), options, mode,
+                    [&](const std::vector<std::size_t>& seqs, const std::vector<std::size_t>& seeds) {
+                      const double m = cluster_mean(c, seqs, seeds);
+                      if (first) {
+                        a.mean = m;
+                        first = false;
+                      } else {
+                        stats.push_back(m);
+                      }
+                    });
+  std::tie(a.ci_low, a.ci_high) = percentile_ci(stats, options.confidence);
+  return a;
+}
+
+ClusterComparison cluster_compare(const SeedGrid& a_in, const SeedGrid& b_in, const AggregateOptions& options,
+                                  SeedResampling mode) {
+  options.check();
+  a_in.check();
+  b_in.check();
+  TB_CHECK(a_in.seeds == b_in.seeds && a_in.sequences == b_in.sequences, ShapeError,
+           "paired cluster comparison: A is {} seeds x {} sequences, B {} x {}", a_in.seeds, a_in.sequences,
+           b_in.seeds, b_in.sequences);
+  // Only the items defined in both.
+  SeedGrid a = a_in, b = b_in;
+  for (std::size_t j = 0; j < a.values.size(); ++j) {
+    if (!std::isfinite(a.values[j]) || !std::isfinite(b.values[j])) a.values[j] = b.values[j] = std::nan("");
+  }
+  const Clusters ca = clusters_of(a), cb = clusters_of(b);
+  ClusterComparison c;
+  c.n_sequences = static_cast<std::int64_t>(ca.rows.size());
+  c.n_seeds = ca.seeds;
+  if (c.n_sequences == 0) {
+    c.mean_a = c.mean_b = c.difference = c.ci_low = c.ci_high = c.relative = c.relative_low = c.relative_high =
+        std::nan("");
+    return c;
+  }
+  std::vector<double> diffs, rels;
+  diffs.reserve(static_cast<std::size_t>(options.bootstrap_resamples));
+  bool first = true;
+  std::size_t le = 0, ge = 0;
+  cluster_resamples(ca.rows.size(), static_cast<std::size_t>(ca.seeds), options, mode,
+                    [&](const std::vector<std::size_t>& seqs, const std::vector<std::size_t>& seeds) {
+                      const double ma = cluster_mean(ca, seqs, seeds), mb = cluster_mean(cb, seqs, seeds);
+                      const double d = ma - mb, r = mb != 0.0 ? ma / mb - 1.0 : std::nan("");
+                      if (first) {
+                        c.mean_a = ma;
+                        c.mean_b = mb;
+                        c.difference = d;
+                        c.relative = r;
+                        first = false;
+                        return;
+                      }
+                      diffs.push_back(d);
+                      rels.push_back(r);
+                      if (std::isfinite(d)) {
+                        le += d <= 0.0 ? 1 : 0;
+                        ge += d >= 0.0 ? 1 : 0;
+                      }
+                    });
+  std::tie(c.ci_low, c.ci_high) = percentile_ci(diffs, options.confidence);
+  std::tie(c.relative_low, c.relative_high) = percentile_ci(rels, options.confidence);
+  const double B = static_cast<double>(diffs.size());
+  c.p_two_sided = B > 0 ? std::min(1.0, 2.0 * std::min(static_cast<double>(le), static_cast<double>(ge)) / B) : 1.0;
   return c;
 }
 

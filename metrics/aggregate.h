@@ -97,4 +97,76 @@ struct PairedComparison {
 PairedComparison compare_paired(const std::vector<SequenceValue>& a, const std::vector<SequenceValue>& b,
                                 bool poolable, const AggregateOptions& options);
 
+// Values of one method on a grid of seeds (independent training runs) by
+// sequences: values[s * sequences + i] is seed s's value on sequence i, NaN
+// where it is undefined (no closure event, no prediction).
+struct SeedGrid {
+  std::int64_t seeds = 0;
+  std::int64_t sequences = 0;
+  std::vector<double> values;  // seeds x sequences, row-major
+  double at(std::int64_t s, std::int64_t i) const { return values[static_cast<std::size_t>(s * sequences + i)]; }
+  // Throws ShapeError when values.size() != seeds * sequences.
+  void check() const;
+};
+
+// How the cluster bootstrap treats the seeds inside a resampled sequence.
+//   kFixed   each resampled sequence brings its values under every seed (the
+//            seeds are fixed: only the sequences vary).
+//   kShared  the seeds are resampled too, once per resample, the same draw
+//            for every sequence: a seed is one training run, whose luck every
+//            sequence shares, so the CI also covers another set of runs.
+//            With one seed, or seeds that agree, it equals kFixed.
+enum class SeedResampling { kFixed, kShared };
+
+// The cluster bootstrap (sequences are the clusters, the seeds nested in
+// them): the (seed, sequence) items of one sequence are never treated as
+// independent, because the seeds of a sequence share its difficulty.
+//   statistic  m = mean over sequences i of (mean over seeds s defined on i of x[s][i])
+//              (each sequence weighs the same; with every item defined, the
+//              mean over all items)
+//   resample   n sequence indices with replacement (SplitMix64(seed), index
+//              = below(n), as aggregate()), and under kShared k seed indices
+//              with replacement from a second generator SplitMix64(seed ^
+//              0x5EED5EED5EED5EED), so the sequence draws are kFixed's; m of
+//              the resampled grid, a sequence whose drawn seeds are all
+//              undefined on it left out of that resample
+//   CI         the (1 - c) / 2 and (1 + c) / 2 quantiles of the B statistics
+// Sequences and seeds with no defined value are left out first (n_sequences,
+// n_seeds count the rest). n_sequences = 0: mean and CI NaN (no value).
+// Example: seeds that agree (x[s][i] = y_i for 3 seeds): the CI of
+// aggregate_values(y), while the naive one over the 3n items as independent
+// is about sqrt(3) times narrower.
+struct ClusterAggregate {
+  std::int64_t n_sequences = 0;
+  std::int64_t n_seeds = 0;
+  std::int64_t items = 0;  // defined (seed, sequence) values
+  double mean = 0.0;
+  double ci_low = 0.0;
+  double ci_high = 0.0;
+};
+ClusterAggregate cluster_aggregate(const SeedGrid& x, const AggregateOptions& options,
+                                   SeedResampling seeds = SeedResampling::kShared);
+
+// Paired: A and B on the same grid (the same sequences, and seed s of A
+// paired with seed s of B: the same initialisation and data order). Items
+// defined in both count. difference = m(A) - m(B) with the cluster
+// bootstrap's CI (the same draws for both); relative = m(A) / m(B) - 1 with
+// its CI from the same resamples (NaN when m(B) is 0); p_two_sided as
+// compare_paired. Throws ShapeError when the grids differ in shape.
+// Example: A = B + 1 everywhere: difference 1, CI [1, 1].
+struct ClusterComparison {
+  std::int64_t n_sequences = 0;
+  std::int64_t n_seeds = 0;
+  double mean_a = 0.0, mean_b = 0.0;
+  double difference = 0.0;  // A - B
+  double ci_low = 0.0;
+  double ci_high = 0.0;
+  double relative = 0.0;  // A / B - 1
+  double relative_low = 0.0;
+  double relative_high = 0.0;
+  double p_two_sided = 1.0;
+};
+ClusterComparison cluster_compare(const SeedGrid& a, const SeedGrid& b, const AggregateOptions& options,
+                                  SeedResampling seeds = SeedResampling::kShared);
+
 }  // namespace tb

@@ -174,5 +174,128 @@ TEST(Aggregate, PairedSkipsSequencesUndefinedInEither) {
   EXPECT_DOUBLE_EQ(c.difference, 1.0);
 }
 
+// ---------------------------------------------------------------- cluster bootstrap
+
+// x[s][i] for `seeds` seeds from per-seed rows.
+SeedGrid grid(const std::vector<std::vector<double>>& rows) {
+  SeedGrid g;
+  g.seeds = static_cast<std::int64_t>(rows.size());
+  g.sequences = rows.empty() ? 0 : static_cast<std::int64_t>(rows.front().size());
+  for (const auto& r : rows) g.values.insert(g.values.end(), r.begin(), r.end());
+  return g;
+}
+
+// Seeds that agree perfectly: the cluster CI is the per-sequence bootstrap's,
+// and the naive CI over the (seed, sequence) items as independent is about
+// sqrt(3) times too narrow.
+TEST(Aggregate, ClusterBootstrapOfAgreeingSeedsIsThePerSequenceOne) {
+  const std::vector<double> y = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};
+  const SeedGrid g = grid({y, y, y});
+  AggregateOptions o;
+  o.seed = 3;
+  const Aggregate per_sequence = aggregate_values(y, o);
+  std::vector<double> pairs;
+  for (int s = 0; s < 3; ++s) pairs.insert(pairs.end(), y.begin(), y.end());
+  const Aggregate naive = aggregate_values(pairs, o);
+  for (const SeedResampling mode : {SeedResampling::kFixed, SeedResampling::kShared}) {
+    const ClusterAggregate c = cluster_aggregate(g, o, mode);
+    EXPECT_EQ(c.n_sequences, 12);
+    EXPECT_EQ(c.n_seeds, 3);
+    EXPECT_EQ(c.items, 36);
+    EXPECT_DOUBLE_EQ(c.mean, 6.5);
+    EXPECT_NEAR(c.ci_low, per_sequence.ci_low, 1e-12);
+    EXPECT_NEAR(c.ci_high, per_sequence.ci_high, 1e-12);
+    const double w = c.ci_high - c.ci_low, wn = naive.ci_high - naive.ci_low;
+    EXPECT_GT(w, 1.5 * wn) << w << " vs naive " << wn;
+    EXPECT_LT(w, 2.0 * wn) << w << " vs naive " << wn;
+  }
+  EXPECT_DOUBLE_EQ(naive.mean, 6.5);
+}
+
+// A seed effect shared by every sequence (seed s adds s, the sequences
+// agree): with the seeds fixed the CI is a point; resampled as runs it spans
+// the seeds' means. Hand values: the mean of 3 draws from {0, 1, 2} is 0 or 2
+// with probability 1/27 each (3.7% > 2.5%), so the CI is [0, 2].
+TEST(Aggregate, ClusterBootstrapResamplesSharedSeedsAsRuns) {
+  const SeedGrid g = grid({{0, 0, 0, 0}, {1, 1, 1, 1}, {2, 2, 2, 2}});
+  AggregateOptions o;
+  o.bootstrap_resamples = 4000;
+  const ClusterAggregate fixed = cluster_aggregate(g, o, SeedResampling::kFixed);
+  EXPECT_DOUBLE_EQ(fixed.mean, 1.0);
+  EXPECT_DOUBLE_EQ(fixed.ci_low, 1.0);
+  EXPECT_DOUBLE_EQ(fixed.ci_high, 1.0);
+  const ClusterAggregate shared = cluster_aggregate(g, o, SeedResampling::kShared);
+  EXPECT_DOUBLE_EQ(shared.mean, 1.0);
+  EXPECT_DOUBLE_EQ(shared.ci_low, 0.0);
+  EXPECT_DOUBLE_EQ(shared.ci_high, 2.0);
+  // One seed: kShared is kFixed.
+  const SeedGrid one = grid({{1, 2, 3, 4, 5}});
+  EXPECT_DOUBLE_EQ(cluster_aggregate(one, o, SeedResampling::kShared).ci_low,
+                   cluster_aggregate(one, o, SeedResampling::kFixed).ci_low);
+  EXPECT_DOUBLE_EQ(cluster_aggregate(one, o, SeedResampling::kShared).ci_high,
+                   cluster_aggregate(one, o, SeedResampling::kFixed).ci_high);
+}
+
+// Undefined items: a sequence undefined under every seed is left out; one
+// defined under some seeds weighs as much as the others (its seeds' mean).
+TEST(Aggregate, ClusterBootstrapUndefinedItems) {
+  const double nan = std::nan("");
+  const SeedGrid g = grid({{1, nan, 4}, {3, nan, nan}});
+  const ClusterAggregate c = cluster_aggregate(g, AggregateOptions{});
+  EXPECT_EQ(c.n_sequences, 2);
+  EXPECT_EQ(c.n_seeds, 2);
+  EXPECT_EQ(c.items, 3);
+  EXPECT_DOUBLE_EQ(c.mean, (2.0 + 4.0) / 2);  // sequence 0: (1 + 3) / 2, sequence 2: 4
+  EXPECT_LE(c.ci_low, c.mean);
+  EXPECT_GE(c.ci_high, c.mean);
+  const ClusterAggregate none = cluster_aggregate(grid({{nan, nan}}), AggregateOptions{});
+  EXPECT_EQ(none.n_sequences, 0);
+  EXPECT_TRUE(std::isnan(none.mean));
+  EXPECT_TRUE(std::isnan(none.ci_low));
+  SeedGrid bad = g;
+  bad.values.pop_back();
+  EXPECT_THROW(cluster_aggregate(bad, AggregateOptions{}), ShapeError);
+}
+
+TEST(Aggregate, ClusterComparisonIsPairedBySequenceAndSeed) {
+  // A = B + 1 on every item: the difference is exactly 1, relative 1 / mean(B).
+  const SeedGrid b = grid({{1, 2, 3, 4}, {2, 3, 4, 5}, {0, 1, 2, 3}});
+  SeedGrid a = b;
+  for (double& v : a.values) v += 1.0;
+  const ClusterComparison c = cluster_compare(a, b, AggregateOptions{});
+  EXPECT_EQ(c.n_sequences, 4);
+  EXPECT_EQ(c.n_seeds, 3);
+  EXPECT_DOUBLE_EQ(c.mean_b, 2.5);
+  EXPECT_DOUBLE_EQ(c.mean_a, 3.5);
+  EXPECT_DOUBLE_EQ(c.difference, 1.0);
+  EXPECT_DOUBLE_EQ(c.ci_low, 1.0);
+  EXPECT_DOUBLE_EQ(c.ci_high, 1.0);
+  EXPECT_DOUBLE_EQ(c.relative, 0.4);
+  EXPECT_LT(c.relative_low, c.relative);  // the ratio varies with the resampled B
+  EXPECT_GT(c.relative_high, c.relative);
+  EXPECT_DOUBLE_EQ(c.p_two_sided, 0.0);
+  // An item undefined in either is left out of both.
+  SeedGrid a2 = a;
+  a2.values[0] = std::nan("");
+  const ClusterComparison d = cluster_compare(a2, b, AggregateOptions{});
+  EXPECT_DOUBLE_EQ(d.difference, 1.0);
+  EXPECT_DOUBLE_EQ(d.mean_b, ((2.0 + 0.0) / 2 + 2.0 + 3.0 + 4.0) / 4);  // seed 0 of sequence 0 left out
+  // The same sequences under both A and B: the naive pairs treat 12 items as
+  // independent; a per-sequence shift shared by the seeds widens only the cluster CI.
+  SeedGrid e = b;
+  for (std::int64_t s = 0; s < 3; ++s)
+    for (std::int64_t i = 0; i < 4; ++i) e.values[static_cast<std::size_t>(s * 4 + i)] += i % 2 == 0 ? 0.5 : -0.3;
+  const ClusterComparison ce = cluster_compare(e, b, AggregateOptions{}, SeedResampling::kFixed);
+  std::vector<SequenceValue> ea, eb;
+  for (std::size_t j = 0; j < e.values.size(); ++j) {
+    ea.push_back(items({e.values[j]}));
+    eb.push_back(items({b.values[j]}));
+  }
+  const PairedComparison naive = compare_paired(ea, eb, false, AggregateOptions{});
+  EXPECT_DOUBLE_EQ(ce.difference, naive.difference);
+  EXPECT_GT(ce.ci_high - ce.ci_low, 1.3 * (naive.ci_high - naive.ci_low));
+  EXPECT_THROW(cluster_compare(a, grid({{1, 2}}), AggregateOptions{}), ShapeError);
+}
+
 }  // namespace
 }  // namespace tb
