@@ -17,6 +17,7 @@ tb_add_library(tb_runners
     training_run.cpp         # one training run: the plugin, progress, train.json, the loss curve
     train.cpp                # talkbench train
     ablation.cpp             # the ablation pipeline: corpora, Stage I, variants x seeds, scoring, claims
+    ablation_analysis.cpp    # its numbers' analysis: the learning check, directions, verdicts, curves, Laplacian energy
     ablation_report.cpp      # its tables.md, tables.tex, report.html
     ablate.cpp               # talkbench ablate
     styles.cpp               # talkbench styles
