@@ -29,16 +29,19 @@
 #include "datasets/formats/mesh.h"
 #include "datasets/formats/npy.h"
 #include "datasets/split.h"
+#include "datasets/synth/speech.h"
 #include "datasets/synth/synth.h"
 #include "evaluation/inputs.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
 #include "evaluation/score.h"
 #include "evaluation/shard.h"
+#include "baselines/still.h"
 #include "metrics/aggregate.h"
 #include "reports/paper_tables.h"
 #include "reports/report_html.h"
 #include "reports/tables.h"
+#include "runners/ablation_analysis.h"
 #include "runners/cli.h"
 #include "runners/model_predictions.h"
 #include "runners/render_loader.h"
@@ -75,10 +78,17 @@ json loss_json(const StageTwoLoss& l) {
 
 std::string row_variant(const std::string& row) { return row.substr(0, row.find('=')); }
 
-// The paper's training settings, scaled to the budget of this machine.
+// Steps between validation passes for at least kCurvePoints of them.
+constexpr std::int64_t kCurvePoints = 12;
+std::int64_t eval_every_for(std::int64_t steps) { return std::max<std::int64_t>(1, steps / kCurvePoints); }
+
+// The paper's training settings, scaled to the budget of this machine; a
+// validation pass every steps / 12 steps, so each curve has 12 points.
 void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, int batch) {
   c.stage1.stage = 1;
   c.stage1.steps = s1_steps;
+  c.stage1.eval_every = eval_every_for(s1_steps);
+  c.stage2.eval_every = eval_every_for(s2_steps);
   c.stage1.batch_size = 8;
   c.stage1.lr = 0;  // Noam's (d_model warmup)^-0.5
   c.stage1.warmup = std::max<std::int64_t>(1, s1_steps / 4);
@@ -92,6 +102,14 @@ void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, in
 }
 
 }  // namespace
+
+std::string default_ablation_split(int sentences) {
+  TB_CHECK(sentences >= 2, ConfigError, "the default ablation split needs at least 2 sentences per subject, not {}",
+           sentences);
+  const int held = (sentences + 3) / 4;
+  const int last_train = sentences - held;
+  return fmt::format("sentences:train=1-{}:val={}-{}", last_train, last_train + 1, sentences);
+}
 
 const std::vector<std::string>& AblationConfig::builtin_names() {
   static const std::vector<std::string> names = {"paper", "paper-losses", "paper-regularisation", "paper-from-scratch",
@@ -134,9 +152,9 @@ AblationConfig AblationConfig::builtin(const std::string& name) {
     c.tables = {losses, reg, scratch_t};
   } else if (name == "quick") {
     c.description = "a smoke test of the pipeline (few steps, one seed): the claims are not expected to hold";
-    c.synth = {"vocaset", 2, 4, 0};
+    c.synth = {"vocaset", 3, 4, 0};
     c.stage1_synth = {"esd", 2, 1, 0};
-    budgets(c, 4, 4, 2);
+    budgets(c, 6, 6, 2);
     c.stage1.checkpoint_every = 2;
     c.stage2.checkpoint_every = 2;
     c.seeds = {0};
@@ -350,6 +368,12 @@ void AblationConfig::check() const {
   }
   std::set<std::uint64_t> s(seeds.begin(), seeds.end());
   TB_CHECK(s.size() == seeds.size(), ConfigError, "ablation {}: a seed is given twice", name);
+  if (dataset == "synth" && split.empty()) {
+    TB_CHECK(synth.sentences >= 2, ConfigError,
+             "ablation {}: synth.sentences {}: the default split holds whole sentences out for validation, so give at "
+             "least 2 (or a split)",
+             name, synth.sentences);
+  }
   stage1.check();
   stage2.check();
 }
@@ -359,38 +383,6 @@ namespace {
 std::vector<float> read_map(const fs::path& p) {
   const NdArray a = read_npy(p);
   return a.to_vector<float>();
-}
-
-// The first epoch at which validation d_ver is within 1% of its final value.
-json convergence_epoch(const json& train) {
-  const json& val = train["history"]["val"];
-  if (val.empty() || !val.back().contains("val_dver")) return nullptr;
-  const double final = val.back()["val_dver"].get<double>();
-  for (const auto& e : val) {
-    if (std::abs(e["val_dver"].get<double>() - final) <= 0.01 * std::abs(final)) return e["epoch"];
-  }
-  return val.back()["epoch"];
-}
-
-// A paired verdict on one metric: A lower than B is what the claim says.
-struct Paired {
-  PairedComparison c;
-  double mean_b = 0;
-  std::string verdict;  // holds | does not hold | within noise
-};
-
-std::vector<SequenceValue> values_of(const std::map<std::string, double>& by_item, const std::vector<std::string>& items) {
-  std::vector<SequenceValue> out;
-  for (const auto& k : items) {
-    SequenceValue s;
-    const auto it = by_item.find(k);
-    if (it != by_item.end()) {
-      s.defined = true;
-      s.value = it->second;
-    }
-    out.push_back(s);
-  }
-  return out;
 }
 
 std::string config_digest(const AblationConfig& c) {
@@ -498,7 +490,7 @@ class Ablation {
     if (!config_.split.empty()) {
       split_ = config_.split;
     } else if (synthetic_) {
-      split_ = "ratio:75-25-0";
+      split_ = default_ablation_split(config_.synth.sentences);
     } else {  // a VOCAset-layout folder of other subjects than VOCAset's gets a ratio split
       split_ = default_training_split(layout_, open_dataset(layout_, dataset_dir_).get());
     }
@@ -768,9 +760,11 @@ json Ablation::report(bool measured) {
   }
 
   // 4. Scoring on the validation part (the tasks made the predictions: they
-  // are checked against their checkpoints and reused).
+  // are checked against their checkpoints and reused), the still template beside.
   auto t = Clock::now();
   ScoreOptions so = score_options();
+  so.preds.push_back(parse_pred_spec(kStillAdapter));
+  const std::string still_label = so.preds.back().label;
   for (const auto& r : runs) {
     ModelPredSpec m{"model", r.checkpoint, r.label};
     so.preds.push_back(write_model_predictions(so, m, "self", options.threads));
@@ -779,7 +773,9 @@ json Ablation::report(bool measured) {
   write_run_reports(so.out, scored.summary);
   timing["score_s"] = seconds_since(t);
 
-  // 5. Laplacian energy and outliers, from the predictions and the ground truth.
+  // 5. Per (seed, sequence): the metrics, the Laplacian energy ratio and the
+  // outliers, from the predictions and the ground truth; per run the
+  // validation curve.
   t = Clock::now();
   const auto by_method = read_metrics_csv(so.out / "metrics.csv");
   DatasetOptions dopt;
@@ -787,6 +783,74 @@ json Ablation::report(bool measured) {
   dopt.load_audio = false;
   const auto ds = open_dataset(layout, dataset_dir, dopt);
   const std::vector<SampleInfo> val = select(*ds, load_split(split), SplitPart::kVal);
+  const std::vector<SampleInfo> train_part = select(*ds, load_split(split), SplitPart::kTrain);
+  std::map<std::string, std::size_t> seq_index;  // validation sequence id -> column
+  for (std::size_t i = 0; i < val.size(); ++i) seq_index[val[i].id] = i;
+  std::map<std::uint64_t, std::size_t> seed_index;
+  for (std::size_t k = 0; k < config.seeds.size(); ++k) seed_index[config.seeds[k]] = k;
+  auto empty_grid = [&](std::int64_t seeds) {
+    SeedGrid g;
+    g.seeds = seeds;
+    g.sequences = static_cast<std::int64_t>(val.size());
+    g.values.assign(static_cast<std::size_t>(g.seeds * g.sequences), NAN);
+    return g;
+  };
+  // metrics.csv's "sequence=condition" keys -> the sequence's column.
+  auto column_of = [&](const std::string& key) -> std::optional<std::size_t> {
+    for (std::size_t cut = key.find('='); cut != std::string::npos; cut = key.find('=', cut + 1)) {
+      const auto it = seq_index.find(key.substr(0, cut));
+      if (it != seq_index.end()) return it->second;
+    }
+    return std::nullopt;
+  };
+  AblationEvidence evidence;
+  evidence.seeds = config.seeds;
+  evidence.sequences = static_cast<std::int64_t>(val.size());
+  evidence.aggregate.seed = 0;
+  for (const auto& v : config.variants) {
+    VariantEvidence& ve = evidence.variants[v.name];
+    for (const char* q : {"d_ver", "d_lmk", "d_close_3", "lap_energy_ratio", "p999_vertex_error"})
+      ve.grids[q] = empty_grid(static_cast<std::int64_t>(config.seeds.size()));
+    ve.curves.resize(config.seeds.size());
+  }
+  for (const auto& r : runs) {
+    const auto it = by_method.find(r.label);
+    if (it == by_method.end()) continue;
+    VariantEvidence& ve = evidence.variants[r.variant];
+    const std::size_t s = seed_index.at(r.seed);
+    for (const auto& m : kMetrics) {
+      const auto mit = it->second.find(m);
+      if (mit == it->second.end()) continue;
+      for (const auto& [key, value] : mit->second) {
+        if (const auto i = column_of(key)) ve.grids[m].values[s * val.size() + *i] = value;
+      }
+    }
+  }
+  {
+    SeedGrid still = empty_grid(static_cast<std::int64_t>(config.seeds.size()));
+    const auto it = by_method.find(still_label);
+    if (it != by_method.end() && it->second.count("d_ver")) {
+      for (const auto& [key, value] : it->second.at("d_ver")) {
+        if (const auto i = column_of(key))
+          for (std::size_t s = 0; s < config.seeds.size(); ++s) still.values[s * val.size() + *i] = value;
+      }
+      evidence.still_dver = still;
+    }
+  }
+  // Validation curves (d_ver against the epoch) and the spacing of their points.
+  std::vector<double> intervals;
+  for (const auto& r : runs) {
+    std::vector<double> x, y;
+    for (const auto& e : r.train["history"]["val"]) {
+      if (!e.contains("val_dver") || !e["val_dver"].is_number()) continue;
+      x.push_back(e["epoch"].get<double>());
+      y.push_back(e["val_dver"].get<double>());
+    }
+    for (std::size_t i = 1; i < x.size(); ++i) intervals.push_back(x[i] - x[i - 1]);
+    evidence.variants[r.variant].curves[seed_index.at(r.seed)] = assess_curve(x, y);
+  }
+  evidence.eval_interval_epochs = intervals.empty() ? 0.0 : median_of(intervals);
+
   const fs::path mesh_path = dataset_dir / "head.ply";
   std::optional<Eigen::SparseMatrix<double>> lap;
   std::optional<Mesh> mesh;
@@ -795,254 +859,151 @@ json Ablation::report(bool measured) {
     lap = mesh->topology.uniform_laplacian();
   }
   const double scale = family->scale;
-  std::map<std::string, json> extras;  // label -> {lap_energy_ratio, p999, convergence_epoch}
   std::map<std::string, std::vector<double>> energy_map;  // variant -> per-vertex, summed over its seeds
   std::vector<double> gt_energy_map;
-  double gt_energy = 0;
   std::int64_t gt_frames = 0;
-  // Of the displacements from the subject's template (the face's own shape
-  // has curvature too, which would swamp the motion's).
-  auto energy_of = [&](const float* x, std::int64_t frames, std::int64_t v, std::vector<double>* per_vertex,
-                       const std::vector<float>& tmpl) {
-    double e = 0;
-    Eigen::MatrixXd f(v, 3);
-    for (std::int64_t t2 = 0; t2 < frames; ++t2) {
-      for (std::int64_t i = 0; i < v; ++i) {
-        for (int c = 0; c < 3; ++c) {
-          const float base = tmpl.empty() ? 0.0f : tmpl[static_cast<std::size_t>(i * 3 + c)];
-          f(i, c) = (x[(t2 * v + i) * 3 + c] - base) * scale;
-        }
-      }
-      const Eigen::MatrixXd lf = (*lap) * f;
-      const Eigen::VectorXd rows = lf.rowwise().squaredNorm();
-      e += rows.sum();
-      if (per_vertex != nullptr) {
-        if (per_vertex->empty()) per_vertex->assign(static_cast<std::size_t>(v), 0.0);
-        for (std::int64_t i = 0; i < v; ++i) (*per_vertex)[static_cast<std::size_t>(i)] += rows(i);
-      }
-    }
-    return e;
-  };
   if (lap) {
-    std::map<std::string, std::pair<double, std::int64_t>> pred_energy;  // label -> (sum, frames)
-    for (const auto& info : val) {
+    for (std::size_t i = 0; i < val.size(); ++i) {
       throw_if_interrupted("ablate: the Laplacian energy");
-      const Sample s = ds->load(info);
+      const Sample s = ds->load(val[i]);
       const std::int64_t v = s.vertices.vertices();
-      gt_energy += energy_of(s.vertices.data(), s.vertices.frames(), v, &gt_energy_map, s.template_v3);
+      const double gt_e = laplacian_energy(*lap, s.vertices.data(), s.vertices.frames(), v, s.template_v3, scale,
+                                           &gt_energy_map) /
+                          static_cast<double>(std::max<std::int64_t>(1, s.vertices.frames()));
       gt_frames += s.vertices.frames();
       for (const auto& r : runs) {
-        const fs::path p = so.out / "predictions" / r.label / fmt::format("{}_condition_{}.npy", info.id, info.subject);
+        const fs::path p =
+            so.out / "predictions" / r.label / fmt::format("{}_condition_{}.npy", val[i].id, val[i].subject);
         if (!fs::exists(p)) continue;
-        const NdArray a = read_npy(p);
-        const std::vector<float> x = a.to_vector<float>();
+        const std::vector<float> x = read_npy(p).to_vector<float>();
         const std::int64_t frames = static_cast<std::int64_t>(x.size()) / (3 * v);
-        auto& pe = pred_energy[r.label];
-        pe.first += energy_of(x.data(), frames, v, &energy_map[r.variant], s.template_v3);
-        pe.second += frames;
+        const double e = laplacian_energy(*lap, x.data(), frames, v, s.template_v3, scale, &energy_map[r.variant]) /
+                         static_cast<double>(std::max<std::int64_t>(1, frames));
+        if (gt_e > 0)
+          evidence.variants[r.variant].grids["lap_energy_ratio"].values[seed_index.at(r.seed) * val.size() + i] =
+              e / gt_e;
       }
     }
-    for (const auto& [label, e] : pred_energy) {
-      const double mean_pred = e.first / std::max<std::int64_t>(1, e.second);
-      const double mean_gt = gt_energy / std::max<std::int64_t>(1, gt_frames);
-      extras[label]["lap_energy_ratio"] = mean_gt > 0 ? mean_pred / mean_gt : NAN;
-    }
   }
+  // The 99.9th percentile over vertices of each sequence's per-vertex mean error.
   for (const auto& r : runs) {
-    const fs::path m = RunDir(so.out).method_map(r.label);
-    if (fs::exists(m)) {
+    for (std::size_t i = 0; i < val.size(); ++i) {
+      const fs::path m = RunDir(so.out).sequence_map(r.label, val[i].id);
+      if (!fs::exists(m)) continue;
       std::vector<double> err;
       for (float x : read_map(m)) err.push_back(x);
-      extras[r.label]["p999_vertex_error"] = quantile_of(err, 0.999);
+      evidence.variants[r.variant].grids["p999_vertex_error"].values[seed_index.at(r.seed) * val.size() + i] =
+          quantile_of(err, 0.999);
     }
-    extras[r.label]["convergence_epoch"] = convergence_epoch(r.train);
   }
   timing["analysis_s"] = seconds_since(t);
 
-  // 6. Per variant: mean and CI over (seed, sequence) items.
-  AggregateOptions ao;
-  ao.seed = 0;
-  std::map<std::string, std::map<std::string, std::map<std::string, double>>> items;  // variant -> metric -> "seed|seq" -> v
-  std::set<std::string> all_items;
-  for (const auto& r : runs) {
-    const auto it = by_method.find(r.label);
-    if (it == by_method.end()) continue;
-    for (const auto& [metric, seqs] : it->second) {
-      for (const auto& [seq, value] : seqs) {
-        const std::string key = fmt::format("{}|{}", r.seed, seq);
-        items[r.variant][metric][key] = value;
-        all_items.insert(key);
-      }
-    }
-  }
-  const std::vector<std::string> item_list(all_items.begin(), all_items.end());
+  // 6. Per variant: mean and cluster-bootstrap CI (sequences resampled, seeds
+  // nested), whether it learned, its curves.
+  const json learned = learning_check(evidence);
   json variants_json = json::object();
-  for (const auto& v : config.variants) {
-    json vj = {{"stage1", v.stage1}, {"loss", loss_json(v.loss)}, {"metrics", json::object()}, {"seeds", json::object()}};
-    for (const auto& m : kMetrics) {
-      std::vector<double> vals;
-      for (const auto& [k, x] : items[v.name][m]) vals.push_back(x);
-      const Aggregate a = aggregate_values(vals, ao);
-      vj["metrics"][m] = {{"mean", a.mean}, {"ci_low", a.ci_low}, {"ci_high", a.ci_high}, {"n", a.n}};
+  auto aggregate_json = [&](const SeedGrid& g) {
+    const ClusterAggregate a = cluster_aggregate(g, evidence.aggregate);
+    json per_seed = json::object();
+    for (std::size_t s = 0; s < config.seeds.size(); ++s) {
+      std::vector<double> row;
+      for (std::size_t i = 0; i < val.size(); ++i) {
+        const double x = g.values[s * val.size() + i];
+        if (std::isfinite(x)) row.push_back(x);
+      }
+      per_seed[std::to_string(config.seeds[s])] = row.empty() ? json() : json(mean_of(row));
     }
-    std::vector<double> ratio, p999, epochs;
+    return json{{"mean", std::isfinite(a.mean) ? json(a.mean) : json()},
+                {"ci_low", std::isfinite(a.ci_low) ? json(a.ci_low) : json()},
+                {"ci_high", std::isfinite(a.ci_high) ? json(a.ci_high) : json()},
+                {"n", a.n_sequences},
+                {"n_seeds", a.n_seeds},
+                {"items", a.items},
+                {"per_seed", per_seed}};
+  };
+  for (const auto& v : config.variants) {
+    const VariantEvidence& ve = evidence.variants.at(v.name);
+    json vj = {{"stage1", v.stage1}, {"loss", loss_json(v.loss)}, {"metrics", json::object()}, {"seeds", json::object()}};
+    for (const auto& m : kMetrics) vj["metrics"][m] = aggregate_json(ve.grids.at(m));
+    for (const char* q : {"lap_energy_ratio", "p999_vertex_error"}) {
+      const json a = aggregate_json(ve.grids.at(q));
+      vj[q] = a["mean"];
+      vj[std::string(q) + "_ci"] = {a["ci_low"], a["ci_high"]};
+    }
+    vj["learned"] = learned.at(v.name);
+    std::vector<double> epochs;
+    int flattened = 0;
     for (const auto& r : runs) {
       if (r.variant != v.name) continue;
-      const json& e = extras[r.label];
+      const CurveAssessment& c = ve.curves[seed_index.at(r.seed)];
+      if (c.flattened) {
+        ++flattened;
+        epochs.push_back(c.converged_at);
+      }
       vj["seeds"][std::to_string(r.seed)] = {{"label", r.label},
-                                             {"lap_energy_ratio", e.value("lap_energy_ratio", json())},
-                                             {"p999_vertex_error", e.value("p999_vertex_error", json())},
-                                             {"convergence_epoch", e.value("convergence_epoch", json())},
+                                             {"validation_curve", c.to_json()},
+                                             {"convergence_epoch", c.flattened ? json(c.converged_at) : json()},
                                              {"train_status", r.train["status"]},
                                              {"train_s", r.train["elapsed_s"]},
                                              {"final_loss", r.train["history"]["train"].back()[1]}};
-      if (e.contains("lap_energy_ratio") && e["lap_energy_ratio"].is_number()) ratio.push_back(e["lap_energy_ratio"]);
-      if (e.contains("p999_vertex_error") && e["p999_vertex_error"].is_number()) p999.push_back(e["p999_vertex_error"]);
-      if (e.contains("convergence_epoch") && e["convergence_epoch"].is_number()) epochs.push_back(e["convergence_epoch"]);
     }
-    vj["lap_energy_ratio"] = ratio.empty() ? json() : json(mean_of(ratio));
-    vj["p999_vertex_error"] = p999.empty() ? json() : json(mean_of(p999));
+    vj["curves_flattened"] = flattened;
     vj["convergence_epoch"] = epochs.empty() ? json() : json(mean_of(epochs));
     variants_json[v.name] = vj;
   }
-
-  // 7. Claims.
-  auto has = [&](const std::string& n) { return variants_json.contains(n); };
-  auto paired = [&](const std::string& a, const std::string& b, const std::string& metric) {
-    Paired p;
-    p.c = compare_paired(values_of(items[a][metric], item_list), values_of(items[b][metric], item_list), false, ao);
-    p.mean_b = variants_json[b]["metrics"][metric]["mean"].get<double>();
-    if (p.c.n == 0) {
-      p.verdict = "within noise";
-    } else if (p.c.ci_high < 0) {
-      p.verdict = "holds";
-    } else if (p.c.ci_low > 0) {
-      p.verdict = "does not hold";
-    } else {
-      p.verdict = "within noise";
-    }
-    return p;
-  };
-  auto paired_json = [](const Paired& p, const std::string& a, const std::string& b, const std::string& metric) {
-    return json{{"a", a},
-                {"b", b},
-                {"metric", metric},
-                {"difference", p.c.difference},
-                {"ci_low", p.c.ci_low},
-                {"ci_high", p.c.ci_high},
-                {"p_two_sided", p.c.p_two_sided},
-                {"n", p.c.n},
-                {"relative", p.mean_b != 0 ? p.c.difference / p.mean_b : NAN}};
-  };
-  auto combine = [](const std::vector<std::string>& vs) {
-    if (std::find(vs.begin(), vs.end(), "does not hold") != vs.end()) return std::string("does not hold");
-    if (std::all_of(vs.begin(), vs.end(), [](const std::string& v) { return v == "holds"; })) return std::string("holds");
-    return std::string("within noise");
-  };
-  // A stated relative change (e.g. -35%): holds when the paired CI excludes 0
-  // in the claimed direction and the CI of the relative change reaches within
-  // 10 points of the stated value; does not hold when the CI excludes 0 the
-  // other way or lies wholly more than 10 points from it; else within noise.
-  auto relative_verdict = [](const Paired& p, double stated) {
-    const double lo = p.c.ci_low / p.mean_b, hi = p.c.ci_high / p.mean_b;
-    const bool right_way = stated < 0 ? p.c.ci_high < 0 : p.c.ci_low > 0;
-    const bool wrong_way = stated < 0 ? p.c.ci_low > 0 : p.c.ci_high < 0;
-    const bool near = lo <= stated + 0.10 && hi >= stated - 0.10;
-    if (p.mean_b == 0 || p.c.n == 0) return std::string("within noise");
-    if (wrong_way) return std::string("does not hold");
-    if (right_way && near) return std::string("holds");
-    if (right_way && !near) return std::string("does not hold");
-    return std::string("within noise");
-  };
-  json claims = json::array();
-  if (has("ver_only") && has("wei_ver")) {
-    const Paired a = paired("wei_ver", "ver_only", "d_close_3"), b = paired("wei_ver", "ver_only", "d_lmk");
-    claims.push_back({{"id", "mask_lowers_closure_and_landmarks"},
-                      {"says", "The weighting mask (wei_ver) lowers the mouth-closure and landmark distances below ver_only's."},
-                      {"rule", "paired 95% CI of wei_ver - ver_only below 0 for both d_close_3 and d_lmk: holds; above 0 for either: does not hold"},
-                      {"verdict", combine({a.verdict, b.verdict})},
-                      {"evidence", {paired_json(a, "wei_ver", "ver_only", "d_close_3"), paired_json(b, "wei_ver", "ver_only", "d_lmk")}}});
-    const json ea = variants_json["wei_ver"]["convergence_epoch"], eb = variants_json["ver_only"]["convergence_epoch"];
-    std::string verdict = "within noise";
-    double ratio = NAN;
-    if (ea.is_number() && eb.is_number() && eb.get<double>() > 0) {
-      ratio = ea.get<double>() / eb.get<double>();
-      verdict = ratio <= 0.75 ? "holds" : ratio >= 1.0 ? "does not hold" : "within noise";
-    }
-    claims.push_back({{"id", "mask_converges_in_half_the_epochs"},
-                      {"says", "With the weighting mask, training converges in about half the epochs (200 against 400)."},
-                      {"rule", "mean over seeds of the epoch where validation d_ver first comes within 1% of its final value; ratio wei_ver / ver_only <= 0.75: holds; >= 1: does not hold"},
-                      {"verdict", verdict},
-                      {"evidence", {{"wei_ver_epoch", ea}, {"ver_only_epoch", eb}, {"ratio", ratio}}}});
-  }
-  if (has("wei_ver") && has("wei_ver_lmk")) {
-    const Paired a = paired("wei_ver_lmk", "wei_ver", "d_close_3");
-    claims.push_back({{"id", "landmark_loss_cuts_closure_35"},
-                      {"says", "The landmark loss (wei_ver_lmk) cuts the mouth-closure distance by about 35% from wei_ver's."},
-                      {"rule", "paired CI below 0 and the relative change's CI within 10 points of -35%: holds; CI above 0, or wholly more than 10 points away: does not hold"},
-                      {"verdict", relative_verdict(a, -0.35)},
-                      {"evidence", {paired_json(a, "wei_ver_lmk", "wei_ver", "d_close_3")}}});
-  }
-  if (has("wei_ver_lmk") && has("Lap-Mod")) {
-    std::vector<std::string> same;
-    json ev = json::array();
+  json reference = json::object();
+  {
+    json rj = {{"label", still_label}, {"description", kStillDescription}, {"metrics", json::object()}};
+    const auto it = by_method.find(still_label);
     for (const auto& m : kMetrics) {
-      const Paired p = paired("Lap-Mod", "wei_ver_lmk", m);
-      const double rel = p.mean_b != 0 ? std::abs(p.c.difference / p.mean_b) : 0;
-      same.push_back(rel <= 0.05 || (p.c.ci_low <= 0 && p.c.ci_high >= 0) ? "holds" : "does not hold");
-      ev.push_back(paired_json(p, "Lap-Mod", "wei_ver_lmk", m));
-    }
-    const json ra = variants_json["Lap-Mod"]["lap_energy_ratio"], rb = variants_json["wei_ver_lmk"]["lap_energy_ratio"];
-    std::string noise = "within noise";
-    if (ra.is_number() && rb.is_number()) {
-      int lower = 0, n = 0;
-      for (const auto seed : config.seeds) {
-        const json& a = variants_json["Lap-Mod"]["seeds"][std::to_string(seed)]["lap_energy_ratio"];
-        const json& b = variants_json["wei_ver_lmk"]["seeds"][std::to_string(seed)]["lap_energy_ratio"];
-        if (!a.is_number() || !b.is_number()) continue;
-        ++n;
-        lower += a.get<double>() < b.get<double>() ? 1 : 0;
+      SeedGrid g = empty_grid(1);
+      if (it != by_method.end() && it->second.count(m)) {
+        for (const auto& [key, value] : it->second.at(m))
+          if (const auto i = column_of(key)) g.values[*i] = value;
       }
-      noise = n > 0 && lower == n ? "holds" : (n > 0 && lower == 0 ? "does not hold" : "within noise");
+      rj["metrics"][m] = aggregate_json(g);
+      rj["metrics"][m].erase("per_seed");
     }
-    same.push_back(noise);
-    claims.push_back({{"id", "lap_mod_keeps_metrics_removes_noise"},
-                      {"says", "Lap-Mod leaves d_ver, d_lmk and d_close_3 nearly unchanged but removes high-frequency noise."},
-                      {"rule", "each metric within 5% of w/o's or its paired CI containing 0, and the Laplacian energy ratio (prediction / ground truth) lower than w/o's for every seed: holds; higher for every seed, or a metric changed: does not hold"},
-                      {"verdict", combine(same)},
-                      {"evidence", {{"metrics", ev}, {"lap_energy_ratio", {{"Lap-Mod", ra}, {"w/o", rb}}}}}});
+    reference[still_label] = rj;
   }
-  if (has("Lap-Mod") && (has("Tik1.0") || has("Tik10.0"))) {
-    std::vector<std::string> vs;
-    json ev = json::object();
-    for (const char* tik : {"Tik1.0", "Tik10.0"}) {
-      if (!has(tik)) continue;
-      int above = 0, n = 0;
-      for (const auto seed : config.seeds) {
-        const json& a = variants_json[tik]["seeds"][std::to_string(seed)]["p999_vertex_error"];
-        const json& b = variants_json["Lap-Mod"]["seeds"][std::to_string(seed)]["p999_vertex_error"];
-        if (!a.is_number() || !b.is_number()) continue;
-        ++n;
-        above += a.get<double>() > b.get<double>() ? 1 : 0;
+
+  // 7. Claims (runners/ablation_analysis.h).
+  const json claims = ablation_claims(evidence);
+
+  // Stage I: its Mel loss curve (validation when its corpus has a validation
+  // part, else the training loss in 12 windows) and whether it flattened.
+  json stage1_curve;
+  if (need_stage1_) {
+    const json s1 = read_json_file(options.out / "stage1" / "train.json");
+    std::vector<double> x, y;
+    std::string source;
+    if (s1.is_object() && s1.contains("history")) {
+      for (const auto& e : s1["history"]["val"]) {
+        if (!e.contains("val_loss") || !e["val_loss"].is_number()) continue;
+        x.push_back(e["step"].get<double>());
+        y.push_back(e["val_loss"].get<double>());
       }
-      vs.push_back(n > 0 && above == n ? "holds" : (n > 0 && above == 0 ? "does not hold" : "within noise"));
-      ev[tik] = variants_json[tik]["p999_vertex_error"];
+      source = "validation Mel MAE";
+      if (x.size() < kMinCurvePoints) {
+        x.clear();
+        y.clear();
+        source = "training Mel MAE, mean per window of steps (the Stage I corpus has no validation part)";
+        const json& tr = s1["history"]["train"];
+        const std::size_t n = tr.size();
+        const std::size_t windows = std::min<std::size_t>(n, static_cast<std::size_t>(kCurvePoints));
+        for (std::size_t w = 0; w < windows; ++w) {
+          const std::size_t b = w * n / windows, e = (w + 1) * n / windows;
+          double sum = 0;
+          for (std::size_t k = b; k < e; ++k) sum += tr[k][1].get<double>();
+          x.push_back(tr[e - 1][0].get<double>());
+          y.push_back(sum / static_cast<double>(e - b));
+        }
+      }
     }
-    ev["Lap-Mod"] = variants_json["Lap-Mod"]["p999_vertex_error"];
-    claims.push_back({{"id", "tikhonov_leaves_outliers"},
-                      {"says", "Obvious residual outliers persist for both levels of Tikhonov regularisation."},
-                      {"rule", "99.9th percentile of the per-vertex mean error above Lap-Mod's for every seed, for each Tikhonov level: holds; below for every seed: does not hold"},
-                      {"verdict", combine(vs)},
-                      {"evidence", ev}});
-  }
-  if (has("Lap-Mod") && has("from_scratch")) {
-    const Paired a = paired("Lap-Mod", "from_scratch", "d_close_3");
-    // Stated as from scratch against Stage I: +100%, i.e. Lap-Mod = -50% of from_scratch's.
-    claims.push_back({{"id", "stage1_halves_closure"},
-                      {"says", "Stage I pre-training halves the mouth-closure distance of Stage II from scratch (0.060 to 0.030)."},
-                      {"rule", "paired CI of Lap-Mod - from_scratch below 0 and the relative change's CI within 10 points of -50%: holds; above 0, or wholly more than 10 points away: does not hold"},
-                      {"verdict", relative_verdict(a, -0.5)},
-                      {"evidence", {paired_json(a, "Lap-Mod", "from_scratch", "d_close_3")}}});
+    const CurveAssessment a = assess_curve(x, y);
+    json points = json::array();
+    for (std::size_t i = 0; i < x.size(); ++i) points.push_back({x[i], y[i]});
+    stage1_curve = {{"source", source}, {"x", "step"}, {"points", points}, {"assessment", a.to_json()}};
   }
 
   // 8. Renders of the Laplacian energy (a render-ready folder) and of the errors.
@@ -1100,12 +1061,52 @@ json Ablation::report(bool measured) {
     timing["total_s"] = tasks_s + seconds_since(t_all);  // every task's wall time and the report's
   }
 
-  json result = {{"format", "talkbench-ablation-1"},
+  // What the validation part is: its size, and whether any of its sentences
+  // (by number: one text for every subject in the synthetic corpus and BIWI)
+  // is also spoken in training.
+  json dataset_json = {{"layout", layout}, {"dir", dataset_dir.string()}, {"synthetic", synthetic}, {"split", split},
+                       {"part", "val"}, {"sequences", val.size()}, {"train_sequences", train_part.size()},
+                       {"scale", scale}};
+  {
+    std::set<int> train_sentences, val_sentences, shared;
+    std::set<std::string> val_subjects;
+    for (const auto& i : train_part) train_sentences.insert(i.sentence_number);
+    for (const auto& i : val) {
+      val_sentences.insert(i.sentence_number);
+      val_subjects.insert(i.subject);
+      if (train_sentences.count(i.sentence_number)) shared.insert(i.sentence_number);
+    }
+    dataset_json["val_sentences"] = val_sentences;
+    dataset_json["val_subjects"] = val_subjects.size();
+    dataset_json["val_sentences_in_training"] = shared;
+    std::vector<std::string> notes;
+    if (!shared.empty())
+      notes.push_back(fmt::format("{} of the {} validation sentence numbers are also spoken in training (by other "
+                                  "subjects): the validation part does not hold out whole sentences",
+                                  shared.size(), val_sentences.size()));
+    if (synthetic && config.synth.sentences > static_cast<int>(synth_sentences().size()))
+      notes.push_back(fmt::format("the synthetic corpus has {} texts and they repeat beyond them: sentence n and "
+                                  "n + {} have one text",
+                                  synth_sentences().size(), synth_sentences().size()));
+    if (val.size() < 24)
+      notes.push_back(fmt::format("only {} validation sequences: the CIs are wide (24 or more is the default)",
+                                  val.size()));
+    dataset_json["notes"] = notes;
+  }
+
+  json result = {{"format", "talkbench-ablation-2"},
                  {"config", config.to_json()},
-                 {"dataset", {{"layout", layout}, {"dir", dataset_dir.string()}, {"synthetic", synthetic}, {"split", split},
-                              {"part", "val"}, {"sequences", val.size()}, {"scale", scale}}},
+                 {"dataset", dataset_json},
                  {"model", model.to_json()},
                  {"stage1", stage1_summary},
+                 {"stage1_curve", stage1_curve},
+                 {"statistics", {{"ci", "95% cluster bootstrap: the validation sequences resampled with replacement, "
+                                        "the seeds nested in them and resampled once per resample as shared runs"},
+                                 {"resamples", evidence.aggregate.bootstrap_resamples},
+                                 {"equivalence_margin", evidence.margin},
+                                 {"flat_tolerance", kFlatTolerance},
+                                 {"eval_interval_epochs", evidence.eval_interval_epochs}}},
+                 {"reference", reference},
                  {"variants", variants_json},
                  {"claims", claims},
                  {"renders", renders},

@@ -98,10 +98,14 @@ struct AblationConfig {
   std::string name = "custom";
   std::string description;
   std::string dataset = "synth";          // "synth" or LAYOUT:DIR (Stage II corpus)
-  SynthCorpusSpec synth;
+  // The synthetic Stage II corpus: 8 subjects x 12 sentences, so the default
+  // split's validation part holds 8 x 3 = 24 sequences.
+  SynthCorpusSpec synth{"vocaset", 8, 12, 0};
   std::string stage1_dataset = "synth";   // "synth" or LAYOUT:DIR (esd or ljspeech)
   SynthCorpusSpec stage1_synth{"esd", 3, 3, 0};
-  std::string split;                      // "": ratio:75-25-0 on synthetic corpora, else the layout's default
+  // "": on a synthetic corpus, default_ablation_split (whole sentences held
+  // out for every subject), else the layout's default.
+  std::string split;
   std::string model = "small";            // a model preset or a JSON file
   TrainOptions stage1, stage2;            // stage2's loss is replaced by each variant's
   std::vector<std::uint64_t> seeds{0, 1, 2};
@@ -120,6 +124,15 @@ struct AblationConfig {
   // invalid names, a table row that is not a variant.
   void check() const;
 };
+
+// The default split of a synthetic corpus of `sentences` sentences per
+// subject: the last quarter of the sentences (at least one) held out for
+// every subject, "sentences:train=1-(N-h):val=(N-h+1)-N" with h = ceil(N / 4),
+// so no validation sentence is spoken by anyone in training (the synthetic
+// corpus gives sentence n one text for every subject; datasets/synth/synth.h).
+// Example: 12 sentences: "sentences:train=1-9:val=10-12". Throws ConfigError
+// for fewer than 2 sentences (nothing is left to train on).
+std::string default_ablation_split(int sentences);
 
 struct AblateOptions {
   std::filesystem::path out;

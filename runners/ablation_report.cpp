@@ -65,35 +65,95 @@ std::string html_escape(const std::string& s) {
 
 }  // namespace
 
+namespace {
+
+std::string pct(const json& v) {
+  if (!v.is_number() || !std::isfinite(v.get<double>())) return "-";
+  return fmt::format("{:+.1f}%", 100.0 * v.get<double>());
+}
+
+std::string cell(const json& mj) {
+  return fmt::format("{} [{}, {}]", num(mj["mean"]), num(mj["ci_low"]), num(mj["ci_high"]));
+}
+
+// "lower: -8.1% [-12.0%, -4.2%]" of one test.
+std::string measured(const json& t) {
+  return fmt::format("{}: {} [{}, {}]", t.value("direction", ""), pct(t["relative"]), pct(t["relative_low"]),
+                     pct(t["relative_high"]));
+}
+
+std::string md_cell(std::string s) {
+  for (char& c : s)
+    if (c == '|' || c == '\n') c = ' ';
+  return s;
+}
+
+}  // namespace
+
 void write_ablation_reports(const fs::path& out, const json& a) {
   const bool synthetic = a["dataset"].value("synthetic", false);
   const std::string family = a["dataset"].value("layout", "").rfind("biwi", 0) == 0 ? "BIWI" : "VOCAset";
   const std::string paper_note =
       synthetic ? fmt::format("paper (not comparable: real {}, the synthetic corpus here)", family) : "paper";
   const json& variants = a["variants"];
+  const json& ds = a["dataset"];
+  const json& stats = a.value("statistics", json::object());
+  const double margin = stats.value("equivalence_margin", 0.02);
   std::string md = fmt::format("# Ablation '{}'\n\n{}\n\n", a["config"].value("name", ""), a["config"].value("description", ""));
-  md += fmt::format("Corpus: {} ({}), split {} part {}, {} validation sequences x {} seeds; model {}; values are "
-                    "mean [95% CI] over the (seed, sequence) items, in the paper's units (scale {}).\n\n",
-                    a["dataset"].value("layout", ""), synthetic ? "synthetic" : a["dataset"].value("dir", ""),
-                    a["dataset"].value("split", ""), a["dataset"].value("part", ""), a["dataset"].value("sequences", 0),
-                    a["config"]["seeds"].size(), a["model"].value("name", ""), num(a["dataset"]["scale"]));
+  std::vector<std::string> val_sentences;
+  for (const auto& n : ds.value("val_sentences", json::array())) val_sentences.push_back(n.dump());
+  md += fmt::format(
+      "Corpus: {} ({}), split {} part {}: {} validation sequences ({} subjects; sentences {}, {}) against {} in "
+      "training, x {} seeds; model {}. Values are mean [95% CI] in the paper's units (scale {}); {}.\n\n",
+      ds.value("layout", ""), synthetic ? "synthetic" : ds.value("dir", ""), ds.value("split", ""), ds.value("part", ""),
+      ds.value("sequences", 0), ds.value("val_subjects", 0), join(val_sentences, ", "),
+      ds.value("val_sentences_in_training", json::array()).empty() ? "none of them spoken by anyone in training"
+                                                                  : "some of them spoken in training",
+      ds.value("train_sequences", 0), a["config"]["seeds"].size(), a["model"].value("name", ""), num(ds["scale"]),
+      stats.value("ci", std::string("bootstrap CIs")));
+  for (const auto& n : ds.value("notes", json::array())) md += fmt::format("Note: {}.\n\n", n.get<std::string>());
+
+  // Did each variant learn?
+  md += "## Did the model learn? Each variant against the still template\n\n"
+        "The still template (the reference that does nothing: each subject's template held still) sets the bar: a "
+        "variant whose d_ver CI is not below it has not learned, and its claims are not testable here.\n\n"
+        "| variant | d_ver | still template d_ver | difference [95% CI] | learned |\n|---|---|---|---|---|\n";
+  for (const auto& cv : a["config"]["variants"]) {
+    const std::string name = cv.value("name", "");
+    if (!variants.contains(name)) continue;
+    const json& l = variants[name].value("learned", json::object());
+    const json& flag = l.value("learned", json());
+    md += fmt::format("| {} | {} | {} | {} [{}, {}] | {} |\n", name, num(l.value("d_ver", json())),
+                      num(l.value("still_d_ver", json())), num(l.value("difference", json())),
+                      num(l.value("ci_low", json())), num(l.value("ci_high", json())),
+                      flag.is_boolean() ? (flag.get<bool>() ? "yes" : "**no**") : "not compared");
+  }
+  md += "\n";
+
   std::string tex;
+  const json reference = a.value("reference", json::object());
   for (const auto& t : a["config"]["tables"]) {
     const json* pt = paper_table(t.value("paper_table", ""));
     md += fmt::format("## {}\n\n| variant | d_ver | d_lmk | d_close_3 | Laplacian energy / GT | p99.9 vertex error | "
-                      "converged (epoch) |{}\n|---|---|---|---|---|---|---|{}\n",
+                      "validation curves flattened | converged (epoch) |{}\n|---|---|---|---|---|---|---|---|{}\n",
                       t.value("title", ""), pt ? " " + paper_note + " d_ver / d_lmk / d_close_3 |" : "", pt ? "---|" : "");
-    // LaTeX: booktabs, the best mean per column in bold.
+    // LaTeX: booktabs, the best mean of the variants per column in bold, the reference row below a rule.
     std::map<std::string, double> best;
     for (const auto& r : t["rows"]) {
       const std::string v = row_variant(r.get<std::string>());
       for (const auto& m : kMetrics) {
-        const double x = variants[v]["metrics"][m]["mean"].get<double>();
-        if (!best.count(m) || x < best[m]) best[m] = x;
+        const json& x = variants[v]["metrics"][m]["mean"];
+        if (!x.is_number()) continue;
+        if (!best.count(m) || x.get<double>() < best[m]) best[m] = x.get<double>();
       }
     }
     tex += fmt::format("% {}\n\\begin{{tabular}}{{lccc}}\n\\toprule\n & $d\\_{{ver}}$ & $d\\_{{lmk}}$ & $d\\_{{close}}_3$ \\\\\n\\midrule\n",
                        t.value("title", ""));
+    for (const auto& [label, rj] : reference.items()) {
+      std::string cells;
+      for (const auto& m : kMetrics) cells += " " + cell(rj["metrics"][m]) + " |";
+      md += fmt::format("| {} (reference) |{} - | - | - | - |{}\n", label, cells, pt ? " - |" : "");
+    }
     for (const auto& r : t["rows"]) {
       const std::string row = r.get<std::string>(), v = row_variant(row), label = row_label(row);
       const json& vj = variants[v];
@@ -101,7 +161,11 @@ void write_ablation_reports(const fs::path& out, const json& a) {
       std::string texrow = label;
       for (const auto& m : kMetrics) {
         const json& mj = vj["metrics"][m];
-        cells += fmt::format(" {} [{}, {}] |", num(mj["mean"]), num(mj["ci_low"]), num(mj["ci_high"]));
+        cells += " " + cell(mj) + " |";
+        if (!mj["mean"].is_number()) {
+          texrow += " & --";
+          continue;
+        }
         const std::string val = fmt::format("{:.4f}", mj["mean"].get<double>());
         texrow += " & " + (mj["mean"].get<double>() == best[m] ? "\\textbf{" + val + "}" : val);
       }
@@ -109,7 +173,8 @@ void write_ablation_reports(const fs::path& out, const json& a) {
         if (c == '_') c = ' ';
       }
       tex += texrow + " \\\\\n";
-      md += fmt::format("| {} |{} {} | {} | {} |", label, cells, num(vj["lap_energy_ratio"]), num(vj["p999_vertex_error"]),
+      md += fmt::format("| {} |{} {} | {} | {} of {} | {} |", label, cells, num(vj["lap_energy_ratio"]),
+                        num(vj["p999_vertex_error"]), vj.value("curves_flattened", 0), vj["seeds"].size(),
                         num(vj["convergence_epoch"], 3));
       if (pt) {
         md += fmt::format(" {} / {} / {} |", num(paper_value(pt, label, "d_ver")), num(paper_value(pt, label, "d_lmk")),
@@ -117,16 +182,63 @@ void write_ablation_reports(const fs::path& out, const json& a) {
       }
       md += "\n";
     }
+    tex += "\\midrule\n";
+    for (const auto& [label, rj] : reference.items()) {
+      std::string texrow = "\\textit{" + label + " (reference)}";
+      for (const auto& m : kMetrics) {
+        const json& x = rj["metrics"][m]["mean"];
+        texrow += x.is_number() ? fmt::format(" & {:.4f}", x.get<double>()) : " & --";
+      }
+      tex += texrow + " \\\\\n";
+    }
     tex += "\\bottomrule\n\\end{tabular}\n\n";
     if (pt) md += fmt::format("\nThe paper's numbers: {}.\n", paper_table_title(*pt));
     md += "\n";
   }
-  md += "## Claims of the paper\n\n| claim | the paper says | verdict | rule |\n|---|---|---|---|\n";
-  for (const auto& c : a["claims"]) {
-    md += fmt::format("| {} | {} | **{}** | {} |\n", c.value("id", ""), c.value("says", ""), c.value("verdict", ""),
-                      c.value("rule", ""));
+
+  // Convergence.
+  md += fmt::format("## Validation curves\n\nValidation d_ver against the epoch, a point every {} epochs; a curve has "
+                    "flattened when the line fitted through its last third changes by at most {:.0f}% across it.\n\n"
+                    "| run | points | the curve |\n|---|---|---|\n",
+                    num(stats.value("eval_interval_epochs", json()), 3), 100 * stats.value("flat_tolerance", 0.02));
+  for (const auto& cv : a["config"]["variants"]) {
+    const std::string name = cv.value("name", "");
+    if (!variants.contains(name)) continue;
+    for (const auto& [seed, sj] : variants[name]["seeds"].items()) {
+      const json& c = sj.value("validation_curve", json::object());
+      md += fmt::format("| {}@s{} | {} | {} |\n", name, seed, c.value("points", 0), md_cell(c.value("text", "")));
+    }
   }
-  md += "\nThe evidence of each verdict (paired differences with their CIs, per-seed values) is in ablation.json.\n";
+  md += "\n";
+  const json& s1 = a.value("stage1_curve", json());
+  if (s1.is_object()) {
+    std::vector<std::string> pts;
+    for (const auto& p : s1["points"]) pts.push_back(fmt::format("{}: {}", num(p[0], 6), num(p[1])));
+    md += fmt::format("## Stage I\n\nMel loss ({}), by step: {}.\n\nConverged? {}.\n\n", s1.value("source", ""),
+                      pts.empty() ? "no point" : join(pts, ", "), s1["assessment"].value("text", ""));
+  }
+
+  // Claims.
+  md += fmt::format(
+      "## Claims of the paper\n\nEach test compares A with B on the same validation sequences and seeds: the "
+      "measured direction of A / B - 1 with its 95% CI, the paper's size beside it (not judged). Equivalence margin "
+      "(\"unchanged\"): +-{:.0f}% of B's mean; a CI that holds 0 but reaches past it is \"cannot tell\". Verdicts: "
+      "supported, contradicted, cannot tell, or not testable here (the model did not learn) when A or B does not "
+      "beat the still template.\n\n| claim | test (A against B) | measured | the paper | verdict |\n|---|---|---|---|---|\n",
+      100 * margin);
+  for (const auto& c : a["claims"]) {
+    md += fmt::format("| **{}**: {} | | | | **{}** |\n", c.value("id", ""), md_cell(c.value("says", "")),
+                      c.value("verdict", ""));
+    for (const auto& t : c.value("tests", json::array())) {
+      const std::string paper =
+          t.value("paper", "") + (t["paper_relative"].is_number() ? fmt::format(" ({})", pct(t["paper_relative"])) : "");
+      const std::string note = t.value("note", "");
+      md += fmt::format("| | {} against {}, {} (claimed {}) | {} | {} | {}{} |\n", t.value("a", ""), t.value("b", ""),
+                        t.value("quantity", ""), t.value("claimed", ""), measured(t), md_cell(paper),
+                        t.value("verdict", ""), note.empty() ? "" : " (" + md_cell(note) + ")");
+    }
+  }
+  md += "\nThe numbers of every test (means, differences, CIs, p-values, counts) are in ablation.json.\n";
   md += "\n## Time\n\n";
   for (const auto& [k, v] : a["timing_s"].items()) md += fmt::format("- {}: {:.1f} s\n", k, v.get<double>());
   if (!a.value("render_note", "").empty()) md += fmt::format("\n{}\n", a.value("render_note", ""));

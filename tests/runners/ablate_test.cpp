@@ -265,7 +265,7 @@ TEST(Ablate, ATaskWithAnotherConfigIsRefused) {
   std::ofstream(cfg) << c.dump(2);
   r = talkbench("ablate " + cfg.string() + " --out " + out.string() + " --task ver_only@s0");
   EXPECT_EQ(r.exit_code, 1) << r.out;
-  EXPECT_TRUE(has(r.out, "stage2.steps: 4 vs 5")) << r.out;
+  EXPECT_TRUE(has(r.out, "stage2.steps: 6 vs 5")) << r.out;
   r = talkbench("ablate " + cfg.string() + " --out " + out.string() + " --task report");
   EXPECT_EQ(r.exit_code, 1) << r.out;
   EXPECT_TRUE(has(r.out, "stage2.steps")) << r.out;
@@ -286,6 +286,7 @@ TEST(Ablate, ATaskWithAnotherConfigIsRefused) {
 // the claims with their evidence.
 nlohmann::json numbers_of(nlohmann::json a) {
   nlohmann::json n = {{"variants", a["variants"]}, {"claims", a["claims"]}, {"stage1", a["stage1"]},
+                      {"reference", a["reference"]}, {"stage1_curve", a["stage1_curve"]},
                       {"sequences", a["dataset"]["sequences"]}};
   for (auto& [name, v] : n["variants"].items()) {
     for (auto& [seed, s] : v["seeds"].items()) s.erase("train_s");
@@ -359,12 +360,33 @@ TEST(Ablate, QuickRunsEndToEndAndResumesAfterAKill) {
     EXPECT_TRUE(fs::exists(a / "runs" / v / "seed0" / "checkpoint.safetensors")) << v;
     EXPECT_TRUE(fs::exists(a / "runs" / v / "seed0" / "loss_curve.png")) << v;
   }
-  const std::set<std::string> verdicts = {"holds", "does not hold", "within noise"};
+  const std::set<std::string> verdicts = {"supported", "contradicted", "cannot tell",
+                                          "not testable here (the model did not learn)"};
   ASSERT_FALSE(ja["claims"].empty());
-  for (const auto& c : ja["claims"]) EXPECT_EQ(verdicts.count(c["verdict"].get<std::string>()), 1u) << c.dump();
+  for (const auto& c : ja["claims"]) {
+    EXPECT_EQ(verdicts.count(c["verdict"].get<std::string>()), 1u) << c.dump();
+    for (const auto& t : c["tests"]) EXPECT_EQ(verdicts.count(t["verdict"].get<std::string>()), 1u) << t.dump();
+  }
+  // The still template is scored beside the variants, a reference row of every table.
+  const nlohmann::json& still = ja["reference"]["still-template"];
+  EXPECT_TRUE(still["metrics"]["d_ver"]["mean"].is_number()) << still.dump();
+  EXPECT_EQ(still["metrics"]["d_ver"]["n"], ja["dataset"]["sequences"]);
+  for (const char* v : {"ver_only", "Lap-Mod", "from_scratch"}) {
+    EXPECT_TRUE(ja["variants"][v]["learned"]["learned"].is_boolean()) << v;
+    // A validation pass every step: 6 points per curve, each assessed.
+    EXPECT_EQ(ja["variants"][v]["seeds"]["0"]["validation_curve"]["points"], 6) << v;
+  }
+  EXPECT_TRUE(ja["stage1_curve"]["assessment"]["text"].is_string());
+  // Whole sentences held out: no validation sentence is spoken in training.
+  EXPECT_EQ(ja["dataset"]["split"], "sentences:train=1-3:val=4-4");
+  EXPECT_TRUE(ja["dataset"]["val_sentences_in_training"].empty());
+  EXPECT_EQ(ja["dataset"]["sequences"], 3);
   const std::string md = read_text(a / "tables.md");
   EXPECT_NE(md.find("not comparable"), std::string::npos);
   EXPECT_NE(md.find("stage1_halves_closure"), std::string::npos);
+  EXPECT_NE(md.find("| still-template (reference) |"), std::string::npos);
+  EXPECT_NE(md.find("Equivalence margin"), std::string::npos);
+  EXPECT_NE(md.find("## Stage I"), std::string::npos);
   EXPECT_TRUE(fs::exists(a / "tables.tex"));
   EXPECT_TRUE(fs::exists(a / "report.html"));
   EXPECT_TRUE(fs::exists(a / "stage1" / "checkpoint.safetensors"));
