@@ -10,28 +10,46 @@
 //   OUT/stage1/                    the shared Stage I run (runners/training_run.h)
 //   OUT/runs/<variant>/seed<S>/    each Stage II run
 //   OUT/score/                     the score run of every checkpoint (label <variant>@s<S>)
+//                                  and of the still template (label still-template)
 //   OUT/laplacian/                 per-vertex Laplacian energy maps (a render-ready run folder)
 //   OUT/ablation.json              numbers, verdicts, timings, provenance
 //   OUT/tables.md, OUT/tables.tex  the tables in the paper's layout, the paper's numbers beside
 //   OUT/report.html                tables, verdicts, loss curves, renders
 //
-// Numbers per variant: d_ver, d_lmk, d_close_3 (the harness's metrics,
-// metrics/registry.h) as mean and 95% bootstrap CI over the (seed, sequence)
-// items (metrics/aggregate.h, sequence pooling); paired comparisons between
-// variants on the same (seed, sequence) items; the epoch at which validation
-// d_ver first comes within 1% of its final value; the mesh-Laplacian energy
-// of the predicted frames over the ground truth's,
+// The validation part: on the synthetic corpus, by default, whole sentences
+// held out for every subject (default_ablation_split: the last quarter of the
+// sentences; 8 subjects x 12 sentences give 24 validation sequences, none of
+// whose texts is trained on); elsewhere the config's split or the layout's
+// default. ablation.json's dataset says how many sequences, which sentences,
+// and whether any of them is also in training.
+//
+// The still template (baselines/still.h: each subject's template held still,
+// the reference that does nothing) is scored beside the variants, a reference
+// row of every table; a variant that does not beat it has not learned.
+//
+// Numbers per variant, each a seeds x sequences grid (runners/ablation_analysis.h):
+// d_ver, d_lmk, d_close_3 (the harness's metrics, metrics/registry.h); the
+// mesh-Laplacian energy of the predicted frames over the ground truth's, per
+// sequence,
 //   E(X) = mean over frames t of sum_v sum_c ((L (X_t - T)_c)_v)^2,  ratio E(P) / E(G),
 // T the subject's template (the face's own curvature left out),
 // L the uniform (graph) Laplacian of DIR/head.ply, X in the paper's units
 // (the family's scale), so the measure does not depend on the Laplacian a
-// variant was trained with;
-// and the 99.9th percentile over vertices of the per-vertex mean error
-// (the score run's maps/<label>.npy).
+// variant was trained with; and the 99.9th percentile over vertices of each
+// sequence's per-vertex mean error (the score run's maps/<label>/<seq>.npy).
+// Means with 95% cluster-bootstrap CIs (sequences resampled, seeds nested:
+// metrics/aggregate.h cluster_aggregate), paired comparisons on the same
+// grid (cluster_compare). Per run, its validation d_ver curve (a pass every
+// steps / 12 steps: 12 points) and whether it has flattened, with the epoch
+// it converged at; Stage I's Mel loss curve and whether it has flattened.
 //
-// Verdicts (each claim as the paper states it): "holds", "does not hold" or
-// "within noise", by the rules in ablation.cpp's claims table, written into
-// ablation.json beside the numbers they use.
+// Verdicts (each claim as the paper states it, runners/ablation_analysis.h):
+// per test the measured direction of A / B - 1 with its CI (lower, higher,
+// unchanged inside the equivalence margin of +-2%, or cannot tell) and the
+// paper's size beside it; the claim "supported", "contradicted", "cannot
+// tell", or "not testable here (the model did not learn)" when a variant it
+// names does not beat the still template; in ablation.json beside the
+// numbers they use.
 //
 // Resume: every stage keeps its outputs; a rerun with the same OUT reuses the
 // corpora, continues unfinished training runs from their resume points,

@@ -77,6 +77,7 @@ json CurveAssessment::to_json() const {
   return {{"points", points},
           {"enough", enough},
           {"flattened", flattened},
+          {"moved", moved},
           {"tail_change", number_or_null(tail_change)},
           {"plateau", number_or_null(plateau)},
           {"converged_at", number_or_null(converged_at)},
@@ -122,8 +123,20 @@ CurveAssessment assess_curve(const std::vector<double>& x_in, const std::vector<
   const double slope = sxx > 0 ? sxy / sxx : 0.0;
   const double change = slope * (x[n - 1] - x[b]);
   a.tail_change = my != 0 ? change / std::abs(my) : (change == 0 ? 0.0 : std::copysign(INFINITY, change));
-  a.flattened = std::abs(a.tail_change) <= tolerance;
-  if (a.flattened) {
+  const double drop = y[0] - my;  // how far the curve came, from its first point to its tail
+  a.moved = std::abs(drop) > tolerance * std::abs(my);
+  const bool tail_flat = std::abs(a.tail_change) <= tolerance;
+  const bool still_moving = tail_flat && a.moved && std::abs(change) > kTailShareOfDrop * std::abs(drop);
+  a.flattened = tail_flat && a.moved && !still_moving;
+  if (tail_flat && !a.moved) {
+    a.text = fmt::format("flat from its first point: its tail's mean is {} from it, within {:.0f}%, so it tells nothing "
+                         "of convergence (nothing learned after the first pass, or everything before it)",
+                         percent(-drop / std::abs(my)), 100 * tolerance);
+  } else if (still_moving) {
+    a.text = fmt::format("not flattened: still moving, the last {} of {} points change by {} (fitted), more than {:.0f}% "
+                         "of the whole curve's {}",
+                         tail, n, percent(a.tail_change), 100 * kTailShareOfDrop, percent(-drop / std::abs(my)));
+  } else if (a.flattened) {
     const double band = tolerance * std::abs(my);
     std::size_t j = n - 1;
     if (std::abs(y[j] - my) <= band) {

@@ -43,9 +43,13 @@
 //    Mel loss): assess_curve says whether a curve has flattened: the least-
 //    squares line through its tail (the last third of the points, at least
 //    3) changes by at most `tolerance` (2%) of the tail's mean across the
-//    tail. It needs kMinCurvePoints (5) points; fewer: "too few points". A
-//    flattened curve converged at the first epoch from which every later
-//    point stays within `tolerance` of the tail's mean.
+//    tail, and by at most kTailShareOfDrop (25%) of how far the curve came
+//    (its first point less the tail's mean), which itself must exceed
+//    `tolerance`: a curve that never left its first point's level is "flat
+//    from its first point" (moved false), not converged. It needs
+//    kMinCurvePoints (5) points; fewer: "too few points". A flattened curve
+//    converged at the first epoch from which every later point stays within
+//    `tolerance` of the tail's mean.
 //
 // 6. Laplacian energy of a sequence's displacements from its template:
 //      E = sum over frames t of sum_v sum_c (scale * (L (X_t - T))_vc)^2
@@ -69,6 +73,7 @@ namespace tb {
 inline constexpr double kEquivalenceMargin = 0.02;  // +-2% relative
 inline constexpr double kFlatTolerance = 0.02;      // a flattened curve's tail changes by at most 2%
 inline constexpr std::size_t kMinCurvePoints = 5;
+inline constexpr double kTailShareOfDrop = 0.25;    // ... and by at most a quarter of the curve's whole drop
 
 enum class Measured { kLower, kHigher, kUnchanged, kCannotTell };
 // "lower", "higher", "unchanged", "cannot tell".
@@ -95,6 +100,7 @@ struct CurveAssessment {
   std::size_t points = 0;
   bool enough = false;       // points >= kMinCurvePoints
   bool flattened = false;
+  bool moved = false;        // the curve came further than `tolerance` from its first point
   double tail_change = 0.0;  // the fitted change across the tail, relative to its mean (NaN: too few points)
   double plateau = 0.0;      // the tail's mean (NaN: no point)
   double converged_at = 0.0; // epoch (x) of convergence; NaN unless flattened

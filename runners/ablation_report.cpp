@@ -214,8 +214,12 @@ void write_ablation_reports(const fs::path& out, const json& a) {
   if (s1.is_object()) {
     std::vector<std::string> pts;
     for (const auto& p : s1["points"]) pts.push_back(fmt::format("{}: {}", num(p[0], 6), num(p[1])));
-    md += fmt::format("## Stage I\n\nMel loss ({}), by step: {}.\n\nConverged? {}.\n\n", s1.value("source", ""),
-                      pts.empty() ? "no point" : join(pts, ", "), s1["assessment"].value("text", ""));
+    const json& as = s1["assessment"];
+    const std::string converged = as.value("flattened", false) ? "yes"
+                                  : (as.value("moved", true) && as.value("enough", false)) ? "no"
+                                                                                            : "cannot tell";
+    md += fmt::format("## Stage I\n\nMel loss ({}), by step: {}.\n\nConverged: {}; {}.\n\n", s1.value("source", ""),
+                      pts.empty() ? "no point" : join(pts, ", "), converged, as.value("text", ""));
   }
 
   // Claims.

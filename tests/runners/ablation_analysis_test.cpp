@@ -90,9 +90,26 @@ TEST(AblationAnalysis, ValidationCurves) {
   EXPECT_LT(std::abs(a.tail_change), 0.001);
   EXPECT_NE(a.text.find("flattened"), std::string::npos) << a.text;
 
-  // Noise around a level is flat; a rising tail is not; 4 points are too few.
+  // Noise around one level from the first point on: it never moved, so it
+  // tells nothing of convergence.
   a = assess_curve({0, 1, 2, 3, 4, 5}, {1.00, 1.01, 1.00, 1.01, 1.00, 1.01});
-  EXPECT_TRUE(a.flattened) << a.text;
+  EXPECT_FALSE(a.moved);
+  EXPECT_FALSE(a.flattened) << a.text;
+  EXPECT_NE(a.text.find("flat from its first point"), std::string::npos) << a.text;
+  // A slow steady decline of 5% in all: its tail changes by 1.4% of its level
+  // (within 2%) but by a third of the whole drop (more than 25%): still moving.
+  x.clear();
+  y.clear();
+  for (int i = 0; i < 12; ++i) {
+    x.push_back(i);
+    y.push_back(1.05 - 0.05 * i / 11.0);
+  }
+  a = assess_curve(x, y);
+  EXPECT_TRUE(a.moved);
+  EXPECT_LT(std::abs(a.tail_change), 0.02);
+  EXPECT_FALSE(a.flattened) << a.text;
+  EXPECT_NE(a.text.find("still moving"), std::string::npos) << a.text;
+  // A rising tail is not flat; 4 points are too few.
   a = assess_curve({0, 1, 2, 3, 4, 5}, {1.0, 0.9, 0.8, 0.8, 0.9, 1.0});
   EXPECT_FALSE(a.flattened);
   EXPECT_NE(a.text.find("rising"), std::string::npos) << a.text;
