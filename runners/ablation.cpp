@@ -90,14 +90,18 @@ void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, in
   c.stage1.eval_every = eval_every_for(s1_steps);
   c.stage2.eval_every = eval_every_for(s2_steps);
   c.stage1.batch_size = 8;
+  c.stage1.schedule = "noam";
   c.stage1.lr = 0;  // Noam's (d_model warmup)^-0.5
   c.stage1.warmup = std::max<std::int64_t>(1, s1_steps / 4);
   c.stage1.checkpoint_every = 25;
   c.stage2.stage = 2;
   c.stage2.steps = s2_steps;
   c.stage2.batch_size = batch;
-  c.stage2.lr = 0.01;  // the paper's
-  c.stage2.warmup = std::max<std::int64_t>(1, s2_steps / 4);
+  // train's Stage II defaults: the cosine schedule at peak 1e-3 (the paper's
+  // noam at 0.01 needs the paper's budget; docs/model.md "The schedule").
+  c.stage2.schedule = "cosine";
+  c.stage2.lr = 1e-3;
+  c.stage2.warmup = std::clamp<std::int64_t>(s2_steps / 10, 1, 100);
   c.stage2.checkpoint_every = 20;
 }
 

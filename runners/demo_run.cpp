@@ -7,11 +7,13 @@
 
 #include <fmt/format.h>
 
+#include "baselines/still.h"
 #include "core/error.h"
 #include "core/progress.h"
 #include "datasets/dataset.h"
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
+#include "evaluation/inputs.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
 #include "reports/report_html.h"
@@ -194,6 +196,11 @@ DemoResult demo_run(const DemoOptions& options) {
   o.lock_run_dir = false;
   o.quiet = options.quiet;
   o.command = options.command;
+
+  // Doing nothing beside them: each subject's template held still (a
+  // reference row, baselines/still.h); a model that does not beat it has not
+  // learned to animate.
+  o.preds.push_back(parse_pred_spec(kStillAdapter));
 
   // The reference model, trained here: the small configuration, Stage II
   // from scratch on the corpus's train part (runners/training_run.h).

@@ -55,6 +55,10 @@ TEST(Demo, RankingFollowsThePlantedDegradations) {
   EXPECT_NE(md.find("sim: lag 2 frames"), std::string::npos);
   EXPECT_NE(md.find("Paper's numbers (not comparable: real VOCAset)"), std::string::npos);
   EXPECT_TRUE(s.at("run").at("dataset").at("synthetic").get<bool>());
+  // Doing nothing beside them, marked as a reference.
+  ASSERT_TRUE(s.at("methods").contains("still-template"));
+  EXPECT_FALSE(s.at("methods").at("still-template").value("reference", "").empty());
+  EXPECT_NE(md.find("still-template (reference)"), std::string::npos);
 #ifdef TB_WITH_MODEL
   // The reference model's row: trained in the demo, labelled so.
   ASSERT_TRUE(s.at("methods").contains("reference-model")) << r.model_note;
@@ -62,6 +66,9 @@ TEST(Demo, RankingFollowsThePlantedDegradations) {
   EXPECT_FALSE(m.contains("simulation"));
   EXPECT_NE(m.at("description").get<std::string>().find("trained in this demo"), std::string::npos);
   EXPECT_TRUE(std::isfinite(mean(s, "reference-model", "d_ver")));
+  // It learned to animate: better than doing nothing on the vertices and at the closures.
+  EXPECT_LT(mean(s, "reference-model", "d_ver"), 0.5 * mean(s, "still-template", "d_ver"));
+  EXPECT_LT(mean(s, "reference-model", "d_close_3"), mean(s, "still-template", "d_close_3"));
   const json train = json::parse(read_file(o.out / "model" / "train.json"));
   EXPECT_EQ(train.at("status"), "completed");
   EXPECT_EQ(train.at("step"), o.model_steps);
