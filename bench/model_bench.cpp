@@ -1,3 +1,4 @@
+// BM_StageTwoStep: one Stage II training step (below).
 // BM_Infer5s, BM_Decode5s: inference of the reference network for 5 s of audio, everything after the
 // front ends (audio normalisation, Mel, text, alignment): the style encoder
 // on 5 s of reference audio, the phoneme encoder, length regulation, decoder,
@@ -7,6 +8,8 @@
 //   build/bench/model_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 //
 // The paper: under 0.1 s on an RTX 3070 GPU (FaceFormer 2.5 s).
+
+#include <cmath>
 
 #include <benchmark/benchmark.h>
 
@@ -120,6 +123,138 @@ void BM_LaplacianLoss(benchmark::State& state) {
   state.SetLabel(state.range(0) == 0 ? "Lap-Mod(W)" : state.range(0) == 1 ? "every frame" : "every frame, frames given");
 }
 BENCHMARK(BM_LaplacianLoss)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
+
+// One Stage II training step as model/training.cpp runs it: the style
+// encoder, the phoneme encoder (eval mode, frozen), length regulation, the
+// decoder, F_s2 with the resampling to 30 fps, nn::stage_two_loss with the
+// defaults of StageTwoLoss (weighted vertices, landmarks, temporal terms,
+// Lap-Mod with the cotangent Laplacian), the backward pass, the gradient-norm
+// clip and the Adam update, for a VOCAset head (5023 vertices) and a batch
+// of 8 utterances of 3.0, 3.29, ..., 5.0 s (so 90 to 150 frames at 30 fps,
+// about 12 phones per second; the style audio is the utterance's own, as
+// ragged as the lengths are). Arguments: configuration (0 small, 1 paper)
+// and libtorch threads. The network is trained from the seed, as Stage II
+// from scratch is (the tensors' values do not change the work done).
+struct StepBatch {
+  torch::Tensor ids, durations, audio, samples, target, pad;
+  std::vector<std::int64_t> frames;
+};
+
+StepBatch make_step_batch(std::int64_t items, std::int64_t vertices) {
+  StepBatch b;
+  std::vector<double> seconds;
+  for (std::int64_t i = 0; i < items; ++i) {
+    seconds.push_back(3.0 + 2.0 * static_cast<double>(i) / static_cast<double>(std::max<std::int64_t>(items - 1, 1)));
+  }
+  const auto s_max = static_cast<std::int64_t>(seconds.back() * 16000);
+  std::int64_t p_max = 0, f_max = 0;
+  std::vector<std::vector<std::int64_t>> ids(items), durs(items);
+  for (std::int64_t i = 0; i < items; ++i) {
+    const auto samples = static_cast<std::int64_t>(seconds[i] * 16000);
+    const std::int64_t mel = 1 + samples / 256;
+    const auto phones = static_cast<std::int64_t>(std::lround(12 * seconds[i]));
+    for (std::int64_t k = 0; k < phones; ++k) {
+      ids[i].push_back(2 + (k * 7 + i) % (tb::phone_vocabulary_size() - 2));
+      durs[i].push_back(mel / phones + (k < mel % phones ? 1 : 0));
+    }
+    p_max = std::max(p_max, phones);
+    b.frames.push_back(tb::resampled_frames(mel, 0.016, 30.0));
+    f_max = std::max(f_max, b.frames.back());
+  }
+  b.ids = torch::zeros({items, p_max}, torch::kInt64);
+  b.durations = torch::zeros({items, p_max}, torch::kInt64);
+  b.audio = torch::zeros({items, s_max});
+  b.samples = torch::zeros({items}, torch::kInt64);
+  b.target = torch::zeros({items, f_max, 3 * vertices});
+  b.pad = torch::ones({items, f_max}, torch::kBool);
+  const auto face = 10 * torch::randn({1, 3 * vertices});
+  for (std::int64_t i = 0; i < items; ++i) {
+    const auto n = static_cast<std::int64_t>(ids[i].size());
+    b.ids[i].slice(0, 0, n).copy_(torch::tensor(ids[i], torch::kInt64));
+    b.durations[i].slice(0, 0, n).copy_(torch::tensor(durs[i], torch::kInt64));
+    const auto samples = static_cast<std::int64_t>(seconds[i] * 16000);
+    const auto t = torch::arange(samples, torch::kFloat32) / 16000.0;
+    b.audio[i].slice(0, 0, samples).copy_(torch::sin(2 * M_PI * (150 + 40 * i + 100 * t) * t) + 0.05 * torch::randn({samples}));
+    b.samples[i] = samples;
+    // Faces about 10 units from 0 (VOCAset x 100), a subject's own by about
+    // 0.5, moving by about 0.1.
+    b.target[i].slice(0, 0, b.frames[i]).copy_(face + 0.5 * torch::randn({1, 3 * vertices}) +
+                                               0.1 * torch::randn({b.frames[i], 3 * vertices}));
+    b.pad[i].slice(0, 0, b.frames[i]).fill_(false);
+  }
+  return b;
+}
+
+tb::nn::StageTwoLossContext step_loss_context(const tb::HeadMesh& head) {
+  const std::int64_t v = head.num_vertices();
+  tb::nn::StageTwoLossContext c;
+  // The two VOCAset levels of the weighting mask, 0.5 and 1.5.
+  c.weights = torch::full({v}, 0.5f);
+  c.weights.slice(0, 0, v / 5).fill_(1.5f);
+  c.ones = torch::ones({v});
+  c.landmark_matrix = tb::nn::landmark_matrix(head.landmarks, v);
+  c.landmark_weights = tb::nn::landmark_weights(68, 2.0);
+  c.laplacian = tb::nn::laplacian_tensor(head.topology.cotangent_laplacian(head.positions.data(), v));
+  return c;
+}
+
+void BM_StageTwoStep(benchmark::State& state) {
+  tb::nn::Network net = bench_network(state);
+  static const tb::HeadMesh head = tb::make_head(tb::HeadPreset::kVoca);
+  torch::manual_seed(0);
+  const StepBatch b = make_step_batch(8, head.num_vertices());
+  const tb::nn::StageTwoLossContext lc = step_loss_context(head);
+  const tb::StageTwoLoss o;  // the defaults
+  // Stage II trains the style encoder, the decoder and F_s2.
+  std::vector<torch::Tensor> params, adam_m, adam_v;
+  for (auto& p : net->named_parameters()) {
+    const bool frozen = p.key().rfind("encoder.", 0) == 0 || p.key().rfind("mel_linear.", 0) == 0;
+    p.value().set_requires_grad(!frozen);
+    if (frozen) continue;
+    params.push_back(p.value());
+    adam_m.push_back(torch::zeros_like(p.value()));
+    adam_v.push_back(torch::zeros_like(p.value()));
+  }
+  {
+    // F_s2's bias at the batch's mean frame, as training starts it (at the training items' mean).
+    torch::NoGradGuard no_grad;
+    const auto valid = b.pad.logical_not().unsqueeze(-1).to(torch::kFloat32);
+    net->vertex_out->bias.copy_((b.target * valid).sum(std::vector<std::int64_t>{0, 1}) / valid.sum());
+  }
+  net->train();
+  net->encoder->eval();
+  std::int64_t step = 0;
+  double loss_sum = 0;
+  for (auto _ : state) {
+    for (auto& p : params) p.mutable_grad() = torch::Tensor();
+    const auto style = net->style(b.audio, b.samples);
+    const auto d = net->decode(b.ids, b.durations, style);
+    const auto pred = net->vertices(d, b.frames);
+    const tb::nn::StageTwoTerms loss = tb::nn::stage_two_loss(o, lc, pred, b.target, b.pad, net->vertex_out->weight);
+    loss.total.backward();
+    loss_sum += loss.total.item<double>();
+    // The clip (1.0) and Adam (lr 1e-4, betas 0.9 and 0.98) of the training loop.
+    torch::NoGradGuard no_grad;
+    double norm_sq = 0;
+    for (auto& p : params) {
+      if (p.grad().defined()) norm_sq += p.grad().pow(2).sum().item<double>();
+    }
+    const double norm = std::sqrt(norm_sq), scale = norm > 1.0 ? 1.0 / (norm + 1e-6) : 1.0;
+    ++step;
+    const double bc1 = 1.0 - std::pow(0.9, step), bc2 = 1.0 - std::pow(0.98, step);
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      if (!params[i].grad().defined()) continue;
+      const auto g = params[i].grad() * scale;
+      adam_m[i].mul_(0.9).add_(g, 0.1);
+      adam_v[i].mul_(0.98).addcmul_(g, g, 0.02);
+      params[i].addcdiv_(adam_m[i], (adam_v[i] / bc2).sqrt_().add_(1e-9), -1e-4 / bc1);
+    }
+  }
+  state.counters["loss"] = loss_sum / static_cast<double>(std::max<std::int64_t>(step, 1));
+}
+BENCHMARK(BM_StageTwoStep)->ArgsProduct({{0}, {1, 2}})->Unit(benchmark::kMillisecond)->MinWarmUpTime(2.0)->MinTime(3.0)->UseRealTime();
+// The paper configuration: one step after one warm-up step (many seconds each).
+BENCHMARK(BM_StageTwoStep)->Args({1, 1})->Unit(benchmark::kMillisecond)->MinWarmUpTime(0.1)->MinTime(1.0)->UseRealTime();
 
 }  // namespace
 

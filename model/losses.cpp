@@ -129,4 +129,34 @@ torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, c
   return vertex_mae(landmarks_of(pred, matrix), landmarks_of(gt, matrix), pad, weights);
 }
 
+StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& pred,
+                             const torch::Tensor& target, const torch::Tensor& pad, const torch::Tensor& w_out,
+                             const StageTwoScales& s) {
+  StageTwoTerms out;
+  const auto& w = o.vertex_mask ? c.weights : c.ones;
+  auto add = [&](const char* name, torch::Tensor t, bool pairs) {
+    const double scale = pairs ? s.pairs : s.frames;
+    if (scale != 1.0) t = t * scale;
+    out.terms[name] = t.item<double>();
+    out.total = out.total.defined() ? out.total + t : t;
+  };
+  add("vertex", vertex_mae(pred, target, pad, w), false);
+  if (o.temporal) add("vertex_temporal", temporal_mae(pred, target, pad, w), true);
+  if (o.landmarks) {
+    const auto kp = landmarks_of(pred, c.landmark_matrix), kg = landmarks_of(target, c.landmark_matrix);
+    add("landmark", vertex_mae(kp, kg, pad, c.landmark_weights), false);
+    if (o.temporal) add("landmark_temporal", temporal_mae(kp, kg, pad, c.landmark_weights), true);
+  }
+  if (o.regulariser != "none" && o.lambda > 0) {
+    if (!s.parameter_terms) {
+      out.terms[o.regulariser] = 0.0;
+    } else {
+      const auto r = o.regulariser == "lap_mod" ? lap_mod_loss(w_out, c.laplacian) : tikhonov_loss(w_out);
+      out.terms[o.regulariser] = r.item<double>();
+      out.total = out.total + o.lambda * r;
+    }
+  }
+  return out;
+}
+
 }  // namespace tb::nn

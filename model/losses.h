@@ -21,10 +21,14 @@
 // L is a V x V mesh Laplacian (core/topology.h: uniform or cotangent) as a
 // sparse tensor (laplacian_tensor).
 
+#include <map>
+#include <string>
+
 #include <Eigen/SparseCore>
 #include <torch/torch.h>
 
 #include "core/landmarks.h"
+#include "model/training_plan.h"
 
 namespace tb::nn {
 
@@ -54,5 +58,34 @@ torch::Tensor landmarks_of(const torch::Tensor& verts, const torch::Tensor& matr
 torch::Tensor landmark_weights(std::int64_t landmarks, double inner_mouth);
 torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
                            const torch::Tensor& matrix, const torch::Tensor& weights);
+
+// Stage II's whole loss, as a training step computes it (model/training.h;
+// the bench's BM_StageTwoStep runs the same function):
+//   L = vertex_mae(w) [+ temporal_mae(w)] [+ landmark_mae(lw) (+ its temporal term)]
+//       + lambda * (lap_mod(W) | tikhonov(W) | 0)
+// each data term multiplied by its scale (a data-parallel rank's share of
+// the global batch: `frames` for the per-frame terms, `pairs` for the
+// first-difference terms); the regulariser is added only when
+// parameter_terms (rank 0).
+struct StageTwoLossContext {
+  torch::Tensor weights;           // [V] the weighting mask
+  torch::Tensor ones;              // [V] all ones (ver_only)
+  torch::Tensor landmark_matrix;   // [L, V] landmark_matrix (when the landmarks are on)
+  torch::Tensor landmark_weights;  // [L] landmark_weights
+  torch::Tensor laplacian;         // [V, V] sparse (lap_mod)
+};
+struct StageTwoScales {
+  double frames = 1;             // the per-frame terms' factor
+  double pairs = 1;              // the first-difference terms' factor
+  bool parameter_terms = true;   // add the regulariser
+};
+struct StageTwoTerms {
+  torch::Tensor total;                  // the scalar to differentiate
+  std::map<std::string, double> terms;  // each term's value as added (the regulariser's before lambda; 0 when not added)
+};
+// pred, target [B, F, 3V]; pad [B, F] bool; w_out F_s2's last weight [3V, D].
+StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& pred,
+                             const torch::Tensor& target, const torch::Tensor& pad, const torch::Tensor& w_out,
+                             const StageTwoScales& s = {});
 
 }  // namespace tb::nn

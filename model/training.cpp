@@ -122,9 +122,7 @@ std::vector<std::string> term_names(int stage, const StageTwoLoss& o) {
 }
 
 // The loss tensors the run needs, built once.
-struct LossContext {
-  torch::Tensor weights, ones, landmark_matrix, landmark_weights, laplacian;
-};
+using LossContext = nn::StageTwoLossContext;
 
 torch::Tensor mel_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad) {
   const auto valid = pad.logical_not().to(pred.dtype()).unsqueeze(-1);  // [B, T, 1]
@@ -134,29 +132,10 @@ torch::Tensor mel_mae(const torch::Tensor& pred, const torch::Tensor& gt, const 
 // share: nullptr for the whole batch (one process), else this rank's part.
 LossParts stage_two_loss(nn::Network& net, const torch::Tensor& pred, const Batch& b, const StageTwoLoss& o,
                          const LossContext& c, const Share* share = nullptr) {
-  LossParts out;
-  const auto& w = o.vertex_mask ? c.weights : c.ones;
-  auto add = [&](const char* name, torch::Tensor t, bool pairs) {
-    if (share != nullptr) t = t * (pairs ? share->pairs : share->frames);
-    out.terms[name] = t.item<double>();
-    out.total = out.total.defined() ? out.total + t : t;
-  };
-  add("vertex", nn::vertex_mae(pred, b.target, b.pad, w), false);
-  if (o.temporal) add("vertex_temporal", nn::temporal_mae(pred, b.target, b.pad, w), true);
-  if (o.landmarks) {
-    const auto kp = nn::landmarks_of(pred, c.landmark_matrix), kg = nn::landmarks_of(b.target, c.landmark_matrix);
-    add("landmark", nn::vertex_mae(kp, kg, b.pad, c.landmark_weights), false);
-    if (o.temporal) add("landmark_temporal", nn::temporal_mae(kp, kg, b.pad, c.landmark_weights), true);
-  }
-  if (share != nullptr && !share->parameter_terms && o.regulariser != "none" && o.lambda > 0) {
-    out.terms[o.regulariser] = 0.0;
-  } else if (o.regulariser != "none" && o.lambda > 0) {
-    const auto& wt = net->vertex_out->weight;
-    const auto r = o.regulariser == "lap_mod" ? nn::lap_mod_loss(wt, c.laplacian) : nn::tikhonov_loss(wt);
-    out.terms[o.regulariser] = r.item<double>();
-    out.total = out.total + o.lambda * r;
-  }
-  return out;
+  nn::StageTwoScales scales;
+  if (share != nullptr) scales = {share->frames, share->pairs, share->parameter_terms};
+  nn::StageTwoTerms t = nn::stage_two_loss(o, c, pred, b.target, b.pad, net->vertex_out->weight, scales);
+  return {t.total, std::move(t.terms)};
 }
 
 // Mean per-vertex Euclidean distance over the valid frames ([B, F, 3V]).
