@@ -29,6 +29,30 @@ torch::nn::LayerNorm layer_norm(std::int64_t n, double eps) {
   return torch::nn::LayerNorm(torch::nn::LayerNormOptions({n}).eps(eps));
 }
 
+// torch::gelu with its backward given a contiguous incoming gradient.
+// Debian's libtorch 1.13 computes GELU's backward with oneDNN when the input
+// is contiguous float32, into a result allocated in the incoming gradient's
+// layout; when that gradient is strided (here: behind the transposes that
+// follow the feature encoder's last GELU and the position convolution's),
+// oneDNN does not write that result, and what comes back is uninitialised
+// memory: 0, 1e19, 1e35 or NaN, different every run (docs/model.md, "The
+// GELU fault"; tests/model/network_test.cpp compares with float64).
+struct GeluContiguousGrad : torch::autograd::Function<GeluContiguousGrad> {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& x) {
+    ctx->save_for_backward({x});
+    return at::gelu(x);
+  }
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad) {
+    return {at::gelu_backward(grad[0].contiguous(), ctx->get_saved_variables()[0])};
+  }
+};
+
+torch::Tensor gelu_contiguous_grad(const torch::Tensor& x) {
+  if (!x.requires_grad() || !torch::GradMode::is_enabled()) return at::gelu(x);
+  return GeluContiguousGrad::apply(x);
+}
+
 }  // namespace
 
 torch::Tensor sinusoid_table(std::int64_t n, std::int64_t d) {
@@ -166,20 +190,11 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   const auto windows = a.as_strided({a.size(0), f0, k0}, {a.stride(0), s0, 1});
   auto x = torch::matmul(windows, convs[0]->weight.view({config.conv_dim[0], k0}).t()).transpose(1, 2);  // [B, C, F]
   if (config.conv_bias) x = x + convs[0]->bias.view({1, -1, 1});
-  x = torch::gelu(group_norm(x));
-  // The other convolutions the same way, over strided windows [B, F', C, K]:
-  // Debian's libtorch 1.13 returns garbage weight gradients (1e17, inf,
-  // changing from run to run) from conv1d's backward for these strided,
-  // bias-free layers, while the product's backward is exact.
+  x = gelu_contiguous_grad(group_norm(x));
   for (std::size_t i = 1; i < convs.size(); ++i) {
-    const auto xc = x.contiguous();
-    const std::int64_t k = config.conv_kernel[i], st = config.conv_stride[i];
-    const std::int64_t c_in = xc.size(1), f = (xc.size(2) - k) / st + 1;
-    TB_CHECK(f >= 1, ShapeError, "Wav2Vec2: too few frames ({}) for convolution {}", xc.size(2), i);
-    const auto w = xc.as_strided({xc.size(0), f, c_in, k}, {xc.stride(0), st * xc.stride(2), xc.stride(1), xc.stride(2)});
-    auto y = torch::matmul(w.reshape({xc.size(0), f, c_in * k}), convs[i]->weight.view({convs[i]->weight.size(0), c_in * k}).t());
-    if (config.conv_bias) y = y + convs[i]->bias.view({1, 1, -1});
-    x = torch::gelu(y.transpose(1, 2));
+    TB_CHECK(x.size(2) >= config.conv_kernel[i], ShapeError, "Wav2Vec2: too few frames ({}) for convolution {}",
+             x.size(2), i);
+    x = gelu_contiguous_grad(convs[i](x));
   }
   Wav2Vec2Output out;
   out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
@@ -190,7 +205,7 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   const std::int64_t k = config.num_conv_pos_embeddings;
   auto p = torch::conv1d(hs.transpose(1, 2), w, pos_bias, 1, k / 2, 1, config.num_conv_pos_embedding_groups);
   if (k % 2 == 0) p = p.slice(2, 0, p.size(2) - 1);
-  hs = encoder_norm(hs + torch::gelu(p).transpose(1, 2));
+  hs = encoder_norm(hs + gelu_contiguous_grad(p).transpose(1, 2));
   const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
   const std::int64_t heads = config.num_attention_heads, dk = h / heads;
   const double scale = 1.0 / std::sqrt(static_cast<double>(dk));
@@ -201,7 +216,7 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
     const auto attn = torch::softmax(torch::matmul(q, kk.transpose(-2, -1)), -1);
     const auto a = l.out(torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h}));
     hs = l.norm(hs + a);
-    hs = l.final_norm(hs + l.outer(torch::gelu(l.inner(hs))));
+    hs = l.final_norm(hs + l.outer(gelu_contiguous_grad(l.inner(hs))));
     if (all_states) out.hidden_states.push_back(hs);
   }
   out.last = hs;

@@ -3,9 +3,11 @@
 // configuration.
 
 #include <cmath>
+#include <map>
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "core/error.h"
@@ -129,6 +131,81 @@ TEST(Network, PaddedBatchGivesTheSameOutputAsEachItemAlone) {
   const auto mel = net->mel(dec);
   EXPECT_EQ(mel.sizes(), (std::vector<std::int64_t>{2, 20, 80}));
   EXPECT_EQ(mel[1].slice(0, 16).abs().max().item<float>(), 0.0f);
+}
+
+// The fault of Debian's libtorch 1.13 (model/network.cpp, GeluContiguousGrad):
+// oneDNN's GELU backward with a strided incoming gradient returns
+// uninitialised memory. At the libtorch level: the feature encoder's last
+// GELU and the position convolution's are followed by a transpose.
+TEST(Gelu, LibtorchBackwardWithAStridedGradientIsTheFaultTheNetworkAvoids) {
+  torch::manual_seed(3);
+  const auto x = torch::randn({2, 8, 50});                  // contiguous
+  const auto g = torch::randn({2, 50, 8}).transpose(1, 2);  // strided, as behind x.transpose(1, 2)
+  const auto ref = at::gelu_backward(g.to(torch::kFloat64), x.to(torch::kFloat64));
+  EXPECT_LT((at::gelu_backward(g.contiguous(), x).to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-5);
+  // The faulty path writes nothing into its result: an out= tensor keeps its values.
+  auto out = torch::empty({2, 50, 8}).transpose(1, 2).fill_(7.0f);
+  at::gelu_backward_out(out, g, x);
+  if (out.eq(7.0f).all().item<bool>()) {
+    GTEST_SUCCEED() << "this libtorch has the fault";
+  } else {
+    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-5) << "a libtorch without the fault";
+  }
+}
+
+// The style encoder's gradients (both Wav2Vec2 networks: every convolution,
+// the position convolution, the layers; the projections) in float32 against
+// the same module in float64, on a ragged batch, five times over (the
+// fault's garbage changed from run to run).
+TEST(Network, StyleEncoderGradientsAgreeWithFloat64) {
+  const ModelConfig c = small();
+  torch::manual_seed(4);
+  nn::StyleEncoder enc(c);
+  torch::manual_seed(4);
+  nn::StyleEncoder ref(c);
+  ref->to(torch::kFloat64);
+  {
+    torch::NoGradGuard no_grad;
+    const auto from = enc->named_parameters();
+    for (auto& p : ref->named_parameters()) p.value().copy_(from[p.key()]);
+  }
+  enc->eval();  // the projection's dropout off; nothing else differs in eval mode
+  ref->eval();
+  const auto audio = torch::randn({2, 4000}) * 0.3;
+  const auto samples = torch::tensor({4000, 3100}, torch::kInt64);
+  const auto weights = torch::randn({2, c.style_dim});
+  (ref(audio.to(torch::kFloat64), samples) * weights.to(torch::kFloat64)).sum().backward();
+  std::map<std::string, torch::Tensor> want;
+  for (const auto& p : ref->named_parameters()) want[p.key()] = p.value().grad().clone();
+  // Every convolution and the position convolution of both networks are among them.
+  for (const char* net : {"speaker", "emotion"}) {
+    for (std::size_t i = 0; i < c.speaker.conv_dim.size(); ++i) {
+      EXPECT_TRUE(want.count(fmt::format("{}.feature_extractor.conv_layers.{}.conv.weight", net, i))) << net << i;
+    }
+    for (const char* t : {"weight_g", "weight_v", "bias"}) {
+      EXPECT_TRUE(want.count(fmt::format("{}.encoder.pos_conv_embed.conv.{}", net, t))) << net << t;
+    }
+  }
+  for (int run = 0; run < 5; ++run) {
+    enc->zero_grad();
+    (enc(audio, samples) * weights).sum().backward();
+    for (const auto& p : enc->named_parameters()) {
+      ASSERT_TRUE(p.value().grad().defined()) << p.key();
+      const auto& w = want.at(p.key());
+      if (p.key().find("attention.k_proj.bias") != std::string::npos) {
+        // Zero in exact arithmetic (softmax ignores a shift of every score
+        // of a query): only rounding, small beside the keys' weights'.
+        const double weight_scale = want.at(p.key().substr(0, p.key().size() - 4) + "weight").abs().max().item<double>();
+        EXPECT_LT(p.value().grad().abs().max().item<double>(), 1e-6 * weight_scale) << p.key();
+        continue;
+      }
+      const double scale = w.abs().max().item<double>();
+      ASSERT_GT(scale, 0.0) << p.key();
+      const double err = (p.value().grad().to(torch::kFloat64) - w).abs().max().item<double>();
+      EXPECT_LT(err / scale, 1e-4) << p.key() << " run " << run << ": max |float32 - float64| " << err << " of "
+                                   << scale;
+    }
+  }
 }
 
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
