@@ -192,7 +192,13 @@ tb::nn::StageTwoLossContext step_loss_context(const tb::HeadMesh& head) {
   c.weights = torch::full({v}, 0.5f);
   c.weights.slice(0, 0, v / 5).fill_(1.5f);
   c.ones = torch::ones({v});
-  c.landmark_matrix = tb::nn::landmark_matrix(head.landmarks, v);
+  std::vector<std::int32_t> ids;
+  std::vector<float> bary;
+  for (const auto& l : head.landmarks.landmarks()) {
+    ids.insert(ids.end(), l.vertices.begin(), l.vertices.end());
+    bary.insert(bary.end(), l.weights.begin(), l.weights.end());
+  }
+  c.set_landmarks(ids, bary, v);
   c.landmark_weights = tb::nn::landmark_weights(68, 2.0);
   c.laplacian = tb::nn::laplacian_tensor(head.topology.cotangent_laplacian(head.positions.data(), v));
   return c;
@@ -224,15 +230,16 @@ void BM_StageTwoStep(benchmark::State& state) {
   net->train();
   net->encoder->eval();
   std::int64_t step = 0;
-  double loss_sum = 0;
+  double first_loss = 0;
   for (auto _ : state) {
     for (auto& p : params) p.mutable_grad() = torch::Tensor();
     const auto style = net->style(b.audio, b.samples);
     const auto d = net->decode(b.ids, b.durations, style);
-    const auto pred = net->vertices(d, b.frames);
-    const tb::nn::StageTwoTerms loss = tb::nn::stage_two_loss(o, lc, pred, b.target, b.pad, net->vertex_out->weight);
+    const auto x = net->resampled(d, b.frames);
+    const tb::nn::StageTwoTerms loss =
+        tb::nn::stage_two_loss(o, lc, x, b.target, b.pad, net->vertex_out->weight, net->vertex_out->bias);
     loss.total.backward();
-    loss_sum += loss.total.item<double>();
+    if (step == 0) first_loss = loss.total.item<double>();
     // The clip (1.0) and Adam (lr 1e-4, betas 0.9 and 0.98) of the training loop.
     torch::NoGradGuard no_grad;
     double norm_sq = 0;
@@ -250,7 +257,7 @@ void BM_StageTwoStep(benchmark::State& state) {
       params[i].addcdiv_(adam_m[i], (adam_v[i] / bc2).sqrt_().add_(1e-9), -1e-4 / bc1);
     }
   }
-  state.counters["loss"] = loss_sum / static_cast<double>(std::max<std::int64_t>(step, 1));
+  state.counters["first_loss"] = first_loss;  // the same in every version that computes the same loss
 }
 BENCHMARK(BM_StageTwoStep)->ArgsProduct({{0}, {1, 2}})->Unit(benchmark::kMillisecond)->MinWarmUpTime(2.0)->MinTime(3.0)->UseRealTime();
 // The paper configuration: one step after one warm-up step (many seconds each).

@@ -1,6 +1,9 @@
 #include "model/losses.h"
 
+#include <algorithm>
 #include <cmath>
+
+#include <ATen/Parallel.h>
 
 #include "core/error.h"
 
@@ -129,9 +132,295 @@ torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, c
   return vertex_mae(landmarks_of(pred, matrix), landmarks_of(gt, matrix), pad, weights);
 }
 
-StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& pred,
+namespace {
+
+// sum_k w_k |e_k| with e = p - g, or with prev_p, prev_g given the first
+// differences' error e = (p - prev_p) - (g - prev_g) (temporal_mae's order of
+// operations, so that the signs are the reference's); sign(e_k) into s.
+// Sixteen float partial sums (the compiler keeps them in vector registers),
+// added in double.
+template <bool kDifferences>
+double signed_sum(const float* p, const float* g, const float* prev_p, const float* prev_g, const float* w,
+                  std::int8_t* s, std::int64_t n) {
+  constexpr int kLanes = 16;
+  float lane[kLanes] = {};
+  std::int64_t k = 0;
+  auto one = [&](std::int64_t i, float& acc) {
+    const float e = kDifferences ? (p[i] - prev_p[i]) - (g[i] - prev_g[i]) : p[i] - g[i];
+    acc += w[i] * std::fabs(e);
+    s[i] = static_cast<std::int8_t>((e > 0.0f) - (e < 0.0f));
+  };
+  for (; k + kLanes <= n; k += kLanes) {
+    for (int u = 0; u < kLanes; ++u) one(k + u, lane[u]);
+  }
+  for (; k < n; ++k) one(k, lane[0]);
+  double sum = 0;
+  for (float x : lane) sum += x;
+  return sum;
+}
+
+// vertex_mae and temporal_mae of pred = x W^T + b in one pass. Row i of
+// the valid frames (pad false), w3 [J] the weight of each coordinate's point:
+//   vertex   = sum_i sum_j w3_j |e_ij| / z1,            e = pred - gt
+//   temporal = sum_i pair_i sum_j w3_j |d_ij| / z2,     d_i = (p_i - p_{i-1}) - (g_i - g_{i-1})
+// pair_i: frames i and i - 1 are one item's consecutive valid frames; z1, z2
+// the denominators of vertex_mae (3 x valid frames x sum of weights) and of
+// temporal_mae (3 x valid pairs x sum). The forward pass works in column
+// blocks of kBlock coordinates: a block of every valid frame's prediction is
+// made (one matrix product), compared with the target and dropped, so the
+// [B, F, J] prediction is never in memory; it keeps the signs s1 of e and s2
+// of d (0 where the pair is not valid) as int8. The backward pass rebuilds
+// dL/dpred block by block,
+//   dL/dp_ij = w3_j (g1 / z1 s1_ij + g2 / z2 (s2_ij - s2_{i+1, j})),
+// for the products into x, W and b. Frames past an item's length are left
+// out of the products.
+struct LinearVertexTemporalMae : torch::autograd::Function<LinearVertexTemporalMae> {
+  static constexpr std::int64_t kBlock = 256;
+
+  static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& x,
+                                                const torch::Tensor& w, const torch::Tensor& bias,
+                                                const torch::Tensor& gt, const torch::Tensor& pad,
+                                                const torch::Tensor& weights, bool temporal) {
+    const std::int64_t b = x.size(0), f = x.size(1), d = x.size(2), j = w.size(0);
+    const auto g = gt.detach().contiguous();
+    const auto wd = w.detach().contiguous();
+    const auto bd = bias.detach().contiguous();
+    const auto w3 = weights.detach().to(torch::kFloat32).repeat_interleave(3).contiguous();
+    // The valid rows r = b F + t in order, and whether row i's predecessor
+    // (i - 1) is its item's previous frame.
+    const auto valid = pad.logical_not().contiguous();
+    const bool* vp = valid.data_ptr<bool>();
+    std::vector<std::int64_t> rows;
+    std::vector<std::uint8_t> paired;
+    for (std::int64_t r = 0; r < b * f; ++r) {
+      if (!vp[r]) continue;
+      paired.push_back(r % f > 0 && vp[r - 1] ? 1 : 0);
+      rows.push_back(r);
+    }
+    const auto n = static_cast<std::int64_t>(rows.size());
+    std::int64_t n_pairs = 0;
+    for (const auto q : paired) n_pairs += q;
+    const double w_sum = weights.detach().to(torch::kFloat64).sum().item<double>();
+    const double z1 = std::max<double>(static_cast<double>(n), 1.0) * 3.0 * w_sum;
+    const double z2 = std::max<double>(static_cast<double>(n_pairs), 1.0) * 3.0 * w_sum;
+    const auto index = torch::tensor(rows, torch::kInt64);
+    const auto xv = x.detach().reshape({b * f, d}).index_select(0, index).contiguous();  // [N, D]
+    auto s1 = torch::empty({n, j}, torch::kInt8);
+    auto s2 = temporal ? torch::empty({n, j}, torch::kInt8) : torch::Tensor();
+    const std::int64_t blocks = (j + kBlock - 1) / kBlock;
+    std::vector<double> part1(static_cast<std::size_t>(blocks * n), 0.0), part2(part1.size(), 0.0);
+    const float* gp = g.data_ptr<float>();
+    const float* wp = w3.data_ptr<float>();
+    std::int8_t* s1p = s1.data_ptr<std::int8_t>();
+    std::int8_t* s2p = temporal ? s2.data_ptr<std::int8_t>() : nullptr;
+    for (std::int64_t k = 0; k < blocks && n > 0; ++k) {
+      const std::int64_t j0 = k * kBlock, m = std::min(kBlock, j - j0);
+      const auto pred = torch::addmm(bd.narrow(0, j0, m), xv, wd.narrow(0, j0, m).t());  // [N, m]
+      const float* pp = pred.data_ptr<float>();
+      at::parallel_for(0, n, 16, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) {
+          const float* pr = pp + i * m;
+          const float* gr = gp + rows[static_cast<std::size_t>(i)] * j + j0;
+          const auto at = static_cast<std::size_t>(k * n + i);
+          part1[at] = signed_sum<false>(pr, gr, nullptr, nullptr, wp + j0, s1p + i * j + j0, m);
+          if (!temporal) continue;
+          std::int8_t* c = s2p + i * j + j0;
+          if (paired[static_cast<std::size_t>(i)]) {
+            // The predecessor: the previous valid row, its item's frame t - 1.
+            part2[at] = signed_sum<true>(pr, gr, pr - m, gr - j, wp + j0, c, m);
+          } else {
+            std::fill(c, c + m, std::int8_t{0});
+          }
+        }
+      });
+    }
+    double sum1 = 0, sum2 = 0;  // in a fixed order: the same for any thread count
+    for (std::size_t i = 0; i < part1.size(); ++i) {
+      sum1 += part1[i];
+      sum2 += part2[i];
+    }
+    ctx->save_for_backward({xv, wd, s1, temporal ? s2 : torch::Tensor(), w3, index});
+    ctx->saved_data["z1"] = z1;
+    ctx->saved_data["z2"] = z2;
+    ctx->saved_data["temporal"] = temporal;
+    ctx->saved_data["b"] = b;
+    ctx->saved_data["f"] = f;
+    const auto opts = x.options();
+    return {torch::full({}, sum1 / z1, opts), torch::full({}, temporal ? sum2 / z2 : 0.0, opts)};
+  }
+
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad) {
+    const auto saved = ctx->get_saved_variables();
+    const auto& xv = saved[0];
+    const auto& w = saved[1];
+    const auto& s1 = saved[2];
+    const auto& s2 = saved[3];
+    const auto& w3 = saved[4];
+    const auto& index = saved[5];
+    const bool temporal = ctx->saved_data["temporal"].toBool();
+    const std::int64_t b = ctx->saved_data["b"].toInt(), f = ctx->saved_data["f"].toInt();
+    const float a = grad[0].defined() ? static_cast<float>(grad[0].item<double>() / ctx->saved_data["z1"].toDouble()) : 0.0f;
+    const float c = temporal && grad[1].defined()
+                        ? static_cast<float>(grad[1].item<double>() / ctx->saved_data["z2"].toDouble())
+                        : 0.0f;
+    const std::int64_t n = xv.size(0), d = xv.size(1), j = w.size(0);
+    auto grad_xv = torch::zeros({n, d}, torch::kFloat32);
+    auto grad_w = torch::empty({j, d}, torch::kFloat32);
+    auto grad_b = torch::empty({j}, torch::kFloat32);
+    const std::int8_t* s1p = s1.data_ptr<std::int8_t>();
+    const std::int8_t* s2p = temporal ? s2.data_ptr<std::int8_t>() : nullptr;
+    const float* wp = w3.data_ptr<float>();
+    const std::int64_t blocks = (j + kBlock - 1) / kBlock;
+    for (std::int64_t k = 0; k < blocks; ++k) {
+      const std::int64_t j0 = k * kBlock, m = std::min(kBlock, j - j0);
+      auto gb = torch::empty({n, m}, torch::kFloat32);  // dL/dpred of the block
+      float* op = gb.data_ptr<float>();
+      at::parallel_for(0, n, 16, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) {
+          float* o = op + i * m;
+          const std::int8_t* x1 = s1p + i * j + j0;
+          const float* ww = wp + j0;
+          if (s2p == nullptr || c == 0.0f) {
+            for (std::int64_t q = 0; q < m; ++q) o[q] = ww[q] * (a * static_cast<float>(x1[q]));
+            continue;
+          }
+          // s2 of row i + 1 is 0 unless row i is its predecessor.
+          const std::int8_t* y = s2p + i * j + j0;
+          if (i + 1 == n) {
+            for (std::int64_t q = 0; q < m; ++q) o[q] = ww[q] * (a * static_cast<float>(x1[q]) + c * static_cast<float>(y[q]));
+          } else {
+            const std::int8_t* z = y + j;
+            for (std::int64_t q = 0; q < m; ++q) {
+              o[q] = ww[q] * (a * static_cast<float>(x1[q]) + c * static_cast<float>(y[q] - z[q]));
+            }
+          }
+        }
+      });
+      const auto wk = w.narrow(0, j0, m);
+      grad_xv.addmm_(gb, wk);
+      auto gw = grad_w.narrow(0, j0, m);
+      at::mm_out(gw, gb.t(), xv);
+      auto gbias = grad_b.narrow(0, j0, m);
+      at::sum_out(gbias, gb, {0});
+    }
+    auto grad_x = torch::zeros({b * f, d}, torch::kFloat32);
+    grad_x.index_copy_(0, index, grad_xv);
+    return {grad_x.view({b, f, d}), grad_w, grad_b, torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor()};
+  }
+};
+
+// The [L, V] landmark matrix of a context's landmark rows.
+torch::Tensor dense_landmarks(const StageTwoLossContext& c, std::int64_t vertices) {
+  const auto l = c.landmark_rows.size(0) / 3;
+  auto m = torch::zeros({l, vertices}, torch::kFloat32);
+  const auto rows = c.landmark_rows.contiguous();
+  const auto bary = c.landmark_bary.contiguous();
+  const auto* r = rows.data_ptr<std::int64_t>();
+  const auto* w = bary.data_ptr<float>();
+  auto* p = m.data_ptr<float>();
+  for (std::int64_t i = 0; i < l; ++i) {
+    for (int k = 0; k < 3; ++k) p[i * vertices + r[9 * i + k] / 3] += w[9 * i + k];
+  }
+  return m;
+}
+
+// The regulariser's term (after the data terms are in `out`).
+void add_regulariser(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& w_out,
+                     const StageTwoScales& s, StageTwoTerms& out) {
+  if (o.regulariser == "none" || o.lambda <= 0) return;
+  if (!s.parameter_terms) {
+    out.terms[o.regulariser] = 0.0;
+    return;
+  }
+  const auto r = o.regulariser == "lap_mod" ? lap_mod_loss(w_out, c.laplacian) : tikhonov_loss(w_out);
+  out.terms[o.regulariser] = r.item<double>();
+  out.total = out.total + o.lambda * r;
+}
+
+}  // namespace
+
+std::pair<torch::Tensor, torch::Tensor> linear_vertex_and_temporal_mae(const torch::Tensor& x, const torch::Tensor& w,
+                                                                       const torch::Tensor& b, const torch::Tensor& gt,
+                                                                       const torch::Tensor& pad,
+                                                                       const torch::Tensor& weights, bool temporal) {
+  check_verts(gt, "vertex MAE");
+  TB_CHECK(x.dim() == 3 && w.dim() == 2 && b.dim() == 1 && x.size(2) == w.size(1) && w.size(0) == b.size(0) &&
+               w.size(0) == gt.size(2) && x.size(0) == gt.size(0) && x.size(1) == gt.size(1),
+           ShapeError, "vertex MAE: the frames [B, F, D], the layer [J, D] + [J] and the ground truth [B, F, J] do not agree");
+  for (const auto* t : {&x, &w, &b, &gt}) {
+    TB_CHECK(t->scalar_type() == torch::kFloat32 && t->device().is_cpu(), ShapeError,
+             "vertex MAE: the fused pass takes float32 CPU tensors");
+  }
+  const auto v = gt.size(2) / 3;
+  TB_CHECK(weights.dim() == 1 && weights.size(0) == v, ShapeError, "vertex MAE: {} weights for {} vertices",
+           weights.numel(), v);
+  if (pad.defined()) {
+    TB_CHECK(pad.dim() == 2 && pad.size(0) == gt.size(0) && pad.size(1) == gt.size(1), ShapeError,
+             "the padding mask must be [B, F] = [{}, {}]", gt.size(0), gt.size(1));
+  }
+  TB_CHECK(!temporal || gt.size(1) >= 2, ShapeError, "temporal MAE: {} frames give no difference", gt.size(1));
+  const auto pd = pad.defined() ? pad.to(torch::kBool) : torch::zeros({gt.size(0), gt.size(1)}, torch::kBool);
+  const auto out = LinearVertexTemporalMae::apply(x, w, b, gt, pd, weights, temporal);
+  return {out[0], temporal ? out[1] : torch::Tensor()};
+}
+
+void StageTwoLossContext::set_landmarks(const std::vector<std::int32_t>& ids, const std::vector<float>& bary,
+                                        std::int64_t vertices) {
+  TB_CHECK(ids.size() == bary.size() && ids.size() % 3 == 0, ShapeError,
+           "the landmark embedding: {} vertex ids and {} weights (3 of each per landmark)", ids.size(), bary.size());
+  const auto l = static_cast<std::int64_t>(ids.size() / 3);
+  landmark_rows = torch::empty({3 * l, 3}, torch::kInt64);
+  landmark_bary = torch::empty({3 * l, 3}, torch::kFloat32);
+  auto* r = landmark_rows.data_ptr<std::int64_t>();
+  auto* w = landmark_bary.data_ptr<float>();
+  for (std::int64_t i = 0; i < l; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t id = ids[static_cast<std::size_t>(3 * i + k)];
+      TB_CHECK(id >= 0 && id < vertices, ShapeError, "landmark {} names vertex {} of {}", i, id, vertices);
+      for (int c = 0; c < 3; ++c) {
+        r[(3 * i + c) * 3 + k] = 3 * id + c;
+        w[(3 * i + c) * 3 + k] = bary[static_cast<std::size_t>(3 * i + k)];
+      }
+    }
+  }
+}
+
+StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& resampled,
                              const torch::Tensor& target, const torch::Tensor& pad, const torch::Tensor& w_out,
-                             const StageTwoScales& s) {
+                             const torch::Tensor& b_out, const StageTwoScales& s) {
+  StageTwoTerms out;
+  auto add = [&](const char* name, torch::Tensor t, bool pairs) {
+    const double scale = pairs ? s.pairs : s.frames;
+    if (scale != 1.0) t = t * scale;
+    out.terms[name] = t.item<double>();
+    out.total = out.total.defined() ? out.total + t : t;
+  };
+  const auto [vertex, vertex_temporal] = linear_vertex_and_temporal_mae(
+      resampled, w_out, b_out, target, pad, o.vertex_mask ? c.weights : c.ones, o.temporal);
+  add("vertex", vertex, false);
+  if (o.temporal) add("vertex_temporal", vertex_temporal, true);
+  if (o.landmarks) {
+    TB_CHECK(c.landmark_rows.defined(), ShapeError, "the landmark loss: the context has no landmark rows");
+    const auto rows = c.landmark_rows.view({-1});
+    const auto n = c.landmark_rows.size(0);
+    const auto bary = c.landmark_bary.unsqueeze(-1);                                      // [3L, 3, 1]
+    const auto w_k = (w_out.index_select(0, rows).view({n, 3, -1}) * bary).sum(1);         // [3L, D]
+    const auto b_k = (b_out.index_select(0, rows).view({n, 3}) * c.landmark_bary).sum(1);  // [3L]
+    const auto kg = (target.index_select(2, rows).view({target.size(0), target.size(1), n, 3}) * c.landmark_bary)
+                        .sum(3);
+    const auto [landmark, landmark_temporal] =
+        linear_vertex_and_temporal_mae(resampled, w_k, b_k, kg, pad, c.landmark_weights, o.temporal);
+    add("landmark", landmark, false);
+    if (o.temporal) add("landmark_temporal", landmark_temporal, true);
+  }
+  add_regulariser(o, c, w_out, s, out);
+  return out;
+}
+
+StageTwoTerms stage_two_loss_reference(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& pred,
+                                       const torch::Tensor& target, const torch::Tensor& pad,
+                                       const torch::Tensor& w_out, const StageTwoScales& s) {
   StageTwoTerms out;
   const auto& w = o.vertex_mask ? c.weights : c.ones;
   auto add = [&](const char* name, torch::Tensor t, bool pairs) {
@@ -143,19 +432,12 @@ StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c
   add("vertex", vertex_mae(pred, target, pad, w), false);
   if (o.temporal) add("vertex_temporal", temporal_mae(pred, target, pad, w), true);
   if (o.landmarks) {
-    const auto kp = landmarks_of(pred, c.landmark_matrix), kg = landmarks_of(target, c.landmark_matrix);
+    const auto m = dense_landmarks(c, pred.size(2) / 3);
+    const auto kp = landmarks_of(pred, m), kg = landmarks_of(target, m);
     add("landmark", vertex_mae(kp, kg, pad, c.landmark_weights), false);
     if (o.temporal) add("landmark_temporal", temporal_mae(kp, kg, pad, c.landmark_weights), true);
   }
-  if (o.regulariser != "none" && o.lambda > 0) {
-    if (!s.parameter_terms) {
-      out.terms[o.regulariser] = 0.0;
-    } else {
-      const auto r = o.regulariser == "lap_mod" ? lap_mod_loss(w_out, c.laplacian) : tikhonov_loss(w_out);
-      out.terms[o.regulariser] = r.item<double>();
-      out.total = out.total + o.lambda * r;
-    }
-  }
+  add_regulariser(o, c, w_out, s, out);
   return out;
 }
 

@@ -23,6 +23,8 @@
 
 #include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <Eigen/SparseCore>
 #include <torch/torch.h>
@@ -59,6 +61,20 @@ torch::Tensor landmark_weights(std::int64_t landmarks, double inner_mouth);
 torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad,
                            const torch::Tensor& matrix, const torch::Tensor& weights);
 
+// vertex_mae and temporal_mae (when `temporal`) of pred = x W^T + b (F_s2's
+// last layer), in one pass and without forming pred; equal to them up to
+// float rounding (the sums are taken in double) and differentiable in x, w
+// and b: the forward pass keeps the signs of the errors and of their first
+// differences (int8), the backward pass scales them. x [B, F, D] float32,
+// w [J, D], b [J], gt [B, F, J] with J = 3K coordinates of K points, pad
+// [B, F] (or undefined), weights [K]. The frames past an item's length are
+// left out of the products. Returns {vertex, temporal}; temporal is
+// undefined when `temporal` is false. Throws ShapeError as the two do.
+std::pair<torch::Tensor, torch::Tensor> linear_vertex_and_temporal_mae(const torch::Tensor& x, const torch::Tensor& w,
+                                                                       const torch::Tensor& b, const torch::Tensor& gt,
+                                                                       const torch::Tensor& pad,
+                                                                       const torch::Tensor& weights, bool temporal);
+
 // Stage II's whole loss, as a training step computes it (model/training.h;
 // the bench's BM_StageTwoStep runs the same function):
 //   L = vertex_mae(w) [+ temporal_mae(w)] [+ landmark_mae(lw) (+ its temporal term)]
@@ -67,12 +83,24 @@ torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, c
 // the global batch: `frames` for the per-frame terms, `pairs` for the
 // first-difference terms); the regulariser is added only when
 // parameter_terms (rank 0).
+// The predicted landmarks are not taken from the vertices: landmark
+// coordinate 3l + c is sum_k b_lk (W x + bias)_{3 v_lk + c}, so they are
+// x W_K^T + bias_K with W_K [3L, D] the barycentric combinations of W's rows
+// (and bias_K of the bias's), computed from the resampled hidden frames x;
+// the ground truth's by the same combinations of the target's columns.
+// Both MAE pairs are linear_vertex_and_temporal_mae.
 struct StageTwoLossContext {
   torch::Tensor weights;           // [V] the weighting mask
   torch::Tensor ones;              // [V] all ones (ver_only)
-  torch::Tensor landmark_matrix;   // [L, V] landmark_matrix (when the landmarks are on)
+  torch::Tensor landmark_rows;     // [3L, 3] int64: row 3l + c holds 3 v_lk + c, k = 0..2 (set_landmarks)
+  torch::Tensor landmark_bary;     // [3L, 3] float: row 3l + c holds b_lk
   torch::Tensor landmark_weights;  // [L] landmark_weights
   torch::Tensor laplacian;         // [V, V] sparse (lap_mod)
+
+  // landmark_rows and landmark_bary from an embedding's vertex ids and
+  // weights, L x 3 each, row-major. Throws ShapeError when an id is outside
+  // [0, vertices).
+  void set_landmarks(const std::vector<std::int32_t>& ids, const std::vector<float>& bary, std::int64_t vertices);
 };
 struct StageTwoScales {
   double frames = 1;             // the per-frame terms' factor
@@ -83,9 +111,19 @@ struct StageTwoTerms {
   torch::Tensor total;                  // the scalar to differentiate
   std::map<std::string, double> terms;  // each term's value as added (the regulariser's before lambda; 0 when not added)
 };
-// pred, target [B, F, 3V]; pad [B, F] bool; w_out F_s2's last weight [3V, D].
-StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& pred,
+// resampled [B, F, D] (model/network.h NetworkImpl::resampled: F_s2 before
+// its last layer; the values past an item's frames do not count), target
+// [B, F, 3V], pad [B, F] bool; w_out, b_out F_s2's last weight [3V, D] and
+// bias [3V]. The vertices are never formed (linear_vertex_and_temporal_mae).
+StageTwoTerms stage_two_loss(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& resampled,
                              const torch::Tensor& target, const torch::Tensor& pad, const torch::Tensor& w_out,
-                             const StageTwoScales& s = {});
+                             const torch::Tensor& b_out, const StageTwoScales& s = {});
+// The same loss by the formulas above term by term from the vertices
+// (vertex_mae, temporal_mae, landmark_mae of the dense [L, V] landmark
+// matrix), the reference the tests hold stage_two_loss to. pred [B, F, 3V]
+// zero past each item's frames.
+StageTwoTerms stage_two_loss_reference(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& pred,
+                                       const torch::Tensor& target, const torch::Tensor& pad,
+                                       const torch::Tensor& w_out, const StageTwoScales& s = {});
 
 }  // namespace tb::nn

@@ -363,7 +363,7 @@ torch::Tensor NetworkImpl::spline(std::int64_t t_frames, std::int64_t out_frames
   return tensor;
 }
 
-torch::Tensor NetworkImpl::vertices(const DecodeOutput& d, const std::vector<std::int64_t>& out_frames) {
+torch::Tensor NetworkImpl::resampled(const DecodeOutput& d, const std::vector<std::int64_t>& out_frames) {
   const auto b = d.hidden.size(0);
   TB_CHECK(static_cast<std::int64_t>(out_frames.size()) == b, ShapeError,
            "the network: {} output lengths for a batch of {}", out_frames.size(), b);
@@ -377,8 +377,12 @@ torch::Tensor NetworkImpl::vertices(const DecodeOutput& d, const std::vector<std
     auto r = torch::matmul(m, h[i].slice(0, 0, t));  // [F_i, D]
     items.push_back(out_frames[i] == f_max ? r : torch::constant_pad_nd(r, {0, 0, 0, f_max - out_frames[i]}));
   }
-  auto resampled = b == 1 ? items[0].unsqueeze(0) : torch::stack(items);  // [B, F, D]
-  auto v = vertex_out(resampled);
+  return b == 1 ? items[0].unsqueeze(0) : torch::stack(items);  // [B, F, D]
+}
+
+torch::Tensor NetworkImpl::vertices(const DecodeOutput& d, const std::vector<std::int64_t>& out_frames) {
+  auto v = vertex_out(resampled(d, out_frames));
+  const std::int64_t f_max = v.size(1);
   if (std::all_of(out_frames.begin(), out_frames.end(), [&](std::int64_t f) { return f == f_max; })) return v;
   std::vector<std::int64_t> of(out_frames);
   const auto lengths = torch::tensor(of, torch::kInt64).to(v.device());

@@ -142,6 +142,10 @@ struct NetworkImpl : torch::nn::Module {
   // one, so the bias passes unchanged): [B, max F, 3 N_v], zero past each
   // item's frames.
   torch::Tensor vertices(const DecodeOutput& d, const std::vector<std::int64_t>& out_frames);
+  // F_s2 before its last Linear, the input of Stage II's loss
+  // (model/losses.h stage_two_loss): Linear + Tanh and the spline operator,
+  // [B, max F, vertex_hidden], zero past each item's frames.
+  torch::Tensor resampled(const DecodeOutput& d, const std::vector<std::int64_t>& out_frames);
   // The spline operator [F, T] for T frames (cached).
   torch::Tensor spline(std::int64_t t_frames, std::int64_t out_frames);
 

@@ -130,11 +130,13 @@ torch::Tensor mel_mae(const torch::Tensor& pred, const torch::Tensor& gt, const 
 }
 
 // share: nullptr for the whole batch (one process), else this rank's part.
-LossParts stage_two_loss(nn::Network& net, const torch::Tensor& pred, const Batch& b, const StageTwoLoss& o,
+// resampled: F_s2 before its last layer (NetworkImpl::resampled).
+LossParts stage_two_loss(nn::Network& net, const torch::Tensor& resampled, const Batch& b, const StageTwoLoss& o,
                          const LossContext& c, const Share* share = nullptr) {
   nn::StageTwoScales scales;
   if (share != nullptr) scales = {share->frames, share->pairs, share->parameter_terms};
-  nn::StageTwoTerms t = nn::stage_two_loss(o, c, pred, b.target, b.pad, net->vertex_out->weight, scales);
+  nn::StageTwoTerms t = nn::stage_two_loss(o, c, resampled, b.target, b.pad, net->vertex_out->weight,
+                                           net->vertex_out->bias, scales);
   return {t.total, std::move(t.terms)};
 }
 
@@ -307,14 +309,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       const auto l = static_cast<std::int64_t>(data.landmark_vertices.size() / 3);
       TB_CHECK(l == 68 && data.landmark_bary.size() == data.landmark_vertices.size(), ConfigError,
                "training: the landmark loss needs the 68-landmark embedding; the data has {}", l);
-      lc.landmark_matrix = torch::zeros({l, v}, torch::kFloat32);
-      for (std::int64_t k = 0; k < l; ++k) {
-        for (int c = 0; c < 3; ++c) {
-          const auto vid = data.landmark_vertices[static_cast<std::size_t>(3 * k + c)];
-          TB_CHECK(vid >= 0 && vid < v, ShapeError, "training: landmark {} names vertex {} of {}", k, vid, v);
-          lc.landmark_matrix[k][vid] += data.landmark_bary[static_cast<std::size_t>(3 * k + c)];
-        }
-      }
+      lc.set_landmarks(data.landmark_vertices, data.landmark_bary, v);
       lc.landmark_weights = nn::landmark_weights(l, o.loss.inner_mouth_weight);
     }
     if (o.loss.regulariser == "lap_mod") {
@@ -547,8 +542,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
         const auto l = mel_mae(net->mel(d), b.target, b.pad);
         loss_sum += (sh != nullptr ? l * sh->frames : l).item<double>() * size;
       } else {
-        const auto pred = net->vertices(d, b.frames);
-        loss_sum += stage_two_loss(net, pred, b, o.loss, lc, sh).total.item<double>() * size;
+        const auto x = net->resampled(d, b.frames);
+        const auto pred = net->vertex_out(x);  // past an item's frames the bias: mean_vertex_distance leaves them out
+        loss_sum += stage_two_loss(net, x, b, o.loss, lc, sh).total.item<double>() * size;
         const double dver = mean_vertex_distance(pred, b.target, b.pad);
         dver_sum += (sh != nullptr ? dver * sh->frames : dver) * size;
       }
@@ -622,9 +618,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
         if (sh != nullptr) loss.total = loss.total * sh->frames;
         loss.terms["mel"] = loss.total.item<double>();
       } else {
-        const auto pred = net->vertices(d, b.frames);
+        const auto x = net->resampled(d, b.frames);
         lap("head", tp);
-        loss = stage_two_loss(net, pred, b, o.loss, lc, sh);
+        loss = stage_two_loss(net, x, b, o.loss, lc, sh);
       }
       lap("loss", tp);
     }
