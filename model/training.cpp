@@ -131,9 +131,7 @@ std::vector<std::string> term_names(int stage, const StageTwoLoss& o) {
 }
 
 // The loss tensors the run needs, built once.
-struct LossContext {
-  torch::Tensor weights, ones, landmark_matrix, landmark_weights, laplacian;
-};
+using LossContext = nn::StageTwoLossContext;
 
 torch::Tensor mel_mae(const torch::Tensor& pred, const torch::Tensor& gt, const torch::Tensor& pad) {
   const auto valid = pad.logical_not().to(pred.dtype()).unsqueeze(-1);  // [B, T, 1]
@@ -141,31 +139,14 @@ torch::Tensor mel_mae(const torch::Tensor& pred, const torch::Tensor& gt, const 
 }
 
 // share: nullptr for the whole batch (one process), else this rank's part.
-LossParts stage_two_loss(nn::Network& net, const torch::Tensor& pred, const Batch& b, const StageTwoLoss& o,
+// resampled: F_s2 before its last layer (NetworkImpl::resampled).
+LossParts stage_two_loss(nn::Network& net, const torch::Tensor& resampled, const Batch& b, const StageTwoLoss& o,
                          const LossContext& c, const Share* share = nullptr) {
-  LossParts out;
-  const auto& w = o.vertex_mask ? c.weights : c.ones;
-  auto add = [&](const char* name, torch::Tensor t, bool pairs) {
-    if (share != nullptr) t = t * (pairs ? share->pairs : share->frames);
-    out.terms[name] = t.item<double>();
-    out.total = out.total.defined() ? out.total + t : t;
-  };
-  add("vertex", nn::vertex_mae(pred, b.target, b.pad, w), false);
-  if (o.temporal) add("vertex_temporal", nn::temporal_mae(pred, b.target, b.pad, w), true);
-  if (o.landmarks) {
-    const auto kp = nn::landmarks_of(pred, c.landmark_matrix), kg = nn::landmarks_of(b.target, c.landmark_matrix);
-    add("landmark", nn::vertex_mae(kp, kg, b.pad, c.landmark_weights), false);
-    if (o.temporal) add("landmark_temporal", nn::temporal_mae(kp, kg, b.pad, c.landmark_weights), true);
-  }
-  if (share != nullptr && !share->parameter_terms && o.regulariser != "none" && o.lambda > 0) {
-    out.terms[o.regulariser] = 0.0;
-  } else if (o.regulariser != "none" && o.lambda > 0) {
-    const auto& wt = net->vertex_out->weight;
-    const auto r = o.regulariser == "lap_mod" ? nn::lap_mod_loss(wt, c.laplacian) : nn::tikhonov_loss(wt);
-    out.terms[o.regulariser] = r.item<double>();
-    out.total = out.total + o.lambda * r;
-  }
-  return out;
+  nn::StageTwoScales scales;
+  if (share != nullptr) scales = {share->frames, share->pairs, share->parameter_terms};
+  nn::StageTwoTerms t = nn::stage_two_loss(o, c, resampled, b.target, b.pad, net->vertex_out->weight,
+                                           net->vertex_out->bias, scales);
+  return {t.total, std::move(t.terms)};
 }
 
 // Mean per-vertex Euclidean distance over the valid frames ([B, F, 3V]).
@@ -374,14 +355,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       const auto l = static_cast<std::int64_t>(data.landmark_vertices.size() / 3);
       TB_CHECK(l == 68 && data.landmark_bary.size() == data.landmark_vertices.size(), ConfigError,
                "training: the landmark loss needs the 68-landmark embedding; the data has {}", l);
-      lc.landmark_matrix = torch::zeros({l, v}, torch::kFloat32);
-      for (std::int64_t k = 0; k < l; ++k) {
-        for (int c = 0; c < 3; ++c) {
-          const auto vid = data.landmark_vertices[static_cast<std::size_t>(3 * k + c)];
-          TB_CHECK(vid >= 0 && vid < v, ShapeError, "training: landmark {} names vertex {} of {}", k, vid, v);
-          lc.landmark_matrix[k][vid] += data.landmark_bary[static_cast<std::size_t>(3 * k + c)];
-        }
-      }
+      lc.set_landmarks(data.landmark_vertices, data.landmark_bary, v);
       lc.landmark_weights = nn::landmark_weights(l, o.loss.inner_mouth_weight);
     }
     if (o.loss.regulariser == "lap_mod") {
@@ -622,8 +596,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
         const auto l = mel_mae(net->mel(d), b.target, b.pad);
         loss_sum += (sh != nullptr ? l * sh->frames : l).item<double>() * size;
       } else {
-        const auto pred = net->vertices(d, b.frames);
-        loss_sum += stage_two_loss(net, pred, b, o.loss, lc, sh).total.item<double>() * size;
+        const auto x = net->resampled(d, b.frames);
+        const auto pred = net->vertex_out(x);  // past an item's frames the bias: mean_vertex_distance leaves them out
+        loss_sum += stage_two_loss(net, x, b, o.loss, lc, sh).total.item<double>() * size;
         const double dver = mean_vertex_distance(pred, b.target, b.pad);
         dver_sum += (sh != nullptr ? dver * sh->frames : dver) * size;
         // Doing nothing: the displacement 0, or the subject's template held still.
@@ -733,9 +708,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
         if (sh != nullptr) loss.total = loss.total * sh->frames;
         loss.terms["mel"] = loss.total.item<double>();
       } else {
-        const auto pred = net->vertices(d, b.frames);
+        const auto x = net->resampled(d, b.frames);
         lap("head", tp);
-        loss = stage_two_loss(net, pred, b, o.loss, lc, sh);
+        loss = stage_two_loss(net, x, b, o.loss, lc, sh);
       }
       lap("loss", tp);
     }
