@@ -124,7 +124,7 @@ const std::vector<std::string>& AblationConfig::builtin_names() {
 AblationConfig AblationConfig::builtin(const std::string& name) {
   AblationConfig c;
   c.name = name;
-  budgets(c, 120, 60, 4);
+  budgets(c, 400, 200, 8);
   const auto ver_only = variant("ver_only", true, loss_of(false, false, "none", 0));
   const auto wei_ver = variant("wei_ver", true, loss_of(true, false, "none", 0));
   const auto wei_ver_lmk = variant("wei_ver_lmk", true, loss_of(true, true, "none", 0));

@@ -18,10 +18,10 @@ int run_demo(const Args& args) {
               "subject's style), score them with every metric and write the report.");
   p.option("--out", "DIR", "output folder (default ./talkbench-demo)", &out);
   p.option("--layout", "vocaset|biwi", "the synthetic corpus's layout (default vocaset)", &layout);
-  p.option("--subjects", "N", "synthetic subjects (default 3)", &subjects);
-  p.option("--sentences", "N", "sentences per subject (default 4)", &sentences);
+  p.option("--subjects", "N", "synthetic subjects (default 4)", &subjects);
+  p.option("--sentences", "N", "sentences per subject (default 6)", &sentences);
   p.option("--seed", "N", "corpus and bootstrap seed (default 0)", &seed);
-  p.option("--model-steps", "N", "train the reference model for N steps in the demo (default 24; 0: no model row)",
+  p.option("--model-steps", "N", "train the reference model for N steps in the demo (default 300; 0: no model row)",
            &model_steps);
   p.flag("--render", "also render error heatmaps and mouth plots into DIR/renders (needs a display: xvfb-run -a)",
          &render);

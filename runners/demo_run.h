@@ -37,8 +37,8 @@ namespace tb {
 struct DemoOptions {
   std::filesystem::path out = "talkbench-demo";  // everything goes here
   std::string layout = "vocaset";    // the corpus's layout: vocaset or biwi
-  int subjects = 3;                  // synthetic subjects, >= 2 (sim-style borrows the next one's style)
-  int sentences = 4;                 // sentences per subject, >= 1
+  int subjects = 4;                  // synthetic subjects, >= 2 (sim-style borrows the next one's style)
+  int sentences = 6;                 // sentences per subject, >= 1
   std::uint64_t seed = 0;            // corpus seed (and bootstrap seed)
   int bootstrap_resamples = 2000;    // B for the CIs
   bool render = false;               // also render heatmaps (needs a display: xvfb-run)
@@ -46,7 +46,7 @@ struct DemoOptions {
   // The reference model's row: the small configuration trained here, Stage
   // II from scratch, for this many steps on the corpus's ratio:75-25-0 train
   // part (0: no row; without the model plugin the row is left out, said so).
-  int model_steps = 24;
+  int model_steps = 300;
   std::vector<std::string> command;  // for provenance
   // Throws ConfigError naming the bad field.
   void check() const;

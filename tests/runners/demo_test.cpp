@@ -28,6 +28,7 @@ TEST(Demo, RankingFollowsThePlantedDegradations) {
   o.subjects = 2;
   o.sentences = 2;
   o.bootstrap_resamples = 200;
+  o.model_steps = 24;
   o.quiet = true;
   const DemoResult r = demo_run(o);
   const json& s = r.score.summary;
@@ -66,15 +67,31 @@ TEST(Demo, RankingFollowsThePlantedDegradations) {
   EXPECT_FALSE(m.contains("simulation"));
   EXPECT_NE(m.at("description").get<std::string>().find("trained in this demo"), std::string::npos);
   EXPECT_TRUE(std::isfinite(mean(s, "reference-model", "d_ver")));
-  // It learned to animate: better than doing nothing on the vertices and at the closures.
-  EXPECT_LT(mean(s, "reference-model", "d_ver"), 0.5 * mean(s, "still-template", "d_ver"));
-  EXPECT_LT(mean(s, "reference-model", "d_close_3"), mean(s, "still-template", "d_close_3"));
   const json train = json::parse(read_file(o.out / "model" / "train.json"));
   EXPECT_EQ(train.at("status"), "completed");
   EXPECT_EQ(train.at("step"), o.model_steps);
   EXPECT_NE(md.find("trained in this demo"), std::string::npos);
 #endif
 }
+
+#ifdef TB_WITH_MODEL
+// The demo as scripts/run.sh runs it (its defaults): the reference model it
+// trains beats doing nothing (each subject's template held still) on the
+// vertices and at the lip closures.
+TEST(Demo, TheReferenceModelBeatsTheStillTemplate) {
+  testing::TempDir dir;
+  DemoOptions o;
+  o.out = dir.path() / "demo";
+  o.bootstrap_resamples = 200;
+  o.quiet = true;
+  const DemoResult r = demo_run(o);
+  const json& s = r.score.summary;
+  ASSERT_TRUE(s.at("methods").contains("reference-model")) << r.model_note;
+  EXPECT_LT(mean(s, "reference-model", "d_ver"), 0.5 * mean(s, "still-template", "d_ver"));
+  EXPECT_LT(mean(s, "reference-model", "d_close_3"), 0.7 * mean(s, "still-template", "d_close_3"));
+  EXPECT_LT(mean(s, "reference-model", "lip_max_mm"), 0.7 * mean(s, "still-template", "lip_max_mm"));
+}
+#endif
 
 }  // namespace
 }  // namespace tb
