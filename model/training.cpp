@@ -564,7 +564,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   };
   std::map<std::string, std::vector<std::int32_t>> by_subject;  // training items per subject
   for (const auto i : train_index) by_subject[data.items[static_cast<std::size_t>(i)].subject].push_back(i);
-  const bool other_style = stage == 2 && o.style_reference == "other";
+  const bool other_style = o.style_reference == "other";
   std::int64_t cached_epoch = -1;
   std::vector<std::vector<std::int32_t>> epoch_plan;
 

@@ -6,7 +6,8 @@
 //
 // Stage I: Mel reconstruction. Every parameter but F_s2 is trained; the loss
 //   is the MAE of F_s1's Mel frames against the item's log-Mel spectrum over
-//   its valid frames.
+//   its valid frames. In both stages the style encoder hears another training
+//   utterance of the item's subject (TrainOptions::style_reference).
 // Stage II: vertices (the motion around the subject's template, or whole
 //   meshes: ModelConfig::output_mode; the runners make the targets). The
 //   network starts from a Stage I checkpoint (every tensor but F_s2, which

@@ -123,7 +123,7 @@ struct TrainOptions {
   std::string schedule = "cosine";  // "cosine" | "noam" (see the file comment)
   double lr = 1e-3;               // the schedule's peak; <= 0: Stage I's (d_model * warmup)^-0.5
   std::int64_t warmup = 100;      // warm-up steps, >= 1
-  // Stage II: the audio the style encoder hears for a training item. "other":
+  // Both stages: the audio the style encoder hears for a training item. "other":
   // another training utterance of the item's subject, drawn anew at every step
   // (seeded by the seed and the step, so a resumed run draws the same), so the
   // style vector can describe the speaker but not name the sequence (with its

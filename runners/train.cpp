@@ -74,7 +74,7 @@ int run_train(const Args& args) {
   p.option("--lr", "X", "the schedule's peak (Stage II default 0.001; Stage I (d_model * warmup)^-0.5)", &lr);
   p.option("--warmup", "N", "warm-up steps (Stage II default 100; Stage I 4000)", &warmup);
   p.option("--style-reference", "other|own",
-           "Stage II: the audio the style encoder hears for a training item: another utterance of its subject "
+           "the audio the style encoder hears for a training item: another utterance of its subject "
            "(default) or its own", &style_ref);
   p.option("--clip", "X", "gradient-norm clip (default 1.0; 0: none)", &clip);
   p.option("--seed", "N", "initialisation, data order and dropout (default 0)", &seed);
