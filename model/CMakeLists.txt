@@ -28,6 +28,7 @@ if(TB_BUILD_MODEL)
       checkpoint.cpp     # checkpoints; Hugging Face Wav2Vec2 weights
       torchscript.cpp    # a user's TorchScript model (torch/script.h only here)
       losses.cpp         # Stage II: weighted vertex MAE, temporal MAE, Lap-Mod, Tikhonov
+      mae_kernels.cpp    # the fused MAE pass's inner loops (no libtorch, -O3)
       training.cpp       # Stage I and Stage II training: Adam, clipping, resume points
       distributed.cpp    # data-parallel training: one rank of a c10d Gloo process group
     DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES} ${TB_GLOO_LIBRARY})
@@ -35,6 +36,9 @@ if(TB_BUILD_MODEL)
   set_target_properties(tb_model_impl PROPERTIES CXX_VISIBILITY_PRESET hidden)
   # <torch/torch.h> costs about 18 s per translation unit: parse it once.
   target_precompile_headers(tb_model_impl PRIVATE <torch/torch.h>)
+  # The fused loss's loops over [frames x 3 N_v] are vectorised at -O3 only,
+  # and the precompiled header would impose its -O2 on a file that uses it.
+  set_source_files_properties(mae_kernels.cpp PROPERTIES COMPILE_OPTIONS "-O3" SKIP_PRECOMPILE_HEADERS ON)
 
   tb_add_library(tb_model SHARED
     SRCS plugin.cpp      # the C ABI (model/plugin.h)

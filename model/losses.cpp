@@ -6,6 +6,7 @@
 #include <ATen/Parallel.h>
 
 #include "core/error.h"
+#include "model/mae_kernels.h"
 
 namespace tb::nn {
 
@@ -134,48 +135,24 @@ torch::Tensor landmark_mae(const torch::Tensor& pred, const torch::Tensor& gt, c
 
 namespace {
 
-// sum_k w_k |e_k| with e = p - g, or with prev_p, prev_g given the first
-// differences' error e = (p - prev_p) - (g - prev_g) (temporal_mae's order of
-// operations, so that the signs are the reference's); sign(e_k) into s.
-// Sixteen float partial sums (the compiler keeps them in vector registers),
-// added in double.
-template <bool kDifferences>
-double signed_sum(const float* p, const float* g, const float* prev_p, const float* prev_g, const float* w,
-                  std::int8_t* s, std::int64_t n) {
-  constexpr int kLanes = 16;
-  float lane[kLanes] = {};
-  std::int64_t k = 0;
-  auto one = [&](std::int64_t i, float& acc) {
-    const float e = kDifferences ? (p[i] - prev_p[i]) - (g[i] - prev_g[i]) : p[i] - g[i];
-    acc += w[i] * std::fabs(e);
-    s[i] = static_cast<std::int8_t>((e > 0.0f) - (e < 0.0f));
-  };
-  for (; k + kLanes <= n; k += kLanes) {
-    for (int u = 0; u < kLanes; ++u) one(k + u, lane[u]);
-  }
-  for (; k < n; ++k) one(k, lane[0]);
-  double sum = 0;
-  for (float x : lane) sum += x;
-  return sum;
-}
-
 // vertex_mae and temporal_mae of pred = x W^T + b in one pass. Row i of
 // the valid frames (pad false), w3 [J] the weight of each coordinate's point:
 //   vertex   = sum_i sum_j w3_j |e_ij| / z1,            e = pred - gt
 //   temporal = sum_i pair_i sum_j w3_j |d_ij| / z2,     d_i = (p_i - p_{i-1}) - (g_i - g_{i-1})
 // pair_i: frames i and i - 1 are one item's consecutive valid frames; z1, z2
 // the denominators of vertex_mae (3 x valid frames x sum of weights) and of
-// temporal_mae (3 x valid pairs x sum). The forward pass works in column
-// blocks of kBlock coordinates: a block of every valid frame's prediction is
-// made (one matrix product), compared with the target and dropped, so the
-// [B, F, J] prediction is never in memory; it keeps the signs s1 of e and s2
-// of d (0 where the pair is not valid) as int8. The backward pass rebuilds
-// dL/dpred block by block,
+// temporal_mae (3 x valid pairs x sum). The forward pass works in tiles of
+// kRows valid frames: their predictions are made (one matrix product),
+// compared with the target and dropped, so the [B, F, J] prediction is never
+// in memory; it keeps the signs s1 of e and s2 of d (0 where the pair is not
+// valid) as int8. The backward pass rebuilds dL/dpred in blocks of kBlock
+// coordinates (of every valid frame),
 //   dL/dp_ij = w3_j (g1 / z1 s1_ij + g2 / z2 (s2_ij - s2_{i+1, j})),
 // for the products into x, W and b. Frames past an item's length are left
 // out of the products.
 struct LinearVertexTemporalMae : torch::autograd::Function<LinearVertexTemporalMae> {
-  static constexpr std::int64_t kBlock = 256;
+  static constexpr std::int64_t kRows = 64;    // frames per product of the forward pass
+  static constexpr std::int64_t kBlock = 256;  // coordinates per block of the backward pass
 
   static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& x,
                                                 const torch::Tensor& w, const torch::Tensor& bias,
@@ -207,32 +184,34 @@ struct LinearVertexTemporalMae : torch::autograd::Function<LinearVertexTemporalM
     const auto xv = x.detach().reshape({b * f, d}).index_select(0, index).contiguous();  // [N, D]
     auto s1 = torch::empty({n, j}, torch::kInt8);
     auto s2 = temporal ? torch::empty({n, j}, torch::kInt8) : torch::Tensor();
-    const std::int64_t blocks = (j + kBlock - 1) / kBlock;
-    std::vector<double> part1(static_cast<std::size_t>(blocks * n), 0.0), part2(part1.size(), 0.0);
+    std::vector<double> part1(static_cast<std::size_t>(n), 0.0), part2(part1.size(), 0.0);
     const float* gp = g.data_ptr<float>();
     const float* wp = w3.data_ptr<float>();
     std::int8_t* s1p = s1.data_ptr<std::int8_t>();
     std::int8_t* s2p = temporal ? s2.data_ptr<std::int8_t>() : nullptr;
-    for (std::int64_t k = 0; k < blocks && n > 0; ++k) {
-      const std::int64_t j0 = k * kBlock, m = std::min(kBlock, j - j0);
-      const auto pred = torch::addmm(bd.narrow(0, j0, m), xv, wd.narrow(0, j0, m).t());  // [N, m]
+    std::vector<float> last(static_cast<std::size_t>(j));  // the previous tile's last prediction row
+    for (std::int64_t i0 = 0; i0 < n; i0 += kRows) {
+      const std::int64_t rn = std::min(kRows, n - i0);
+      const auto pred = torch::addmm(bd, xv.narrow(0, i0, rn), wd.t());  // [rn, J]
       const float* pp = pred.data_ptr<float>();
-      at::parallel_for(0, n, 16, [&](std::int64_t begin, std::int64_t end) {
-        for (std::int64_t i = begin; i < end; ++i) {
-          const float* pr = pp + i * m;
-          const float* gr = gp + rows[static_cast<std::size_t>(i)] * j + j0;
-          const auto at = static_cast<std::size_t>(k * n + i);
-          part1[at] = signed_sum<false>(pr, gr, nullptr, nullptr, wp + j0, s1p + i * j + j0, m);
+      at::parallel_for(0, rn, 4, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t q = begin; q < end; ++q) {
+          const std::int64_t i = i0 + q;
+          const float* pr = pp + q * j;
+          const float* gr = gp + rows[static_cast<std::size_t>(i)] * j;
+          part1[static_cast<std::size_t>(i)] = mae_row(pr, gr, wp, s1p + i * j, j);
           if (!temporal) continue;
-          std::int8_t* c = s2p + i * j + j0;
+          std::int8_t* c = s2p + i * j;
           if (paired[static_cast<std::size_t>(i)]) {
-            // The predecessor: the previous valid row, its item's frame t - 1.
-            part2[at] = signed_sum<true>(pr, gr, pr - m, gr - j, wp + j0, c, m);
+            // The predecessor is the previous valid row, its item's frame t - 1.
+            const float* prev = q > 0 ? pr - j : last.data();
+            part2[static_cast<std::size_t>(i)] = mae_diff_row(pr, gr, prev, gr - j, wp, c, j);
           } else {
-            std::fill(c, c + m, std::int8_t{0});
+            std::fill(c, c + j, std::int8_t{0});
           }
         }
       });
+      std::copy(pp + (rn - 1) * j, pp + rn * j, last.begin());
     }
     double sum1 = 0, sum2 = 0;  // in a fixed order: the same for any thread count
     for (std::size_t i = 0; i < part1.size(); ++i) {
@@ -278,23 +257,9 @@ struct LinearVertexTemporalMae : torch::autograd::Function<LinearVertexTemporalM
       float* op = gb.data_ptr<float>();
       at::parallel_for(0, n, 16, [&](std::int64_t begin, std::int64_t end) {
         for (std::int64_t i = begin; i < end; ++i) {
-          float* o = op + i * m;
-          const std::int8_t* x1 = s1p + i * j + j0;
-          const float* ww = wp + j0;
-          if (s2p == nullptr || c == 0.0f) {
-            for (std::int64_t q = 0; q < m; ++q) o[q] = ww[q] * (a * static_cast<float>(x1[q]));
-            continue;
-          }
           // s2 of row i + 1 is 0 unless row i is its predecessor.
-          const std::int8_t* y = s2p + i * j + j0;
-          if (i + 1 == n) {
-            for (std::int64_t q = 0; q < m; ++q) o[q] = ww[q] * (a * static_cast<float>(x1[q]) + c * static_cast<float>(y[q]));
-          } else {
-            const std::int8_t* z = y + j;
-            for (std::int64_t q = 0; q < m; ++q) {
-              o[q] = ww[q] * (a * static_cast<float>(x1[q]) + c * static_cast<float>(y[q] - z[q]));
-            }
-          }
+          const std::int8_t* y = s2p == nullptr ? nullptr : s2p + i * j + j0;
+          mae_grad_row(s1p + i * j + j0, y, y == nullptr || i + 1 == n ? nullptr : y + j, wp + j0, a, c, op + i * m, m);
         }
       });
       const auto wk = w.narrow(0, j0, m);

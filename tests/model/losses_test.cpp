@@ -187,6 +187,16 @@ TEST(Losses, TheFusedLinearMaesEqualTheFormulasAndTheirGradients) {
   wide.pad[1].slice(0, 4).fill_(true);
   wide.weights = torch::rand({230}) + 0.5;
   expect_linear_maes_match(wide, true, "blocks, a hole");
+  // More valid frames than one product of the forward pass takes (64): pairs
+  // across the tiles.
+  LinearCase tall;
+  tall.x = torch::randn({2, 75, 3});
+  tall.w = torch::randn({60, 3});
+  tall.b = torch::randn({60});
+  tall.gt = torch::randn({2, 75, 60});
+  tall.pad = torch::arange(75).unsqueeze(0) >= torch::tensor({75, 71}).unsqueeze(1);
+  tall.weights = torch::rand({20}) + 0.5;
+  expect_linear_maes_match(tall, true, "tiles");
   // The hand value of TemporalMaeComparesFirstDifferences (the layer the identity).
   const auto g2 = torch::randn({2, 5, 6});
   auto p2 = g2.clone();
