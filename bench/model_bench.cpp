@@ -1,4 +1,4 @@
-// BM_StageTwoStep: one Stage II training step (below).
+// BM_StageTwoStep: one Stage II training step; BM_StageTwoLoss: its loss (below).
 // BM_Infer5s, BM_Decode5s: inference of the reference network for 5 s of audio, everything after the
 // front ends (audio normalisation, Mel, text, alignment): the style encoder
 // on 5 s of reference audio, the phoneme encoder, length regulation, decoder,
@@ -132,9 +132,11 @@ BENCHMARK(BM_LaplacianLoss)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecon
 // clip and the Adam update, for a VOCAset head (5023 vertices) and a batch
 // of 8 utterances of 3.0, 3.29, ..., 5.0 s (so 90 to 150 frames at 30 fps,
 // about 12 phones per second; the style audio is the utterance's own, as
-// ragged as the lengths are). Arguments: configuration (0 small, 1 paper)
-// and libtorch threads. The network is trained from the seed, as Stage II
-// from scratch is (the tensors' values do not change the work done).
+// ragged as the lengths are). Arguments: configuration (0 small, 1 paper),
+// libtorch threads, and whether the Wav2Vec2 feature encoders are frozen
+// (nn::frozen_in_stage_two; their features then computed once per clip, so
+// a step of a later epoch, as every step after the first here). The network
+// starts from the seed (the tensors' values do not change the work done).
 struct StepBatch {
   torch::Tensor ids, durations, audio, samples, target, pad;
   std::vector<std::int64_t> frames;
@@ -204,6 +206,37 @@ tb::nn::StageTwoLossContext step_loss_context(const tb::HeadMesh& head) {
   return c;
 }
 
+// Stage II's loss alone, forward and backward from F_s2's resampled hidden
+// frames x [8, F, 64] (the small configuration's) through its last layer,
+// for the step's batch: argument 0 the formulas term by term from the
+// vertices (nn::stage_two_loss_reference: the vertices formed, masked, the
+// landmarks as dense [68 x 5023] products; the loss of training before the
+// fused pass), 1 nn::stage_two_loss (the fused pass, landmarks from W's rows).
+void BM_StageTwoLoss(benchmark::State& state) {
+  tb::nn::tune_cpu_runtime(1);
+  static const tb::HeadMesh head = tb::make_head(tb::HeadPreset::kVoca);
+  torch::manual_seed(0);
+  const StepBatch b = make_step_batch(8, head.num_vertices());
+  const tb::nn::StageTwoLossContext lc = step_loss_context(head);
+  const tb::StageTwoLoss o;
+  torch::nn::Linear out(64, 3 * head.num_vertices());
+  const auto valid = b.pad.logical_not().unsqueeze(-1);
+  const auto x = (torch::randn({8, b.target.size(1), 64}) * valid).requires_grad_(true);
+  for (auto _ : state) {
+    out->zero_grad();
+    x.mutable_grad() = torch::Tensor();
+    const tb::nn::StageTwoTerms loss =
+        state.range(0) == 0
+            ? tb::nn::stage_two_loss_reference(o, lc, out(x).masked_fill(valid.logical_not(), 0.0), b.target, b.pad,
+                                               out->weight)
+            : tb::nn::stage_two_loss(o, lc, x, b.target, b.pad, out->weight, out->bias);
+    loss.total.backward();
+    benchmark::DoNotOptimize(out->weight.grad().data_ptr<float>());
+  }
+  state.SetLabel(state.range(0) == 0 ? "formulas" : "fused");
+}
+BENCHMARK(BM_StageTwoLoss)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MinWarmUpTime(1.0)->MinTime(2.0)->UseRealTime();
+
 void BM_StageTwoStep(benchmark::State& state) {
   tb::nn::Network net = bench_network(state);
   static const tb::HeadMesh head = tb::make_head(tb::HeadPreset::kVoca);
@@ -214,7 +247,8 @@ void BM_StageTwoStep(benchmark::State& state) {
   // Stage II trains the style encoder, the decoder and F_s2.
   std::vector<torch::Tensor> params, adam_m, adam_v;
   for (auto& p : net->named_parameters()) {
-    const bool frozen = p.key().rfind("encoder.", 0) == 0 || p.key().rfind("mel_linear.", 0) == 0;
+    const bool frozen = p.key().rfind("encoder.", 0) == 0 || p.key().rfind("mel_linear.", 0) == 0 ||
+                        (state.range(2) == 1 && tb::nn::frozen_in_stage_two(p.key()));
     p.value().set_requires_grad(!frozen);
     if (frozen) continue;
     params.push_back(p.value());
@@ -259,9 +293,19 @@ void BM_StageTwoStep(benchmark::State& state) {
   }
   state.counters["first_loss"] = first_loss;  // the same in every version that computes the same loss
 }
-BENCHMARK(BM_StageTwoStep)->ArgsProduct({{0}, {1, 2}})->Unit(benchmark::kMillisecond)->MinWarmUpTime(2.0)->MinTime(3.0)->UseRealTime();
+BENCHMARK(BM_StageTwoStep)
+    ->ArgsProduct({{0}, {1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinWarmUpTime(2.0)
+    ->MinTime(3.0)
+    ->UseRealTime();
 // The paper configuration: one step after one warm-up step (many seconds each).
-BENCHMARK(BM_StageTwoStep)->Args({1, 1})->Unit(benchmark::kMillisecond)->MinWarmUpTime(0.1)->MinTime(1.0)->UseRealTime();
+BENCHMARK(BM_StageTwoStep)
+    ->ArgsProduct({{1}, {1}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinWarmUpTime(0.1)
+    ->MinTime(1.0)
+    ->UseRealTime();
 
 }  // namespace
 

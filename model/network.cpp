@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 
+#include "core/digest.h"
 #include "core/error.h"
 #include "model/phones.h"
 #include "model/spline.h"
@@ -176,11 +177,7 @@ Wav2Vec2Impl::Wav2Vec2Impl(const Wav2Vec2Config& c) : config(c) {
   }
 }
 
-Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states) {
-  TB_CHECK(audio.dim() == 2, ShapeError, "Wav2Vec2: audio must be [B, S], not {} dimensions", audio.dim());
-  TB_CHECK(audio.size(1) >= config.receptive_field(), ShapeError,
-           "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", audio.size(1),
-           config.receptive_field());
+torch::Tensor Wav2Vec2Impl::feature_encoder(const torch::Tensor& audio) {
   // The first convolution has one input channel, where libtorch's conv1d
   // is slow (about 10x a matrix product here): it is computed as the product
   // of the strided windows [B, F, K] and the kernels [K, C]. Same sums.
@@ -196,6 +193,60 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
              x.size(2), i);
     x = gelu_contiguous_grad(convs[i](x));
   }
+  return x;
+}
+
+torch::Tensor Wav2Vec2Impl::features(const torch::Tensor& audio) {
+  std::vector<torch::Tensor> frozen = group_norm->parameters();
+  for (const auto& c : convs) {
+    for (const auto& p : c->parameters()) frozen.push_back(p);
+  }
+  const bool trainable = std::any_of(frozen.begin(), frozen.end(), [](const torch::Tensor& p) { return p.requires_grad(); });
+  if (trainable || audio.requires_grad()) return feature_encoder(audio);
+  Xxh3 stamp;
+  for (const auto& p : frozen) {
+    const std::int64_t version = p._version();
+    const void* data = p.data_ptr();
+    stamp.update(&version, sizeof version);
+    stamp.update(&data, sizeof data);
+  }
+  if (stamp.value() != feature_cache_stamp_) {
+    feature_cache_.clear();
+    feature_cache_bytes_ = 0;
+    feature_cache_stamp_ = stamp.value();
+  }
+  const auto a = audio.contiguous();
+  const auto row_bytes = static_cast<std::size_t>(a.size(1) * a.element_size());
+  std::vector<torch::Tensor> rows;
+  for (std::int64_t i = 0; i < a.size(0); ++i) {
+    const auto row = a.slice(0, i, i + 1);
+    Xxh3 key;
+    const std::int64_t n = a.size(1), dtype = static_cast<std::int64_t>(a.scalar_type());
+    key.update(&n, sizeof n);
+    key.update(&dtype, sizeof dtype);
+    key.update(row.data_ptr(), row_bytes);
+    auto it = feature_cache_.find(key.value());
+    if (it == feature_cache_.end()) {
+      torch::NoGradGuard no_grad;
+      auto x = feature_encoder(row);
+      feature_cache_bytes_ += x.numel() * x.element_size();
+      if (feature_cache_bytes_ > kFeatureCacheBytes) {
+        feature_cache_.clear();
+        feature_cache_bytes_ = x.numel() * x.element_size();
+      }
+      it = feature_cache_.emplace(key.value(), x).first;
+    }
+    rows.push_back(it->second);
+  }
+  return rows.size() == 1 ? rows[0] : torch::cat(rows);
+}
+
+Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states) {
+  TB_CHECK(audio.dim() == 2, ShapeError, "Wav2Vec2: audio must be [B, S], not {} dimensions", audio.dim());
+  TB_CHECK(audio.size(1) >= config.receptive_field(), ShapeError,
+           "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", audio.size(1),
+           config.receptive_field());
+  const auto x = features(audio);
   Wav2Vec2Output out;
   out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
   auto hs = projection(out.extract_features);
@@ -274,6 +325,10 @@ torch::Tensor StyleEncoderImpl::forward(const torch::Tensor& audio, const torch:
   auto z = torch::max_pool1d(torch::cat({a, e}, 1).unsqueeze(1), 2, 2).squeeze(1);  // [B, (Ha + He) / 2]
   z = dropout(torch::relu(proj1(z)));
   return torch::tanh(proj2(z));
+}
+
+bool frozen_in_stage_two(const std::string& name) {
+  return name.rfind("style.speaker.feature_extractor.", 0) == 0 || name.rfind("style.emotion.feature_extractor.", 0) == 0;
 }
 
 void tune_cpu_runtime(int threads) {

@@ -92,6 +92,16 @@ struct Wav2Vec2Impl : torch::nn::Module {
   explicit Wav2Vec2Impl(const Wav2Vec2Config& c);
   // audio [B, S] float32. all_states: keep every hidden state (else only last).
   Wav2Vec2Output forward(const torch::Tensor& audio, bool all_states);
+  // The convolutional feature encoder (feature_extractor.*): [B, C, F]
+  // after the last convolution's GELU. While none of its parameters
+  // requires a gradient (Stage II freezes them: frozen_in_stage_two), the
+  // result of each clip (row of `audio`) is kept, by the digest of its
+  // samples, and given again for the same samples: Stage II computes each
+  // utterance's convolutions once, not once per epoch. The kept results are
+  // dropped when a parameter changes (its version counter or storage) and
+  // when they pass kFeatureCacheBytes.
+  torch::Tensor features(const torch::Tensor& audio);
+  static constexpr std::int64_t kFeatureCacheBytes = std::int64_t{512} << 20;
   Wav2Vec2Config config;
   std::vector<torch::nn::Conv1d> convs;
   torch::nn::GroupNorm group_norm{nullptr};
@@ -105,8 +115,25 @@ struct Wav2Vec2Impl : torch::nn::Module {
     torch::nn::Linear inner{nullptr}, outer{nullptr};
   };
   std::vector<Layer> layers;
+
+ private:
+  torch::Tensor feature_encoder(const torch::Tensor& audio);
+  std::map<std::uint64_t, torch::Tensor> feature_cache_;  // by the clip's digest: [1, C, F]
+  std::uint64_t feature_cache_stamp_ = 0;                 // the parameters' versions and storages it was made with
+  std::int64_t feature_cache_bytes_ = 0;
 };
 TORCH_MODULE(Wav2Vec2);
+
+// Stage II's rule (as Hugging Face's freeze_feature_encoder): the two
+// Wav2Vec2 networks' convolutional feature encoders,
+// style.{speaker,emotion}.feature_extractor.* (the seven convolutions and
+// the first one's group norm), are not trained in Stage II; their
+// feature_projection, position convolution and transformer layers are.
+// They come from Stage I or from pretrained Hugging Face weights (a Stage II
+// run from scratch keeps them at the seed's initialisation). True for those
+// parameter names. With them frozen, Wav2Vec2Impl::features computes each
+// utterance's convolutions once per run.
+bool frozen_in_stage_two(const std::string& name);
 
 // The style encoder: both networks' last hidden states averaged over their
 // valid frames, concatenated, MaxPool1d(2, 2) over the features,

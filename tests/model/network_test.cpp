@@ -208,6 +208,44 @@ TEST(Network, StyleEncoderGradientsAgreeWithFloat64) {
   }
 }
 
+TEST(Network, StageTwoFreezesTheFeatureEncodersAndItsFeaturesAreKeptPerClip) {
+  nn::Network net = make(5);
+  std::int64_t frozen = 0;
+  for (auto& p : net->named_parameters()) {
+    const bool f = nn::frozen_in_stage_two(p.key());
+    EXPECT_EQ(f, p.key().find(".feature_extractor.") != std::string::npos && p.key().rfind("style.", 0) == 0) << p.key();
+    frozen += f ? 1 : 0;
+  }
+  EXPECT_EQ(frozen, 2 * (7 + 2));  // per network: 7 convolution weights (no bias), the group norm's weight and bias
+  EXPECT_FALSE(nn::frozen_in_stage_two("style.speaker.feature_projection.layer_norm.weight"));
+  EXPECT_FALSE(nn::frozen_in_stage_two("style.emotion.encoder.pos_conv_embed.conv.weight_g"));
+
+  auto& w2v = net->style->speaker;
+  const auto clip = torch::randn({1, 3000}) * 0.3;
+  const auto trained = w2v->features(clip);  // parameters that require gradients: computed, not kept
+  for (auto& p : net->named_parameters()) {
+    if (nn::frozen_in_stage_two(p.key())) p.value().set_requires_grad(false);
+  }
+  const auto first = w2v->features(clip);
+  const auto again = w2v->features(clip.clone());
+  EXPECT_TRUE(torch::equal(first, trained));
+  EXPECT_EQ(again.data_ptr(), first.data_ptr());  // the kept result
+  // Another clip, and two rows at once: each row as alone.
+  const auto other = torch::randn({1, 3000});
+  const auto both = w2v->features(torch::cat({other, clip}));
+  EXPECT_TRUE(torch::equal(both[1], first[0]));
+  EXPECT_LT((both[0] - w2v->features(other)[0]).abs().max().item<float>(), 1e-6f);
+  // A changed parameter drops what was kept.
+  {
+    torch::NoGradGuard no_grad;
+    w2v->convs[3]->weight.mul_(1.5f);
+  }
+  const auto changed = w2v->features(clip);
+  EXPECT_GT((changed - first).abs().max().item<float>(), 1e-4f);
+  w2v->convs[3]->weight.set_requires_grad(true);
+  EXPECT_TRUE(torch::equal(w2v->features(clip), changed));
+}
+
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
   // vertices() applies the spline before the last Linear; applying it after
   // (to every 16 ms frame's vertices) gives the same result.
