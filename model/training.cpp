@@ -157,13 +157,17 @@ double mean_vertex_distance(const torch::Tensor& pred, const torch::Tensor& gt, 
   return ((d * valid).sum() / valid.sum().clamp_min(1.0)).item<double>();
 }
 
-// Stage I trains all but F_s2; Stage II from a Stage I checkpoint freezes
-// its phoneme encoder and F_s1, and from scratch trains everything but F_s1
-// (a phoneme encoder frozen at its random weights would be noise).
+// Stage I trains all but F_s2; Stage II freezes F_s1 and the style
+// networks' convolutional feature encoders, from a Stage I checkpoint its
+// phoneme encoder too (from scratch the encoder is trained: frozen at its
+// random weights it would be noise).
 bool trained_in(int stage, bool from_scratch, const std::string& name) {
   const auto starts = [&](const char* p) { return name.rfind(p, 0) == 0; };
   if (stage == 1) return !starts("vertex_head.");
   if (starts("mel_linear.")) return false;
+  // The Wav2Vec2 convolutional feature encoders (Hugging Face's
+  // freeze_feature_encoder): their features are computed once per clip.
+  if (nn::frozen_in_stage_two(name)) return false;
   return from_scratch || !starts("encoder.");
 }
 

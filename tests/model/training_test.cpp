@@ -181,13 +181,14 @@ TEST(Training, StageTwoLowersTheLossAndTrainsOnlyItsParts) {
   EXPECT_TRUE(s["history"]["terms"][0].contains("lap_mod"));
   ASSERT_FALSE(s["history"]["val"].empty());
   EXPECT_TRUE(std::isfinite(s["history"]["val"].back()["val_dver"].get<double>()));
-  // From scratch every module learns but F_s1 (its phoneme encoder too).
+  // From scratch every module learns but F_s1 and the style networks'
+  // convolutional feature encoders (its phoneme encoder too).
   const LoadedCheckpoint after = load_checkpoint(out / "last.safetensors");
   const auto b = before->named_parameters();
   int changed = 0, frozen_changed = 0, encoder_changed = 0;
   for (const auto& p : after.net->named_parameters()) {
     const bool same = torch::equal(p.value(), b[p.key()]);
-    const bool frozen = p.key().rfind("mel_linear.", 0) == 0;
+    const bool frozen = p.key().rfind("mel_linear.", 0) == 0 || nn::frozen_in_stage_two(p.key());
     if (frozen && !same) ++frozen_changed;
     if (!frozen && !same) ++changed;
     if (p.key().rfind("encoder.", 0) == 0 && !same) ++encoder_changed;
