@@ -6,6 +6,7 @@
 #include <dlfcn.h>
 #include <malloc.h>
 
+#include <ATen/CPUGeneratorImpl.h>
 #include <ATen/Parallel.h>
 
 #include <fmt/format.h>
@@ -67,6 +68,38 @@ torch::Tensor sinusoid_table(std::int64_t n, std::int64_t d) {
   return table.to(torch::kFloat32);
 }
 
+torch::Tensor apply_dropout(const torch::Tensor& x, double p, bool training) {
+  if (!training || p <= 0.0) return x;
+  TB_CHECK(p < 1.0, ConfigError, "dropout: p {} is not in [0, 1)", p);
+  if (!x.device().is_cpu()) return torch::dropout(x, p, true);
+  auto mask = torch::empty(x.sizes(), torch::kFloat32);
+  const auto threshold = static_cast<std::uint64_t>(std::llround(p * 4294967296.0));
+  const auto scale = static_cast<float>(1.0 / (1.0 - p));
+  const std::int64_t n = mask.numel();
+  float* m = mask.data_ptr<float>();
+  std::uint64_t state = 0;
+  {
+    auto gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    state = gen.get<at::CPUGeneratorImpl>()->random64();
+  }
+  // SplitMix64 from that seed: two elements per output.
+  auto next = [&state] {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  };
+  std::int64_t i = 0;
+  for (; i + 1 < n; i += 2) {  // without branches: a random drop mispredicts
+    const std::uint64_t r = next();
+    m[i] = static_cast<float>((r & 0xffffffffu) >= threshold) * scale;
+    m[i + 1] = static_cast<float>((r >> 32) >= threshold) * scale;
+  }
+  if (i < n) m[i] = static_cast<float>((next() & 0xffffffffu) >= threshold) * scale;
+  return x * (x.scalar_type() == torch::kFloat32 ? mask : mask.to(x.scalar_type()));
+}
+
 MultiHeadAttentionImpl::MultiHeadAttentionImpl(int hidden, int heads_, double p) : heads(heads_) {
   w_qs = register_module("w_qs", torch::nn::Linear(hidden, hidden));
   w_ks = register_module("w_ks", torch::nn::Linear(hidden, hidden));
@@ -83,9 +116,10 @@ torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torc
   const auto q = split(w_qs(x)), k = split(w_ks(x)), v = split(w_vs(x));
   auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dk));
   scores = scores.masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity());
-  const auto attn = dropout(torch::softmax(scores, -1));
+  const double p = dropout->options.p();
+  const auto attn = apply_dropout(torch::softmax(scores, -1), p, is_training());
   const auto out = torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h});
-  return layer_norm(dropout(fc(out)) + x);
+  return layer_norm(apply_dropout(fc(out), p, is_training()) + x);
 }
 
 PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int hidden, int filter, std::array<int, 2> k, double p) {
@@ -97,7 +131,7 @@ PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int hidden, int filter,
 
 torch::Tensor PositionwiseFeedForwardImpl::forward(const torch::Tensor& x) {
   const auto y = w_2(torch::relu(w_1(x.transpose(1, 2)))).transpose(1, 2);
-  return layer_norm(dropout(y) + x);
+  return layer_norm(apply_dropout(y, dropout->options.p(), is_training()) + x);
 }
 
 FftBlockImpl::FftBlockImpl(int hidden, int heads, int filter, std::array<int, 2> kernels, double p) {
@@ -323,7 +357,7 @@ torch::Tensor StyleEncoderImpl::forward(const torch::Tensor& audio, const torch:
   const auto a = pooled(speaker, speaker(audio, false).last, samples);
   const auto e = pooled(emotion, emotion(audio, false).last, samples);
   auto z = torch::max_pool1d(torch::cat({a, e}, 1).unsqueeze(1), 2, 2).squeeze(1);  // [B, (Ha + He) / 2]
-  z = dropout(torch::relu(proj1(z)));
+  z = apply_dropout(torch::relu(proj1(z)), dropout->options.p(), is_training());
   return torch::tanh(proj2(z));
 }
 

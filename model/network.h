@@ -34,6 +34,16 @@ namespace tb::nn {
 //   angle = p / 10000^(2 floor(i / 2) / d); sin(angle) for even i, cos for odd i.
 torch::Tensor sinusoid_table(std::int64_t n, std::int64_t d);
 
+// Inverted dropout as torch::dropout computes it, x * m / (1 - p) with
+// independent m_i ~ Bernoulli(1 - p), in training mode (x itself otherwise,
+// or when p is 0). The mask: 32 bits per element (dropped when below
+// p 2^32) of a SplitMix64 stream seeded by one 64-bit draw of the default CPU
+// generator, so manual_seed and the generator's saved state determine it:
+// libtorch 1.13's bernoulli_ (Debian's, without MKL) takes about 10 ns an
+// element, this under 1. The modules' dropouts (the attention weights'
+// [B, heads, T, T] most) use it.
+torch::Tensor apply_dropout(const torch::Tensor& x, double p, bool training);
+
 // Multi-head self-attention with a residual and a layer norm after it:
 //   out = layer_norm(fc(softmax(q k^T / sqrt(d_k), padded keys -inf) v) + x)
 struct MultiHeadAttentionImpl : torch::nn::Module {

@@ -246,6 +246,27 @@ TEST(Network, StageTwoFreezesTheFeatureEncodersAndItsFeaturesAreKeptPerClip) {
   EXPECT_TRUE(torch::equal(w2v->features(clip), changed));
 }
 
+TEST(Dropout, DropsAFractionPAndScalesTheRestAsTorchDropout) {
+  const auto x = torch::rand({1000, 1001}) + 1.0;  // odd count: the last element alone
+  EXPECT_TRUE(nn::apply_dropout(x, 0.2, false).is_same(x));
+  EXPECT_TRUE(nn::apply_dropout(x, 0.0, true).is_same(x));
+  torch::manual_seed(11);
+  const auto xg = x.clone().requires_grad_(true);
+  const auto y = nn::apply_dropout(xg, 0.2, true);
+  const auto dropped = y.eq(0.0f);
+  const double fraction = dropped.to(torch::kFloat64).mean().item<double>();
+  EXPECT_NEAR(fraction, 0.2, 0.002);  // 5 standard deviations of 1e6 draws
+  const auto kept = dropped.logical_not();
+  EXPECT_TRUE(torch::allclose(y.masked_select(kept), x.masked_select(kept) / 0.8f, 1e-6, 0.0));
+  y.sum().backward();  // the gradient is the mask (scaled)
+  EXPECT_TRUE(torch::equal(xg.grad().eq(0.0f), dropped));
+  // Seeded: the same seed the same mask; the generator moves on.
+  torch::manual_seed(11);
+  EXPECT_TRUE(torch::equal(nn::apply_dropout(x, 0.2, true), y.detach()));
+  EXPECT_FALSE(torch::equal(nn::apply_dropout(x, 0.2, true), y.detach()));
+  EXPECT_THROW(nn::apply_dropout(x, 1.0, true), ConfigError);
+}
+
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
   // vertices() applies the spline before the last Linear; applying it after
   // (to every 16 ms frame's vertices) gives the same result.
