@@ -280,10 +280,27 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   TB_CHECK(audio.size(1) >= config.receptive_field(), ShapeError,
            "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", audio.size(1),
            config.receptive_field());
-  const auto x = features(audio);
+  return encode(features(audio), {}, all_states);
+}
+
+Wav2Vec2Output Wav2Vec2Impl::encode(const torch::Tensor& x, const std::vector<std::int64_t>& frames,
+                                    bool all_states) {
+  TB_CHECK(x.dim() == 3 && (frames.empty() || static_cast<std::int64_t>(frames.size()) == x.size(0)), ShapeError,
+           "Wav2Vec2: features [B, C, F] and {} frame counts do not agree", frames.size());
   Wav2Vec2Output out;
   out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
   auto hs = projection(out.extract_features);
+  const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
+  // Frames past an item's count: zero before the position convolution (as
+  // the item alone is padded), and never attended to.
+  torch::Tensor key_pad;  // [B, 1, 1, T] bool
+  if (std::any_of(frames.begin(), frames.end(), [&](std::int64_t f) { return f != t; })) {
+    const auto counts = torch::tensor(frames, torch::kInt64).to(hs.device());
+    const auto pad = torch::arange(t, torch::TensorOptions().dtype(torch::kInt64).device(hs.device())).unsqueeze(0) >=
+                     counts.unsqueeze(1);  // [B, T]
+    hs = hs.masked_fill(pad.unsqueeze(-1), 0.0);
+    key_pad = pad.view({b, 1, 1, t});
+  }
   // The position convolution: weight norm over dim 2, same padding, the last
   // frame dropped when the kernel is even, GELU.
   const auto w = at::_weight_norm(pos_weight_v, pos_weight_g, 2);
@@ -291,14 +308,15 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   auto p = torch::conv1d(hs.transpose(1, 2), w, pos_bias, 1, k / 2, 1, config.num_conv_pos_embedding_groups);
   if (k % 2 == 0) p = p.slice(2, 0, p.size(2) - 1);
   hs = encoder_norm(hs + gelu_contiguous_grad(p).transpose(1, 2));
-  const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
   const std::int64_t heads = config.num_attention_heads, dk = h / heads;
   const double scale = 1.0 / std::sqrt(static_cast<double>(dk));
   if (all_states) out.hidden_states.push_back(hs);
   for (auto& l : layers) {
     auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };
     const auto q = split(l.q(hs) * scale), kk = split(l.k(hs)), v = split(l.v(hs));
-    const auto attn = torch::softmax(torch::matmul(q, kk.transpose(-2, -1)), -1);
+    auto scores = torch::matmul(q, kk.transpose(-2, -1));
+    if (key_pad.defined()) scores = scores.masked_fill(key_pad, -std::numeric_limits<float>::infinity());
+    const auto attn = torch::softmax(scores, -1);
     const auto a = l.out(torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h}));
     hs = l.norm(hs + a);
     hs = l.final_norm(hs + l.outer(gelu_contiguous_grad(l.inner(hs))));
@@ -336,26 +354,40 @@ torch::Tensor pooled(const Wav2Vec2& net, const torch::Tensor& x, const torch::T
 torch::Tensor StyleEncoderImpl::forward(const torch::Tensor& audio, const torch::Tensor& samples) {
   TB_CHECK(audio.dim() == 2 && samples.dim() == 1 && samples.size(0) == audio.size(0), ShapeError,
            "the style encoder: audio [B, S] and lengths [B] do not agree");
-  // Wav2Vec2's group norm and attention see every sample given, so padding
-  // would change an item's style: items shorter than the batch run alone.
   const auto lengths = samples.to(torch::kCPU).to(torch::kInt64);
   const std::int64_t width = audio.size(1);
+  std::vector<std::int64_t> n(static_cast<std::size_t>(lengths.size(0)));
   bool ragged = false;
   for (std::int64_t i = 0; i < lengths.size(0); ++i) {
-    const std::int64_t n = lengths[i].item<std::int64_t>();
-    TB_CHECK(n >= 1 && n <= width, ShapeError, "the style encoder: item {} has length {}, outside [1, {}]", i, n, width);
-    ragged = ragged || n != width;
+    n[i] = lengths[i].item<std::int64_t>();
+    TB_CHECK(n[i] >= 1 && n[i] <= width, ShapeError, "the style encoder: item {} has length {}, outside [1, {}]", i,
+             n[i], width);
+    ragged = ragged || n[i] != width;
   }
-  if (ragged) {
-    std::vector<torch::Tensor> items;
-    for (std::int64_t i = 0; i < lengths.size(0); ++i) {
-      const std::int64_t n = lengths[i].item<std::int64_t>();
-      items.push_back(forward(audio[i].slice(0, 0, n).unsqueeze(0), lengths.slice(0, i, i + 1)));
+  // Wav2Vec2's group norm (in the feature encoder) sees every sample given,
+  // so an item shorter than the batch has its features computed alone; the
+  // transformer then runs on the batch, its frames past an item's count
+  // masked (Wav2Vec2Impl::encode), as each item alone gives it.
+  auto last = [&](Wav2Vec2& net) {
+    if (!ragged) return net(audio, false).last;
+    std::vector<torch::Tensor> feats;
+    std::vector<std::int64_t> frames;
+    std::int64_t f_max = 0;
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      TB_CHECK(n[i] >= net->config.receptive_field(), ShapeError,
+               "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", n[i],
+               net->config.receptive_field());
+      feats.push_back(net->features(audio[static_cast<std::int64_t>(i)].slice(0, 0, n[i]).unsqueeze(0)));
+      frames.push_back(feats.back().size(2));
+      f_max = std::max(f_max, frames.back());
     }
-    return torch::cat(items);
-  }
-  const auto a = pooled(speaker, speaker(audio, false).last, samples);
-  const auto e = pooled(emotion, emotion(audio, false).last, samples);
+    for (auto& f : feats) {
+      if (f.size(2) < f_max) f = torch::constant_pad_nd(f, {0, f_max - f.size(2)});
+    }
+    return net->encode(torch::cat(feats), frames, false).last;
+  };
+  const auto a = pooled(speaker, last(speaker), samples);
+  const auto e = pooled(emotion, last(emotion), samples);
   auto z = torch::max_pool1d(torch::cat({a, e}, 1).unsqueeze(1), 2, 2).squeeze(1);  // [B, (Ha + He) / 2]
   z = apply_dropout(torch::relu(proj1(z)), dropout->options.p(), is_training());
   return torch::tanh(proj2(z));

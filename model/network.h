@@ -91,8 +91,10 @@ TORCH_MODULE(FftStack);
 // post-norm transformer layers: the base models), as Hugging Face's
 // Wav2Vec2Model computes it in eval mode; its dropouts are not applied (also
 // not in training: the style encoder is fine-tuned without them). No
-// attention mask, as for the base models; the style encoder runs an item
-// shorter than its batch's width alone (padding would change its style).
+// attention mask in forward, as for the base models; the style encoder
+// computes the features of an item shorter than its batch's width alone and
+// masks its padded frames in the transformer (encode), since padding would
+// change its style.
 struct Wav2Vec2Output {
   torch::Tensor extract_features;             // [B, F, conv_dim.back()] after feature_projection.layer_norm
   std::vector<torch::Tensor> hidden_states;   // [B, F, H] each: the layers' input, then every layer's output
@@ -111,6 +113,11 @@ struct Wav2Vec2Impl : torch::nn::Module {
   // dropped when a parameter changes (its version counter or storage) and
   // when they pass kFeatureCacheBytes.
   torch::Tensor features(const torch::Tensor& audio);
+  // The rest of forward from features x [B, C, F]: item b has frames[b]
+  // valid frames (empty: all F), the others zero before the position
+  // convolution and masked as attention keys, so each item's valid frames
+  // are as the item alone gives them (up to rounding).
+  Wav2Vec2Output encode(const torch::Tensor& x, const std::vector<std::int64_t>& frames, bool all_states);
   static constexpr std::int64_t kFeatureCacheBytes = std::int64_t{512} << 20;
   Wav2Vec2Config config;
   std::vector<torch::nn::Conv1d> convs;

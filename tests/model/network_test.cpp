@@ -267,6 +267,40 @@ TEST(Dropout, DropsAFractionPAndScalesTheRestAsTorchDropout) {
   EXPECT_THROW(nn::apply_dropout(x, 1.0, true), ConfigError);
 }
 
+// The style encoder runs a ragged batch's transformer once, its padded
+// frames masked: each item's style and the parameters' gradients are those
+// of the items alone (float32 rounding).
+TEST(Network, StyleOfARaggedBatchAndItsGradientsAreThoseOfTheItemsAlone) {
+  torch::manual_seed(8);
+  nn::StyleEncoder enc(small());
+  enc->eval();
+  const std::vector<std::int64_t> lengths = {6400, 2100, 4800, 6400, 900};  // 19 to 5 frames at 320 samples
+  auto audio = torch::zeros({5, 6400});
+  std::vector<torch::Tensor> clips;
+  for (std::size_t i = 0; i < lengths.size(); ++i) {
+    clips.push_back(torch::randn({1, lengths[i]}) * 0.3);
+    audio[static_cast<std::int64_t>(i)].slice(0, 0, lengths[i]).copy_(clips.back()[0]);
+  }
+  const auto weights = torch::randn({5, small().style_dim});
+  const auto batch = enc(audio, torch::tensor(lengths, torch::kInt64));
+  (batch * weights).sum().backward();
+  std::map<std::string, torch::Tensor> batched;
+  for (const auto& p : enc->named_parameters()) batched[p.key()] = p.value().grad().clone();
+  enc->zero_grad();
+  for (std::size_t i = 0; i < lengths.size(); ++i) {
+    const auto alone = enc(clips[i], torch::tensor({lengths[i]}, torch::kInt64));
+    EXPECT_LT((alone[0] - batch[static_cast<std::int64_t>(i)]).abs().max().item<float>(), 1e-5f) << "item " << i;
+    (alone * weights[static_cast<std::int64_t>(i)]).sum().backward();  // accumulates over the items
+  }
+  for (const auto& p : enc->named_parameters()) {
+    if (p.key().find("attention.k_proj.bias") != std::string::npos) continue;  // zero up to rounding (see above)
+    const auto& want = p.value().grad();
+    const double scale = want.abs().max().item<double>();
+    ASSERT_GT(scale, 0.0) << p.key();
+    EXPECT_LT((batched.at(p.key()) - want).abs().max().item<double>() / scale, 1e-4) << p.key();
+  }
+}
+
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
   // vertices() applies the spline before the last Linear; applying it after
   // (to every 16 ms frame's vertices) gives the same result.
