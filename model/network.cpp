@@ -114,11 +114,17 @@ torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torc
   const auto dk = h / heads;
   auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };  // [B, h, T, dk]
   const auto q = split(w_qs(x)), k = split(w_ks(x)), v = split(w_vs(x));
-  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dk));
-  scores = scores.masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity());
+  // scores = q k^T / sqrt(dk), -inf at padded keys: one product onto the
+  // additive mask (a pass over the [B, h, T, T] scores each, not three).
+  const auto mask = torch::zeros({b, 1, 1, t}, x.options())
+                        .masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity())
+                        .expand({b, heads, t, t})
+                        .reshape({b * heads, t, t});
+  const auto scores = torch::baddbmm(mask, q.reshape({b * heads, t, dk}), k.reshape({b * heads, t, dk}).transpose(1, 2),
+                                     1.0, 1.0 / std::sqrt(static_cast<double>(dk)));
   const double p = dropout->options.p();
   const auto attn = apply_dropout(torch::softmax(scores, -1), p, is_training());
-  const auto out = torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h});
+  const auto out = torch::bmm(attn, v.reshape({b * heads, t, dk})).view({b, heads, t, dk}).transpose(1, 2).reshape({b, t, h});
   return layer_norm(apply_dropout(fc(out), p, is_training()) + x);
 }
 

@@ -301,6 +301,38 @@ TEST(Network, StyleOfARaggedBatchAndItsGradientsAreThoseOfTheItemsAlone) {
   }
 }
 
+// The attention's scores as one product onto an additive mask: the output
+// and the gradients of the formula softmax(masked(q k^T / sqrt(dk))) v.
+TEST(Network, AttentionEqualsTheFormulaWithItsGradients) {
+  torch::manual_seed(9);
+  nn::MultiHeadAttention att(16, 2, 0.0);
+  att->eval();
+  const auto x0 = torch::randn({3, 7, 16});
+  const auto pad = torch::arange(7).unsqueeze(0) >= torch::tensor({7, 3, 5}).unsqueeze(1);
+  auto xa = x0.clone().requires_grad_(true), xb = x0.clone().requires_grad_(true);
+  const auto ya = att(xa, pad);
+  // The formula.
+  auto split = [](const torch::Tensor& y) { return y.view({3, 7, 2, 8}).transpose(1, 2); };
+  const auto q = split(att->w_qs(xb)), k = split(att->w_ks(xb)), v = split(att->w_vs(xb));
+  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(8.0);
+  scores = scores.masked_fill(pad.view({3, 1, 1, 7}), -std::numeric_limits<float>::infinity());
+  const auto o = torch::matmul(torch::softmax(scores, -1), v).transpose(1, 2).reshape({3, 7, 16});
+  const auto yb = att->layer_norm(att->fc(o) + xb);
+  EXPECT_LT((ya - yb).abs().max().item<float>(), 1e-5f);
+  const auto w = torch::randn({3, 7, 16});
+  std::map<std::string, torch::Tensor> ga;
+  (ya * w).sum().backward();
+  for (const auto& p : att->named_parameters()) ga[p.key()] = p.value().grad().clone();
+  att->zero_grad();
+  (yb * w).sum().backward();
+  EXPECT_LT((xa.grad() - xb.grad()).abs().max().item<float>(), 1e-5f * xb.grad().abs().max().item<float>());
+  for (const auto& p : att->named_parameters()) {
+    if (p.key() == "w_ks.bias") continue;  // zero up to rounding
+    const double scale = p.value().grad().abs().max().item<double>();
+    EXPECT_LT((ga[p.key()] - p.value().grad()).abs().max().item<double>(), 1e-5 * scale) << p.key();
+  }
+}
+
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
   // vertices() applies the spline before the last Linear; applying it after
   // (to every 16 ms frame's vertices) gives the same result.
