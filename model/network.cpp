@@ -136,7 +136,13 @@ PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int hidden, int filter,
 }
 
 torch::Tensor PositionwiseFeedForwardImpl::forward(const torch::Tensor& x) {
-  const auto y = w_2(torch::relu(w_1(x.transpose(1, 2)))).transpose(1, 2);
+  const auto r = torch::relu(w_1(x.transpose(1, 2)));  // [B, filter, T]
+  // A kernel of 1 as the product it is: libtorch's conv1d takes its slow
+  // unfolding path for it.
+  const auto z = w_2->weight.size(2) == 1
+                     ? torch::matmul(w_2->weight.squeeze(2), r) + w_2->bias.view({1, -1, 1})
+                     : w_2(r);
+  const auto y = z.transpose(1, 2);
   return layer_norm(apply_dropout(y, dropout->options.p(), is_training()) + x);
 }
 

@@ -333,6 +333,30 @@ TEST(Network, AttentionEqualsTheFormulaWithItsGradients) {
   }
 }
 
+// The feed-forward's kernel-1 convolution as a product: output and
+// gradients of the two convolutions.
+TEST(Network, FeedForwardEqualsItsConvolutionsWithTheirGradients) {
+  torch::manual_seed(10);
+  nn::PositionwiseFeedForward ff(16, 40, std::array<int, 2>{9, 1}, 0.0);
+  ff->eval();
+  const auto x0 = torch::randn({3, 11, 16});
+  auto xa = x0.clone().requires_grad_(true), xb = x0.clone().requires_grad_(true);
+  const auto ya = ff(xa);
+  const auto yb = ff->layer_norm(ff->w_2(torch::relu(ff->w_1(xb.transpose(1, 2)))).transpose(1, 2) + xb);
+  EXPECT_LT((ya - yb).abs().max().item<float>(), 1e-5f);
+  const auto w = torch::randn({3, 11, 16});
+  (ya * w).sum().backward();
+  std::map<std::string, torch::Tensor> ga;
+  for (const auto& p : ff->named_parameters()) ga[p.key()] = p.value().grad().clone();
+  ff->zero_grad();
+  (yb * w).sum().backward();
+  EXPECT_LT((xa.grad() - xb.grad()).abs().max().item<float>(), 1e-5f * xb.grad().abs().max().item<float>());
+  for (const auto& p : ff->named_parameters()) {
+    const double scale = p.value().grad().abs().max().item<double>();
+    EXPECT_LT((ga[p.key()] - p.value().grad()).abs().max().item<double>(), 1e-5 * scale) << p.key();
+  }
+}
+
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
   // vertices() applies the spline before the last Linear; applying it after
   // (to every 16 ms frame's vertices) gives the same result.
