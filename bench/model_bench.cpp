@@ -130,23 +130,30 @@ BENCHMARK(BM_LaplacianLoss)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecon
 // defaults of StageTwoLoss (weighted vertices, landmarks, temporal terms,
 // Lap-Mod with the cotangent Laplacian), the backward pass, the gradient-norm
 // clip and the Adam update, for a VOCAset head (5023 vertices) and a batch
-// of 8 utterances of 3.0, 3.29, ..., 5.0 s (so 90 to 150 frames at 30 fps,
-// about 12 phones per second; the style audio is the utterance's own, as
-// ragged as the lengths are). Arguments: configuration (0 small, 1 paper),
-// libtorch threads, and whether the Wav2Vec2 feature encoders are frozen
-// (nn::frozen_in_stage_two; their features then computed once per clip, so
-// a step of a later epoch, as every step after the first here). The network
-// starts from the seed (the tensors' values do not change the work done).
+// of 8 utterances of about 4 s (120 frames at 30 fps, about 12 phones per
+// second; the style audio is the utterance's own; make_step_batch).
+// Arguments: configuration (0 small, 1 paper), libtorch threads, whether the
+// Wav2Vec2 feature encoders are frozen (nn::frozen_in_stage_two; their
+// features then computed once per clip, so a step of a later epoch, as every
+// step after the first here), and the batch (0 bucketed, 1 spread over 3-5 s).
+// The network starts from the seed (the tensors' values do not change the
+// work done).
 struct StepBatch {
   torch::Tensor ids, durations, audio, samples, target, pad;
   std::vector<std::int64_t> frames;
 };
 
-StepBatch make_step_batch(std::int64_t items, std::int64_t vertices) {
+// Utterances of (bucketed) 3.9, 3.93, ..., 4.1 s, as a length-bucketed
+// batch of a VOCAset-size corpus holds (model/training_plan.h: sorted by
+// length, cut into consecutive batches), or (spread) 3.0, 3.29, ..., 5.0 s,
+// the whole range in one batch (the decoder and the style transformer then
+// run 20% padding). The same 32 s of audio in all.
+StepBatch make_step_batch(std::int64_t items, std::int64_t vertices, bool spread = false) {
   StepBatch b;
   std::vector<double> seconds;
   for (std::int64_t i = 0; i < items; ++i) {
-    seconds.push_back(3.0 + 2.0 * static_cast<double>(i) / static_cast<double>(std::max<std::int64_t>(items - 1, 1)));
+    const double u = static_cast<double>(i) / static_cast<double>(std::max<std::int64_t>(items - 1, 1));
+    seconds.push_back(spread ? 3.0 + 2.0 * u : 3.9 + 0.2 * u);
   }
   const auto s_max = static_cast<std::int64_t>(seconds.back() * 16000);
   std::int64_t p_max = 0, f_max = 0;
@@ -208,7 +215,7 @@ tb::nn::StageTwoLossContext step_loss_context(const tb::HeadMesh& head) {
 
 // Stage II's loss alone, forward and backward from F_s2's resampled hidden
 // frames x [8, F, 64] (the small configuration's) through its last layer,
-// for the step's batch: argument 0 the formulas term by term from the
+// for the step's (bucketed) batch: argument 0 the formulas term by term from the
 // vertices (nn::stage_two_loss_reference: the vertices formed, masked, the
 // landmarks as dense [68 x 5023] products; the loss of training before the
 // fused pass), 1 nn::stage_two_loss (the fused pass, landmarks from W's rows).
@@ -241,7 +248,7 @@ void BM_StageTwoStep(benchmark::State& state) {
   tb::nn::Network net = bench_network(state);
   static const tb::HeadMesh head = tb::make_head(tb::HeadPreset::kVoca);
   torch::manual_seed(0);
-  const StepBatch b = make_step_batch(8, head.num_vertices());
+  const StepBatch b = make_step_batch(8, head.num_vertices(), state.range(3) == 1);
   const tb::nn::StageTwoLossContext lc = step_loss_context(head);
   const tb::StageTwoLoss o;  // the defaults
   // Stage II trains the style encoder, the decoder and F_s2.
@@ -294,14 +301,14 @@ void BM_StageTwoStep(benchmark::State& state) {
   state.counters["first_loss"] = first_loss;  // the same in every version that computes the same loss
 }
 BENCHMARK(BM_StageTwoStep)
-    ->ArgsProduct({{0}, {1, 2}, {0, 1}})
+    ->ArgsProduct({{0}, {1, 2}, {0, 1}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->MinWarmUpTime(2.0)
     ->MinTime(3.0)
     ->UseRealTime();
 // The paper configuration: one step after one warm-up step (many seconds each).
 BENCHMARK(BM_StageTwoStep)
-    ->ArgsProduct({{1}, {1}, {0, 1}})
+    ->ArgsProduct({{1}, {1}, {0, 1}, {0}})
     ->Unit(benchmark::kMillisecond)
     ->MinWarmUpTime(0.1)
     ->MinTime(1.0)
