@@ -305,13 +305,17 @@ Wav2Vec2Output Wav2Vec2Impl::encode(const torch::Tensor& x, const std::vector<st
   const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
   // Frames past an item's count: zero before the position convolution (as
   // the item alone is padded), and never attended to.
-  torch::Tensor key_pad;  // [B, 1, 1, T] bool
+  torch::Tensor key_mask;  // [B heads, T, T]: 0, or -inf at a padded key
   if (std::any_of(frames.begin(), frames.end(), [&](std::int64_t f) { return f != t; })) {
     const auto counts = torch::tensor(frames, torch::kInt64).to(hs.device());
     const auto pad = torch::arange(t, torch::TensorOptions().dtype(torch::kInt64).device(hs.device())).unsqueeze(0) >=
                      counts.unsqueeze(1);  // [B, T]
     hs = hs.masked_fill(pad.unsqueeze(-1), 0.0);
-    key_pad = pad.view({b, 1, 1, t});
+    const std::int64_t heads = config.num_attention_heads;
+    key_mask = torch::zeros({b, 1, 1, t}, hs.options())
+                   .masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity())
+                   .expand({b, heads, t, t})
+                   .reshape({b * heads, t, t});
   }
   // The position convolution: weight norm over dim 2, same padding, the last
   // frame dropped when the kernel is even, GELU.
@@ -326,8 +330,12 @@ Wav2Vec2Output Wav2Vec2Impl::encode(const torch::Tensor& x, const std::vector<st
   for (auto& l : layers) {
     auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };
     const auto q = split(l.q(hs) * scale), kk = split(l.k(hs)), v = split(l.v(hs));
-    auto scores = torch::matmul(q, kk.transpose(-2, -1));
-    if (key_pad.defined()) scores = scores.masked_fill(key_pad, -std::numeric_limits<float>::infinity());
+    // Onto the additive mask in one product (as MultiHeadAttentionImpl).
+    const auto scores = key_mask.defined()
+                            ? torch::baddbmm(key_mask, q.reshape({b * heads, t, dk}),
+                                             kk.reshape({b * heads, t, dk}).transpose(1, 2))
+                                  .view({b, heads, t, t})
+                            : torch::matmul(q, kk.transpose(-2, -1));
     const auto attn = torch::softmax(scores, -1);
     const auto a = l.out(torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h}));
     hs = l.norm(hs + a);
