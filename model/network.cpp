@@ -6,6 +6,7 @@
 #include <dlfcn.h>
 #include <malloc.h>
 
+#include <ATen/CPUGeneratorImpl.h>
 #include <ATen/Parallel.h>
 
 #include <fmt/format.h>
@@ -67,6 +68,38 @@ torch::Tensor sinusoid_table(std::int64_t n, std::int64_t d) {
   return table.to(torch::kFloat32);
 }
 
+torch::Tensor apply_dropout(const torch::Tensor& x, double p, bool training) {
+  if (!training || p <= 0.0) return x;
+  TB_CHECK(p < 1.0, ConfigError, "dropout: p {} is not in [0, 1)", p);
+  if (!x.device().is_cpu()) return torch::dropout(x, p, true);
+  auto mask = torch::empty(x.sizes(), torch::kFloat32);
+  const auto threshold = static_cast<std::uint64_t>(std::llround(p * 4294967296.0));
+  const auto scale = static_cast<float>(1.0 / (1.0 - p));
+  const std::int64_t n = mask.numel();
+  float* m = mask.data_ptr<float>();
+  std::uint64_t state = 0;
+  {
+    auto gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    state = gen.get<at::CPUGeneratorImpl>()->random64();
+  }
+  // SplitMix64 from that seed: two elements per output.
+  auto next = [&state] {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  };
+  std::int64_t i = 0;
+  for (; i + 1 < n; i += 2) {  // without branches: a random drop mispredicts
+    const std::uint64_t r = next();
+    m[i] = static_cast<float>((r & 0xffffffffu) >= threshold) * scale;
+    m[i + 1] = static_cast<float>((r >> 32) >= threshold) * scale;
+  }
+  if (i < n) m[i] = static_cast<float>((next() & 0xffffffffu) >= threshold) * scale;
+  return x * (x.scalar_type() == torch::kFloat32 ? mask : mask.to(x.scalar_type()));
+}
+
 MultiHeadAttentionImpl::MultiHeadAttentionImpl(int hidden, int heads_, double p) : heads(heads_) {
   w_qs = register_module("w_qs", torch::nn::Linear(hidden, hidden));
   w_ks = register_module("w_ks", torch::nn::Linear(hidden, hidden));
@@ -81,11 +114,18 @@ torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torc
   const auto dk = h / heads;
   auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };  // [B, h, T, dk]
   const auto q = split(w_qs(x)), k = split(w_ks(x)), v = split(w_vs(x));
-  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dk));
-  scores = scores.masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity());
-  const auto attn = dropout(torch::softmax(scores, -1));
-  const auto out = torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h});
-  return layer_norm(dropout(fc(out)) + x);
+  // scores = q k^T / sqrt(dk), -inf at padded keys: one product onto the
+  // additive mask (a pass over the [B, h, T, T] scores each, not three).
+  const auto mask = torch::zeros({b, 1, 1, t}, x.options())
+                        .masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity())
+                        .expand({b, heads, t, t})
+                        .reshape({b * heads, t, t});
+  const auto scores = torch::baddbmm(mask, q.reshape({b * heads, t, dk}), k.reshape({b * heads, t, dk}).transpose(1, 2),
+                                     1.0, 1.0 / std::sqrt(static_cast<double>(dk)));
+  const double p = dropout->options.p();
+  const auto attn = apply_dropout(torch::softmax(scores, -1), p, is_training());
+  const auto out = torch::bmm(attn, v.reshape({b * heads, t, dk})).view({b, heads, t, dk}).transpose(1, 2).reshape({b, t, h});
+  return layer_norm(apply_dropout(fc(out), p, is_training()) + x);
 }
 
 PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int hidden, int filter, std::array<int, 2> k, double p) {
@@ -96,8 +136,14 @@ PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int hidden, int filter,
 }
 
 torch::Tensor PositionwiseFeedForwardImpl::forward(const torch::Tensor& x) {
-  const auto y = w_2(torch::relu(w_1(x.transpose(1, 2)))).transpose(1, 2);
-  return layer_norm(dropout(y) + x);
+  const auto r = torch::relu(w_1(x.transpose(1, 2)));  // [B, filter, T]
+  // A kernel of 1 as the product it is: libtorch's conv1d takes its slow
+  // unfolding path for it.
+  const auto z = w_2->weight.size(2) == 1
+                     ? torch::matmul(w_2->weight.squeeze(2), r) + w_2->bias.view({1, -1, 1})
+                     : w_2(r);
+  const auto y = z.transpose(1, 2);
+  return layer_norm(apply_dropout(y, dropout->options.p(), is_training()) + x);
 }
 
 FftBlockImpl::FftBlockImpl(int hidden, int heads, int filter, std::array<int, 2> kernels, double p) {
@@ -246,10 +292,31 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   TB_CHECK(audio.size(1) >= config.receptive_field(), ShapeError,
            "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", audio.size(1),
            config.receptive_field());
-  const auto x = features(audio);
+  return encode(features(audio), {}, all_states);
+}
+
+Wav2Vec2Output Wav2Vec2Impl::encode(const torch::Tensor& x, const std::vector<std::int64_t>& frames,
+                                    bool all_states) {
+  TB_CHECK(x.dim() == 3 && (frames.empty() || static_cast<std::int64_t>(frames.size()) == x.size(0)), ShapeError,
+           "Wav2Vec2: features [B, C, F] and {} frame counts do not agree", frames.size());
   Wav2Vec2Output out;
   out.extract_features = projection_norm(x.transpose(1, 2));  // [B, F, C]
   auto hs = projection(out.extract_features);
+  const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
+  // Frames past an item's count: zero before the position convolution (as
+  // the item alone is padded), and never attended to.
+  torch::Tensor key_mask;  // [B heads, T, T]: 0, or -inf at a padded key
+  if (std::any_of(frames.begin(), frames.end(), [&](std::int64_t f) { return f != t; })) {
+    const auto counts = torch::tensor(frames, torch::kInt64).to(hs.device());
+    const auto pad = torch::arange(t, torch::TensorOptions().dtype(torch::kInt64).device(hs.device())).unsqueeze(0) >=
+                     counts.unsqueeze(1);  // [B, T]
+    hs = hs.masked_fill(pad.unsqueeze(-1), 0.0);
+    const std::int64_t heads = config.num_attention_heads;
+    key_mask = torch::zeros({b, 1, 1, t}, hs.options())
+                   .masked_fill(pad.view({b, 1, 1, t}), -std::numeric_limits<float>::infinity())
+                   .expand({b, heads, t, t})
+                   .reshape({b * heads, t, t});
+  }
   // The position convolution: weight norm over dim 2, same padding, the last
   // frame dropped when the kernel is even, GELU.
   const auto w = at::_weight_norm(pos_weight_v, pos_weight_g, 2);
@@ -257,14 +324,19 @@ Wav2Vec2Output Wav2Vec2Impl::forward(const torch::Tensor& audio, bool all_states
   auto p = torch::conv1d(hs.transpose(1, 2), w, pos_bias, 1, k / 2, 1, config.num_conv_pos_embedding_groups);
   if (k % 2 == 0) p = p.slice(2, 0, p.size(2) - 1);
   hs = encoder_norm(hs + gelu_contiguous_grad(p).transpose(1, 2));
-  const auto b = hs.size(0), t = hs.size(1), h = hs.size(2);
   const std::int64_t heads = config.num_attention_heads, dk = h / heads;
   const double scale = 1.0 / std::sqrt(static_cast<double>(dk));
   if (all_states) out.hidden_states.push_back(hs);
   for (auto& l : layers) {
     auto split = [&](const torch::Tensor& y) { return y.view({b, t, heads, dk}).transpose(1, 2); };
     const auto q = split(l.q(hs) * scale), kk = split(l.k(hs)), v = split(l.v(hs));
-    const auto attn = torch::softmax(torch::matmul(q, kk.transpose(-2, -1)), -1);
+    // Onto the additive mask in one product (as MultiHeadAttentionImpl).
+    const auto scores = key_mask.defined()
+                            ? torch::baddbmm(key_mask, q.reshape({b * heads, t, dk}),
+                                             kk.reshape({b * heads, t, dk}).transpose(1, 2))
+                                  .view({b, heads, t, t})
+                            : torch::matmul(q, kk.transpose(-2, -1));
+    const auto attn = torch::softmax(scores, -1);
     const auto a = l.out(torch::matmul(attn, v).transpose(1, 2).reshape({b, t, h}));
     hs = l.norm(hs + a);
     hs = l.final_norm(hs + l.outer(gelu_contiguous_grad(l.inner(hs))));
@@ -302,28 +374,42 @@ torch::Tensor pooled(const Wav2Vec2& net, const torch::Tensor& x, const torch::T
 torch::Tensor StyleEncoderImpl::forward(const torch::Tensor& audio, const torch::Tensor& samples) {
   TB_CHECK(audio.dim() == 2 && samples.dim() == 1 && samples.size(0) == audio.size(0), ShapeError,
            "the style encoder: audio [B, S] and lengths [B] do not agree");
-  // Wav2Vec2's group norm and attention see every sample given, so padding
-  // would change an item's style: items shorter than the batch run alone.
   const auto lengths = samples.to(torch::kCPU).to(torch::kInt64);
   const std::int64_t width = audio.size(1);
+  std::vector<std::int64_t> n(static_cast<std::size_t>(lengths.size(0)));
   bool ragged = false;
   for (std::int64_t i = 0; i < lengths.size(0); ++i) {
-    const std::int64_t n = lengths[i].item<std::int64_t>();
-    TB_CHECK(n >= 1 && n <= width, ShapeError, "the style encoder: item {} has length {}, outside [1, {}]", i, n, width);
-    ragged = ragged || n != width;
+    n[i] = lengths[i].item<std::int64_t>();
+    TB_CHECK(n[i] >= 1 && n[i] <= width, ShapeError, "the style encoder: item {} has length {}, outside [1, {}]", i,
+             n[i], width);
+    ragged = ragged || n[i] != width;
   }
-  if (ragged) {
-    std::vector<torch::Tensor> items;
-    for (std::int64_t i = 0; i < lengths.size(0); ++i) {
-      const std::int64_t n = lengths[i].item<std::int64_t>();
-      items.push_back(forward(audio[i].slice(0, 0, n).unsqueeze(0), lengths.slice(0, i, i + 1)));
+  // Wav2Vec2's group norm (in the feature encoder) sees every sample given,
+  // so an item shorter than the batch has its features computed alone; the
+  // transformer then runs on the batch, its frames past an item's count
+  // masked (Wav2Vec2Impl::encode), as each item alone gives it.
+  auto last = [&](Wav2Vec2& net) {
+    if (!ragged) return net(audio, false).last;
+    std::vector<torch::Tensor> feats;
+    std::vector<std::int64_t> frames;
+    std::int64_t f_max = 0;
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      TB_CHECK(n[i] >= net->config.receptive_field(), ShapeError,
+               "Wav2Vec2: {} samples are fewer than the {} its convolutions need for one frame", n[i],
+               net->config.receptive_field());
+      feats.push_back(net->features(audio[static_cast<std::int64_t>(i)].slice(0, 0, n[i]).unsqueeze(0)));
+      frames.push_back(feats.back().size(2));
+      f_max = std::max(f_max, frames.back());
     }
-    return torch::cat(items);
-  }
-  const auto a = pooled(speaker, speaker(audio, false).last, samples);
-  const auto e = pooled(emotion, emotion(audio, false).last, samples);
+    for (auto& f : feats) {
+      if (f.size(2) < f_max) f = torch::constant_pad_nd(f, {0, f_max - f.size(2)});
+    }
+    return net->encode(torch::cat(feats), frames, false).last;
+  };
+  const auto a = pooled(speaker, last(speaker), samples);
+  const auto e = pooled(emotion, last(emotion), samples);
   auto z = torch::max_pool1d(torch::cat({a, e}, 1).unsqueeze(1), 2, 2).squeeze(1);  // [B, (Ha + He) / 2]
-  z = dropout(torch::relu(proj1(z)));
+  z = apply_dropout(torch::relu(proj1(z)), dropout->options.p(), is_training());
   return torch::tanh(proj2(z));
 }
 

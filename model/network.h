@@ -34,6 +34,16 @@ namespace tb::nn {
 //   angle = p / 10000^(2 floor(i / 2) / d); sin(angle) for even i, cos for odd i.
 torch::Tensor sinusoid_table(std::int64_t n, std::int64_t d);
 
+// Inverted dropout as torch::dropout computes it, x * m / (1 - p) with
+// independent m_i ~ Bernoulli(1 - p), in training mode (x itself otherwise,
+// or when p is 0). The mask: 32 bits per element (dropped when below
+// p 2^32) of a SplitMix64 stream seeded by one 64-bit draw of the default CPU
+// generator, so manual_seed and the generator's saved state determine it:
+// libtorch 1.13's bernoulli_ (Debian's, without MKL) takes about 10 ns an
+// element, this under 1. The modules' dropouts (the attention weights'
+// [B, heads, T, T] most) use it.
+torch::Tensor apply_dropout(const torch::Tensor& x, double p, bool training);
+
 // Multi-head self-attention with a residual and a layer norm after it:
 //   out = layer_norm(fc(softmax(q k^T / sqrt(d_k), padded keys -inf) v) + x)
 struct MultiHeadAttentionImpl : torch::nn::Module {
@@ -81,8 +91,10 @@ TORCH_MODULE(FftStack);
 // post-norm transformer layers: the base models), as Hugging Face's
 // Wav2Vec2Model computes it in eval mode; its dropouts are not applied (also
 // not in training: the style encoder is fine-tuned without them). No
-// attention mask, as for the base models; the style encoder runs an item
-// shorter than its batch's width alone (padding would change its style).
+// attention mask in forward, as for the base models; the style encoder
+// computes the features of an item shorter than its batch's width alone and
+// masks its padded frames in the transformer (encode), since padding would
+// change its style.
 struct Wav2Vec2Output {
   torch::Tensor extract_features;             // [B, F, conv_dim.back()] after feature_projection.layer_norm
   std::vector<torch::Tensor> hidden_states;   // [B, F, H] each: the layers' input, then every layer's output
@@ -101,6 +113,11 @@ struct Wav2Vec2Impl : torch::nn::Module {
   // dropped when a parameter changes (its version counter or storage) and
   // when they pass kFeatureCacheBytes.
   torch::Tensor features(const torch::Tensor& audio);
+  // The rest of forward from features x [B, C, F]: item b has frames[b]
+  // valid frames (empty: all F), the others zero before the position
+  // convolution and masked as attention keys, so each item's valid frames
+  // are as the item alone gives them (up to rounding).
+  Wav2Vec2Output encode(const torch::Tensor& x, const std::vector<std::int64_t>& frames, bool all_states);
   static constexpr std::int64_t kFeatureCacheBytes = std::int64_t{512} << 20;
   Wav2Vec2Config config;
   std::vector<torch::nn::Conv1d> convs;

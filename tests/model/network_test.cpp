@@ -246,6 +246,117 @@ TEST(Network, StageTwoFreezesTheFeatureEncodersAndItsFeaturesAreKeptPerClip) {
   EXPECT_TRUE(torch::equal(w2v->features(clip), changed));
 }
 
+TEST(Dropout, DropsAFractionPAndScalesTheRestAsTorchDropout) {
+  const auto x = torch::rand({1000, 1001}) + 1.0;  // odd count: the last element alone
+  EXPECT_TRUE(nn::apply_dropout(x, 0.2, false).is_same(x));
+  EXPECT_TRUE(nn::apply_dropout(x, 0.0, true).is_same(x));
+  torch::manual_seed(11);
+  const auto xg = x.clone().requires_grad_(true);
+  const auto y = nn::apply_dropout(xg, 0.2, true);
+  const auto dropped = y.eq(0.0f);
+  const double fraction = dropped.to(torch::kFloat64).mean().item<double>();
+  EXPECT_NEAR(fraction, 0.2, 0.002);  // 5 standard deviations of 1e6 draws
+  const auto kept = dropped.logical_not();
+  EXPECT_TRUE(torch::allclose(y.masked_select(kept), x.masked_select(kept) / 0.8f, 1e-6, 0.0));
+  y.sum().backward();  // the gradient is the mask (scaled)
+  EXPECT_TRUE(torch::equal(xg.grad().eq(0.0f), dropped));
+  // Seeded: the same seed the same mask; the generator moves on.
+  torch::manual_seed(11);
+  EXPECT_TRUE(torch::equal(nn::apply_dropout(x, 0.2, true), y.detach()));
+  EXPECT_FALSE(torch::equal(nn::apply_dropout(x, 0.2, true), y.detach()));
+  EXPECT_THROW(nn::apply_dropout(x, 1.0, true), ConfigError);
+}
+
+// The style encoder runs a ragged batch's transformer once, its padded
+// frames masked: each item's style and the parameters' gradients are those
+// of the items alone (float32 rounding).
+TEST(Network, StyleOfARaggedBatchAndItsGradientsAreThoseOfTheItemsAlone) {
+  torch::manual_seed(8);
+  nn::StyleEncoder enc(small());
+  enc->eval();
+  const std::vector<std::int64_t> lengths = {6400, 2100, 4800, 6400, 900};  // 19 to 5 frames at 320 samples
+  auto audio = torch::zeros({5, 6400});
+  std::vector<torch::Tensor> clips;
+  for (std::size_t i = 0; i < lengths.size(); ++i) {
+    clips.push_back(torch::randn({1, lengths[i]}) * 0.3);
+    audio[static_cast<std::int64_t>(i)].slice(0, 0, lengths[i]).copy_(clips.back()[0]);
+  }
+  const auto weights = torch::randn({5, small().style_dim});
+  const auto batch = enc(audio, torch::tensor(lengths, torch::kInt64));
+  (batch * weights).sum().backward();
+  std::map<std::string, torch::Tensor> batched;
+  for (const auto& p : enc->named_parameters()) batched[p.key()] = p.value().grad().clone();
+  enc->zero_grad();
+  for (std::size_t i = 0; i < lengths.size(); ++i) {
+    const auto alone = enc(clips[i], torch::tensor({lengths[i]}, torch::kInt64));
+    EXPECT_LT((alone[0] - batch[static_cast<std::int64_t>(i)]).abs().max().item<float>(), 1e-5f) << "item " << i;
+    (alone * weights[static_cast<std::int64_t>(i)]).sum().backward();  // accumulates over the items
+  }
+  for (const auto& p : enc->named_parameters()) {
+    if (p.key().find("attention.k_proj.bias") != std::string::npos) continue;  // zero up to rounding (see above)
+    const auto& want = p.value().grad();
+    const double scale = want.abs().max().item<double>();
+    ASSERT_GT(scale, 0.0) << p.key();
+    EXPECT_LT((batched.at(p.key()) - want).abs().max().item<double>() / scale, 1e-4) << p.key();
+  }
+}
+
+// The attention's scores as one product onto an additive mask: the output
+// and the gradients of the formula softmax(masked(q k^T / sqrt(dk))) v.
+TEST(Network, AttentionEqualsTheFormulaWithItsGradients) {
+  torch::manual_seed(9);
+  nn::MultiHeadAttention att(16, 2, 0.0);
+  att->eval();
+  const auto x0 = torch::randn({3, 7, 16});
+  const auto pad = torch::arange(7).unsqueeze(0) >= torch::tensor({7, 3, 5}).unsqueeze(1);
+  auto xa = x0.clone().requires_grad_(true), xb = x0.clone().requires_grad_(true);
+  const auto ya = att(xa, pad);
+  // The formula.
+  auto split = [](const torch::Tensor& y) { return y.view({3, 7, 2, 8}).transpose(1, 2); };
+  const auto q = split(att->w_qs(xb)), k = split(att->w_ks(xb)), v = split(att->w_vs(xb));
+  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(8.0);
+  scores = scores.masked_fill(pad.view({3, 1, 1, 7}), -std::numeric_limits<float>::infinity());
+  const auto o = torch::matmul(torch::softmax(scores, -1), v).transpose(1, 2).reshape({3, 7, 16});
+  const auto yb = att->layer_norm(att->fc(o) + xb);
+  EXPECT_LT((ya - yb).abs().max().item<float>(), 1e-5f);
+  const auto w = torch::randn({3, 7, 16});
+  std::map<std::string, torch::Tensor> ga;
+  (ya * w).sum().backward();
+  for (const auto& p : att->named_parameters()) ga[p.key()] = p.value().grad().clone();
+  att->zero_grad();
+  (yb * w).sum().backward();
+  EXPECT_LT((xa.grad() - xb.grad()).abs().max().item<float>(), 1e-5f * xb.grad().abs().max().item<float>());
+  for (const auto& p : att->named_parameters()) {
+    if (p.key() == "w_ks.bias") continue;  // zero up to rounding
+    const double scale = p.value().grad().abs().max().item<double>();
+    EXPECT_LT((ga[p.key()] - p.value().grad()).abs().max().item<double>(), 1e-5 * scale) << p.key();
+  }
+}
+
+// The feed-forward's kernel-1 convolution as a product: output and
+// gradients of the two convolutions.
+TEST(Network, FeedForwardEqualsItsConvolutionsWithTheirGradients) {
+  torch::manual_seed(10);
+  nn::PositionwiseFeedForward ff(16, 40, std::array<int, 2>{9, 1}, 0.0);
+  ff->eval();
+  const auto x0 = torch::randn({3, 11, 16});
+  auto xa = x0.clone().requires_grad_(true), xb = x0.clone().requires_grad_(true);
+  const auto ya = ff(xa);
+  const auto yb = ff->layer_norm(ff->w_2(torch::relu(ff->w_1(xb.transpose(1, 2)))).transpose(1, 2) + xb);
+  EXPECT_LT((ya - yb).abs().max().item<float>(), 1e-5f);
+  const auto w = torch::randn({3, 11, 16});
+  (ya * w).sum().backward();
+  std::map<std::string, torch::Tensor> ga;
+  for (const auto& p : ff->named_parameters()) ga[p.key()] = p.value().grad().clone();
+  ff->zero_grad();
+  (yb * w).sum().backward();
+  EXPECT_LT((xa.grad() - xb.grad()).abs().max().item<float>(), 1e-5f * xb.grad().abs().max().item<float>());
+  for (const auto& p : ff->named_parameters()) {
+    const double scale = p.value().grad().abs().max().item<double>();
+    EXPECT_LT((ga[p.key()] - p.value().grad()).abs().max().item<double>(), 1e-5 * scale) << p.key();
+  }
+}
+
 TEST(Network, ResamplingCommutesWithTheLastLayer) {
   // vertices() applies the spline before the last Linear; applying it after
   // (to every 16 ms frame's vertices) gives the same result.
