@@ -90,9 +90,14 @@ void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, in
   c.stage1.eval_every = eval_every_for(s1_steps);
   c.stage2.eval_every = eval_every_for(s2_steps);
   c.stage1.batch_size = 8;
-  c.stage1.schedule = "noam";
-  c.stage1.lr = 0;  // Noam's (d_model warmup)^-0.5
-  c.stage1.warmup = std::max<std::int64_t>(1, s1_steps / 4);
+  // Stage I: the paper's noam (warm-up 4000) peaks at (d_model warmup)^-0.5,
+  // about 1e-3 for d_model 256; scaling its warm-up down to this budget would
+  // raise that peak (0.0125 at warm-up 100 for the small model, whose
+  // validation Mel loss then never settles). So the same peak, 1e-3, with
+  // cosine decay to 0 (docs/model.md "The ablation's Stage I").
+  c.stage1.schedule = "cosine";
+  c.stage1.lr = 1e-3;
+  c.stage1.warmup = std::clamp<std::int64_t>(s1_steps / 10, 1, 100);
   c.stage1.checkpoint_every = 25;
   c.stage2.stage = 2;
   c.stage2.steps = s2_steps;

@@ -120,7 +120,10 @@ struct AblationConfig {
   // split's validation part holds 8 x 3 = 24 sequences.
   SynthCorpusSpec synth{"vocaset", 8, 12, 0};
   std::string stage1_dataset = "synth";   // "synth" or LAYOUT:DIR (esd or ljspeech)
-  SynthCorpusSpec stage1_synth{"esd", 3, 3, 0};
+  // The synthetic Stage I corpus: 3 speakers x 5 emotions x 12 sentences;
+  // ESD's split gives each speaker and emotion 10 training sentences, one
+  // validation and one test sentence (150 / 15 / 15 utterances).
+  SynthCorpusSpec stage1_synth{"esd", 3, 12, 0};
   // "": on a synthetic corpus, default_ablation_split (whole sentences held
   // out for every subject), else the layout's default.
   std::string split;
