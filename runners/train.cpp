@@ -63,7 +63,7 @@ int run_train(const Args& args) {
   p.option("--out", "DIR", "the run folder (a rerun with the same options resumes it)", &out, true);
   p.option("--config", "small|paper|FILE.json", "the model configuration (default small)", &config);
   p.option("--init", "FILE", "Stage II: the Stage I checkpoint to start from (default: from scratch)", &init);
-  p.option("--split", "NAME", "default: esd-default, ljspeech-2k, vocaset-paper-80-10-10 (VOCAset's subjects; other subjects ratio:80-10-10), ratio:80-10-10 (BIWI)", &split);
+  p.option("--split", "NAME", "default: esd-default, ljspeech-2k, vocaset-paper-80-10-10 (VOCAset's subjects; other subjects ratio:80-10-10), ratio:80-10-10 (BIWI); sentences:train=A-B:val=C-D holds out whole sentences for every subject", &split);
   p.option("--options", "FILE.json", "training options as JSON (model/training_plan.h); flags override them",
            &options_file);
   p.option("--steps", "N", "optimiser steps (default 1000)", &steps);

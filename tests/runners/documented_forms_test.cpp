@@ -951,6 +951,14 @@ TEST(DocumentedForms, Train) {
     EXPECT_EQ(t["data"]["layout"], "biwi");
     EXPECT_EQ(t["data"]["train_items"], 2);
   };
+  cases["train/split-sentences"] = [&] {
+    // 2 subjects x 2 sentences: sentence 2 held out for both subjects.
+    ok("train --dataset vocaset:" + q(V) + " --split sentences:train=1:val=2" + tiny + " --out " + q(out / "sent"));
+    const json t = trained(out / "sent");
+    EXPECT_EQ(t["data"]["split"], "sentences:train=1:val=2");
+    EXPECT_EQ(t["data"]["train_items"], 2);
+    EXPECT_EQ(t["data"]["val_items"], 2);
+  };
   cases["train/detect"] = [&] {
     ok("train --dataset " + q(V) + tiny + " --out " + q(out / "detect"));
     EXPECT_EQ(trained(out / "detect")["data"]["layout"], "vocaset");
