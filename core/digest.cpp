@@ -53,11 +53,8 @@ FileDigest digest_file(const std::filesystem::path& path) {
   Xxh3 h;
   std::vector<char> buffer(std::size_t{1} << 20);
   for (;;) {
-    const ssize_t n = ::read(fd, buffer.data(), buffer.size());
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(errno)));
-    }
+    const long n = read_retrying(fd, buffer.data(), buffer.size());
+    if (n < 0) throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(errno)));
     if (n == 0) break;
     h.update(buffer.data(), static_cast<std::size_t>(n));
   }

@@ -81,11 +81,24 @@ InputFile open_input_file(const std::filesystem::path& path) {
   return InputFile(f.release(), static_cast<std::uint64_t>(st.st_size));
 }
 
+long read_retrying(int fd, void* out, std::size_t n) {
+  for (;;) {
+    const ssize_t r = ::read(fd, out, n);
+    if (r >= 0 || errno != EINTR) return static_cast<long>(r);
+  }
+}
+
+long pread_retrying(int fd, void* out, std::size_t n, std::uint64_t offset) {
+  for (;;) {
+    const ssize_t r = ::pread(fd, out, n, static_cast<off_t>(offset));
+    if (r >= 0 || errno != EINTR) return static_cast<long>(r);
+  }
+}
+
 std::size_t read_at(int fd, void* out, std::size_t n, std::uint64_t offset, const std::string& name) {
   std::size_t done = 0;
   while (done < n) {
-    const ssize_t r = ::pread(fd, static_cast<char*>(out) + done, n - done, static_cast<off_t>(offset + done));
-    if (r < 0 && errno == EINTR) continue;
+    const long r = pread_retrying(fd, static_cast<char*>(out) + done, n - done, offset + done);
     if (r < 0) throw IoError(fmt::format("{}: read failed: {}", name, std::strerror(errno)));
     if (r == 0) break;
     done += static_cast<std::size_t>(r);
@@ -107,19 +120,15 @@ std::string read_input_text(const std::filesystem::path& path, std::uint64_t max
     if (done == out.size()) {
       if (done >= max_bytes) {
         char extra = 0;
-        const ssize_t n = ::read(f.fd(), &extra, 1);
+        const long n = read_retrying(f.fd(), &extra, 1);
         if (n > 0) throw too_big(done + 1);
         if (n == 0) break;
-        if (errno == EINTR) continue;
         throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(errno)));
       }
       out.resize(static_cast<std::size_t>(std::min<std::uint64_t>(max_bytes, std::max<std::size_t>(4096, out.size() * 2))));
     }
-    const ssize_t n = ::read(f.fd(), out.data() + done, out.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(errno)));
-    }
+    const long n = read_retrying(f.fd(), out.data() + done, out.size() - done);
+    if (n < 0) throw IoError(fmt::format("{}: read failed: {}", path.string(), std::strerror(errno)));
     if (n == 0) break;
     done += static_cast<std::size_t>(n);
   }

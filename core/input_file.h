@@ -61,6 +61,12 @@ class InputFile {
 // refuses anything but a regular file. Throws IoError.
 InputFile open_input_file(const std::filesystem::path& path);
 
+// One read(2), or pread(2) at `offset`, retried when a signal interrupts it
+// (EINTR): the bytes read, 0 at the end of the file, or -1 with errno set.
+// Every read loop of talkbench goes through these two.
+long read_retrying(int fd, void* out, std::size_t n);
+long pread_retrying(int fd, void* out, std::size_t n, std::uint64_t offset);
+
 // Reads `n` bytes at `offset` of an open file with pread (retried on EINTR);
 // fewer only at the end of the file. Returns how many were read. Throws
 // IoError "<name>: read failed: ..." (`name` names the file).

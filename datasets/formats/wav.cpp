@@ -93,9 +93,8 @@ sf_count_t fdio_read(void* ptr, sf_count_t count, void* user) {
   auto* f = static_cast<DescriptorFile*>(user);
   sf_count_t done = 0;
   while (done < count) {
-    const ssize_t r = ::pread(f->fd, static_cast<char*>(ptr) + done, static_cast<std::size_t>(count - done),
-                              static_cast<off_t>(f->pos + done));
-    if (r < 0 && errno == EINTR) continue;
+    const long r = pread_retrying(f->fd, static_cast<char*>(ptr) + done, static_cast<std::size_t>(count - done),
+                                  static_cast<std::uint64_t>(f->pos + done));
     if (r < 0 && f->read_errno == 0) f->read_errno = errno;
     if (r <= 0) break;
     done += r;
