@@ -9,13 +9,17 @@ tb_add_library(tb_core
     interrupt.cpp
     json_text.cpp
     landmarks.cpp
+    plugin_loader.cpp   # dlopen of talkbench's plugins (model, render), found beside the binary or in the build tree
     progress.cpp
     provenance.cpp
     strings.cpp
     topology.cpp
     vertex_sequence.cpp
     vertex_set.cpp
-  DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)
+  DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+# Test binaries elsewhere in the build tree find the plugins here.
+set_source_files_properties(plugin_loader.cpp PROPERTIES
+  COMPILE_DEFINITIONS "TB_BUILD_DIR_COMPILED=\"${PROJECT_BINARY_DIR}\"")
 # xxHash is used from its header (libxxhash-dev), compiled into the two kernels.
 target_include_directories(tb_core PRIVATE ${XXHASH_INCLUDE_DIRS})
 set_source_files_properties(digest_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")

@@ -1,8 +1,8 @@
 #pragma once
 // Finds and opens one of talkbench's plugins (the model's libtb_model.so, the
 // renders' libtb_render.so) with dlopen, so that a heavy dependency (libtorch,
-// VTK) is loaded only by the commands that use it. runners/model_loader.h and
-// runners/render_loader.h are the typed faces of this.
+// VTK) is loaded only by the commands that use it. model/model_loader.h and
+// reports/render/render_loader.h are the typed faces of this.
 //
 // Search order for a plugin FILE that lives in the build tree's folder SUBDIR:
 //   1. $ENV_VAR, when set: that path alone (an explicit choice never falls

@@ -119,6 +119,24 @@ bool is_esd_speaker(const std::string& name) {
 }
 }  // namespace
 
+DatasetSpec parse_dataset_spec(const std::string& text) {
+  const auto colon = text.find(':');
+  if (colon != std::string::npos && colon > 0 && text.find('/') > colon) {
+    DatasetSpec spec{text.substr(0, colon), text.substr(colon + 1)};
+    check_layout_name(spec.layout);  // a typo is one line before any work, in every command
+    return spec;
+  }
+  return {"", text};
+}
+
+std::string resolved_layout(const DatasetSpec& spec) {
+  return spec.layout.empty() ? detect_layout(spec.dir) : spec.layout;
+}
+
+std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec, const DatasetOptions& options) {
+  return open_dataset(resolved_layout(spec), spec.dir, options);
+}
+
 std::string detect_layout(const fs::path& root) {
   if (!is_dir(root)) throw DatasetError(fmt::format("{}: not a folder", root.string()));
   // Signatures by presence: a FIFO named data_verts.npy makes the folder

@@ -179,4 +179,20 @@ std::unique_ptr<Dataset> open_dataset(const std::string& layout, const std::file
 // saying what was looked for when none matches.
 std::string detect_layout(const std::filesystem::path& root);
 
+// A dataset as a command line or a config names it: "LAYOUT:DIR" (a colon
+// before any '/') or "DIR" alone, the layout then "" until resolved. The one
+// place that parses the form and detects a layout left out.
+//   parse_dataset_spec("vocaset:/data/v") == {"vocaset", "/data/v"}
+//   parse_dataset_spec("/data/a:b") == {"", "/data/a:b"}   (the colon is in a folder name)
+struct DatasetSpec {
+  std::string layout;  // "": detect it from the folder
+  std::filesystem::path dir;
+};
+// Throws ConfigError for an unknown LAYOUT, naming the closest (check_layout_name).
+DatasetSpec parse_dataset_spec(const std::string& text);
+// The spec's layout, or the one detect_layout finds in its folder.
+std::string resolved_layout(const DatasetSpec& spec);
+// open_dataset(resolved_layout(spec), spec.dir, options).
+std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec, const DatasetOptions& options = {});
+
 }  // namespace tb

@@ -13,6 +13,7 @@
 
 #include "baselines/still.h"
 #include "core/error.h"
+#include "datasets/dataset.h"
 #include "core/strings.h"
 #include "datasets/family.h"
 #include "datasets/formats/index_list.h"
@@ -132,7 +133,7 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   // The dataset, the split, the sequences.
   TB_CHECK(fs::is_directory(options.dataset_dir), DatasetError, "{}: no such dataset folder",
            options.dataset_dir.string());
-  in->layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
+  in->layout = resolved_layout({options.layout, options.dataset_dir});
   if (family_of_layout(in->layout) == nullptr) {
     std::vector<std::string> mesh_layouts;
     for (const auto& f : dataset_families())

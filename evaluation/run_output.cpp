@@ -312,6 +312,7 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
   // 4. Outputs.
   const auto t_write = Clock::now();
   write_file_atomic(run.metrics_csv(), metrics_csv(rr, samples, so));
+  result.values = metric_values(rr, samples, so);
   // maps/.
   {
     json meta = {{"layout", facts.layout},

@@ -25,7 +25,7 @@
 #include "evaluation/identity.h"
 #include "evaluation/inputs.h"
 #include "evaluation/result_cache.h"
-#include "evaluation/score.h"
+#include "evaluation/score_result.h"
 #include "evaluation/summary.h"
 
 namespace tb {

@@ -29,25 +29,10 @@
 // TB_SCORE_INTERRUPT_AFTER=N raises SIGINT there (Ctrl-C: the run stops
 // before the next sequence, core/interrupt.h).
 
-#include <cstdint>
-
-#include <nlohmann/json.hpp>
-
 #include "evaluation/inputs.h"
+#include "evaluation/score_result.h"
 
 namespace tb {
-
-struct ScoreResult {
-  nlohmann::json summary;      // what summary.json holds
-  std::int64_t sequences = 0;  // scored by every entry
-  std::int64_t reused = 0;     // per-sequence results reused from OUT
-  std::int64_t scored = 0;     // per-sequence results computed now
-  std::int64_t changed = 0;    // results or maps edited or damaged since they were written: scored again
-  double read_s = 0.0;         // reading predictions and ground truth
-  double score_s = 0.0;        // evaluating metrics
-  double write_s = 0.0;        // per-sequence results, maps and summary
-  double total_s = 0.0;
-};
 
 // Throws ConfigError / DatasetError / FormatError / ShapeError / IoError with
 // one line naming what is wrong.

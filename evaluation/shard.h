@@ -39,7 +39,7 @@
 #include "core/json_text.h"  // first_json_difference, which merge names differences with
 #include "datasets/dataset.h"
 #include "evaluation/inputs.h"
-#include "evaluation/score.h"
+#include "evaluation/score_result.h"
 
 namespace tb {
 

@@ -1,6 +1,8 @@
 #include "evaluation/summary.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -168,8 +170,13 @@ json comparisons_json(const RunResults& rr, const std::vector<std::string>& comm
   return comparisons;
 }
 
-std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& samples, const SummaryOptions& options) {
-  std::string csv = "method,sequence,condition,metric,value,unit,frames,frames_dropped\n";
+namespace {
+
+// Every row of metrics.csv in order: f(entry label, sample, result, metric index,
+// the value's text, "" when undefined).
+template <class F>
+void for_each_metric_row(const RunResults& rr, const std::vector<SampleInfo>& samples, const SummaryOptions& options,
+                         F&& f) {
   for (const auto& e : rr.entries) {
     const auto rit = rr.results.find(e.label);
     if (rit == rr.results.end()) continue;
@@ -179,13 +186,37 @@ std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& sam
       const SeqResult& r = it->second;
       for (std::size_t k = 0; k < options.metrics.size(); ++k) {
         const SequenceValue& v = r.values.at(options.metrics[k]);
-        csv += fmt::format("{},{},{},{},{},{},{},{}\n", csv_field(e.label), csv_field(s.id), csv_field(r.condition),
-                           options.metrics[k], v.defined ? fmt::format("{:.9g}", v.value) : "",
-                           csv_field(options.units[k]), r.frames, r.pred_dropped + r.gt_dropped);
+        f(e.label, s, r, k, v.defined ? fmt::format("{:.9g}", v.value) : std::string());
       }
     }
   }
+}
+
+}  // namespace
+
+std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& samples, const SummaryOptions& options) {
+  std::string csv = "method,sequence,condition,metric,value,unit,frames,frames_dropped\n";
+  for_each_metric_row(rr, samples, options,
+                      [&](const std::string& label, const SampleInfo& s, const SeqResult& r, std::size_t k,
+                          const std::string& value) {
+                        csv += fmt::format("{},{},{},{},{},{},{},{}\n", csv_field(label), csv_field(s.id),
+                                           csv_field(r.condition), options.metrics[k], value,
+                                           csv_field(options.units[k]), r.frames, r.pred_dropped + r.gt_dropped);
+                      });
   return csv;
+}
+
+std::vector<MetricValue> metric_values(const RunResults& rr, const std::vector<SampleInfo>& samples,
+                                       const SummaryOptions& options) {
+  std::vector<MetricValue> out;
+  for_each_metric_row(rr, samples, options,
+                      [&](const std::string& label, const SampleInfo& s, const SeqResult& r, std::size_t k,
+                          const std::string& value) {
+                        if (value.empty()) return;
+                        const double v = std::strtod(value.c_str(), nullptr);
+                        if (std::isfinite(v)) out.push_back({label, s.id, r.condition, options.metrics[k], v});
+                      });
+  return out;
 }
 
 }  // namespace tb

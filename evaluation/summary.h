@@ -59,4 +59,15 @@ nlohmann::json comparisons_json(const RunResults& rr, const std::vector<std::str
 // to every entry), one row per metric.
 std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& samples, const SummaryOptions& options);
 
+// One defined, finite value of metrics.csv as the file holds it (the value
+// read back from its 9 significant digits).
+struct MetricValue {
+  std::string method, sequence, condition, metric;
+  double value = 0.0;
+};
+// metrics.csv's defined, finite values, in its row order.
+//   metric_values(rr, samples, o)[0].value == strtod(row 1's "value" field)
+std::vector<MetricValue> metric_values(const RunResults& rr, const std::vector<SampleInfo>& samples,
+                                       const SummaryOptions& options);
+
 }  // namespace tb

@@ -14,8 +14,16 @@ tb_add_library(tb_model_core
   PRIVATE_DEPS tb_metrics ${FLITE_USENGLISH_LIB} ${FLITE_LIB})  # content.cpp: flite's per-phone durations (us_dur_stats)
 target_include_directories(tb_model_core PRIVATE ${FLITE_INCLUDE_DIR})
 
+# tb_model_client: the plugin's C ABI as C++ (sessions, training calls, one
+# item's inputs), opened with dlopen; no libtorch. The pipelines call it.
+tb_add_library(tb_model_client
+  SRCS
+    model_loader.cpp     # libtb_model.so, found and opened once
+    model_run.cpp        # ModelSession, TrainingSession; an item's inputs; --template files
+  DEPS tb_core tb_model_core tb_formats tb_datasets tb_speech)
+
 # tb_model: the network in libtorch, a shared plugin that talkbench opens with
-# dlopen on demand (runners/model_loader.h). The only library that links libtorch.
+# dlopen on demand (model/model_loader.h). The only library that links libtorch.
 if(TB_BUILD_MODEL)
   # libgloo: libtorch's c10d Gloo headers (ProcessGroupGloo.hpp) derive from
   # and inline Gloo's classes; libtorch_cpu.so links the same shared library.

@@ -3,7 +3,7 @@
 // (libtorch's own torch.distributed backend, on CPU), internal to
 // libtb_model.so. model/training.h runs its data-parallel steps through it;
 // the runners resolve rank, world size and the rendezvous from the
-// environment (runners/training_run.h, docs/model.md "Data-parallel training")
+// environment (pipelines/training_run.h, docs/model.md "Data-parallel training")
 // and pass them in the plugin's train request as "distributed".
 //
 // Rendezvous (where the ranks meet to exchange their addresses):

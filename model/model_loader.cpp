@@ -1,9 +1,9 @@
-#include "runners/model_loader.h"
+#include "model/model_loader.h"
 
 #include <fmt/format.h>
 
 #include "core/error.h"
-#include "runners/plugin_loader.h"
+#include "core/plugin_loader.h"
 
 namespace tb {
 

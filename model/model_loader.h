@@ -2,7 +2,7 @@
 // Opens the model plugin (libtb_model.so, the only library that links
 // libtorch) on demand, so that only model commands pay libtorch's start-up.
 //
-// Search order (runners/plugin_loader.h): $TB_MODEL_PLUGIN alone when set;
+// Search order (core/plugin_loader.h): $TB_MODEL_PLUGIN alone when set;
 // <dir of talkbench>/../model/libtb_model.so (the build tree);
 // <dir of talkbench>/../lib/talkbench/libtb_model.so (an install); the build
 // tree it was compiled in; then the dynamic loader's own search for

@@ -1,4 +1,4 @@
-#include "runners/model_run.h"
+#include "model/model_run.h"
 
 #include <cmath>
 
@@ -13,7 +13,7 @@
 #include "datasets/formats/npy.h"
 #include "datasets/loader_common.h"
 #include "model/spline.h"
-#include "runners/model_loader.h"
+#include "model/model_loader.h"
 
 namespace tb {
 

@@ -11,7 +11,7 @@
 // internal error; `err` holds at most `err_size` bytes, NUL terminated.
 // Arrays come back through a sink callback, valid only during the call.
 //
-// Example (runners/model_loader.h does this):
+// Example (model/model_loader.h does this):
 //   void* h = dlopen("libtb_model.so", RTLD_NOW | RTLD_LOCAL);
 //   auto get = (const TbModelPlugin* (*)())dlsym(h, "tb_model_plugin");
 //   get()->abi_version == TB_MODEL_ABI_VERSION

@@ -110,7 +110,7 @@ struct TrainRequest {
   std::filesystem::path init;            // Stage II: a Stage I checkpoint, or "" for from scratch
   std::filesystem::path out_dir;
   // Stage II: the factor the targets were multiplied by (VOCAset 100); the
-  // checkpoint records it and inference divides by it (runners/model_run.h).
+  // checkpoint records it and inference divides by it (model/model_run.h).
   double target_scale = 1.0;
   // Stored in the checkpoint; a resumed run keeps the one of its first start
   // (kept in the state), so the checkpoint does not depend on the resumption.

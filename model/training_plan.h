@@ -158,7 +158,7 @@ struct TrainOptions {
   static std::vector<std::string> keys(const std::vector<std::string>& except = {});
 };
 
-// The items of a run, as the runners prepare them (runners/training_data.h)
+// The items of a run, as the runners prepare them (pipelines/training_data.h)
 // and the plugin trains on them (model/training.h).
 struct TrainItem {
   std::string id, subject;

@@ -7,7 +7,7 @@
 // them with the harness on the split's validation part, and writes:
 //
 //   OUT/corpus/<layout>/           the synthetic corpora (when synthetic)
-//   OUT/stage1/                    the shared Stage I run (runners/training_run.h)
+//   OUT/stage1/                    the shared Stage I run (pipelines/training_run.h)
 //   OUT/runs/<variant>/seed<S>/    each Stage II run
 //   OUT/score/                     the score run of every checkpoint (label <variant>@s<S>)
 //                                  and of the still template (label still-template)
@@ -27,7 +27,7 @@
 // the reference that does nothing) is scored beside the variants, a reference
 // row of every table; a variant that does not beat it has not learned.
 //
-// Numbers per variant, each a seeds x sequences grid (runners/ablation_analysis.h):
+// Numbers per variant, each a seeds x sequences grid (pipelines/ablation_analysis.h):
 // d_ver, d_lmk, d_close_3 (the harness's metrics, metrics/registry.h); the
 // mesh-Laplacian energy of the predicted frames over the ground truth's, per
 // sequence,
@@ -43,7 +43,7 @@
 // steps / 12 steps: 12 points) and whether it has flattened, with the epoch
 // it converged at; Stage I's Mel loss curve and whether it has flattened.
 //
-// Verdicts (each claim as the paper states it, runners/ablation_analysis.h):
+// Verdicts (each claim as the paper states it, pipelines/ablation_analysis.h):
 // per test the measured direction of A / B - 1 with its CI (lower, higher,
 // unchanged inside the equivalence margin of +-2%, or cannot tell) and the
 // paper's size beside it; the claim "supported", "contradicted", "cannot
@@ -89,71 +89,9 @@
 #include <nlohmann/json.hpp>
 
 #include "model/training_plan.h"
+#include "pipelines/ablation_config.h"
 
 namespace tb {
-
-struct AblationVariant {
-  std::string name;        // a method label: letters, digits and . _ + - @
-  bool stage1 = true;      // start from the shared Stage I checkpoint (false: Stage II from scratch)
-  StageTwoLoss loss;
-};
-
-struct AblationTableSpec {
-  std::string id;                  // "losses", "regularisation", "from_scratch"
-  std::string title;
-  std::string paper_table;         // reports/paper_tables.json id ("" for none)
-  std::vector<std::string> rows;   // variant names; "variant=Label" shows it as Label
-};
-
-struct SynthCorpusSpec {
-  std::string layout = "vocaset";
-  int subjects = 4;
-  int sentences = 8;
-  std::uint64_t seed = 0;
-};
-
-struct AblationConfig {
-  std::string name = "custom";
-  std::string description;
-  std::string dataset = "synth";          // "synth" or LAYOUT:DIR (Stage II corpus)
-  // The synthetic Stage II corpus: 8 subjects x 12 sentences, so the default
-  // split's validation part holds 8 x 3 = 24 sequences.
-  SynthCorpusSpec synth{"vocaset", 8, 12, 0};
-  std::string stage1_dataset = "synth";   // "synth" or LAYOUT:DIR (esd or ljspeech)
-  // The synthetic Stage I corpus: 3 speakers x 5 emotions x 12 sentences;
-  // ESD's split gives each speaker and emotion 10 training sentences, one
-  // validation and one test sentence (150 / 15 / 15 utterances).
-  SynthCorpusSpec stage1_synth{"esd", 3, 12, 0};
-  // "": on a synthetic corpus, default_ablation_split (whole sentences held
-  // out for every subject), else the layout's default.
-  std::string split;
-  std::string model = "small";            // a model preset or a JSON file
-  TrainOptions stage1, stage2;            // stage2's loss is replaced by each variant's
-  std::vector<std::uint64_t> seeds{0, 1, 2};
-  std::vector<AblationVariant> variants;
-  std::vector<AblationTableSpec> tables;
-
-  // paper-losses, paper-regularisation, paper-from-scratch, paper, quick.
-  static AblationConfig builtin(const std::string& name);
-  static const std::vector<std::string>& builtin_names();
-  // A built-in name or a JSON file of the shape to_json() writes (keys as
-  // the fields; unknown keys are a ConfigError naming them).
-  static AblationConfig from_spec(const std::string& spec);
-  static AblationConfig from_json(const nlohmann::json& j, const std::string& what);
-  nlohmann::json to_json() const;
-  // Throws ConfigError naming the field: no variant, no seed, duplicate or
-  // invalid names, a table row that is not a variant.
-  void check() const;
-};
-
-// The default split of a synthetic corpus of `sentences` sentences per
-// subject: the last quarter of the sentences (at least one) held out for
-// every subject, "sentences:train=1-(N-h):val=(N-h+1)-N" with h = ceil(N / 4),
-// so no validation sentence is spoken by anyone in training (the synthetic
-// corpus gives sentence n one text for every subject; datasets/synth/synth.h).
-// Example: 12 sentences: "sentences:train=1-9:val=10-12". Throws ConfigError
-// for fewer than 2 sentences (nothing is left to train on).
-std::string default_ablation_split(int sentences);
 
 struct AblateOptions {
   std::filesystem::path out;
@@ -196,14 +134,6 @@ bool ablation_task_finished(const AblationConfig& effective, const std::filesyst
 // checks it against the one recorded there. Throws ConfigError naming the
 // first difference ("seeds[1]: absent there, 1 here").
 void record_ablation_config(const AblationConfig& config, const AblateOptions& options);
-
-// A score run's per-sequence values (its metrics.csv): method -> metric ->
-// "sequence=condition" -> value; undefined and non-finite values left out.
-// Columns found by the header's names. Throws IoError, and FormatError naming
-// the file and the record: a record of another field count, a value that is
-// not a number, a malformed quote.
-using MetricValues = std::map<std::string, std::map<std::string, std::map<std::string, double>>>;
-MetricValues read_metrics_csv(const std::filesystem::path& csv);
 
 // Runs (or resumes) the ablation; returns what ablation.json holds. Throws
 // ConfigError / DatasetError / ModelError with one line, Interrupted on Ctrl-C,

@@ -1,4 +1,4 @@
-#include "runners/ablation_analysis.h"
+#include "pipelines/ablation_analysis.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,7 +1,7 @@
 #pragma once
-// The analysis of an ablation (runners/ablation.h), pure functions over
+// The analysis of an ablation (pipelines/ablation.h), pure functions over
 // numbers the pipeline has gathered: no file is read here, so every rule is
-// tested with hand values (tests/runners/ablation_analysis_test.cpp).
+// tested with hand values (tests/pipelines/ablation_analysis_test.cpp).
 //
 // 1. Numbers. Every per-variant number is a seeds x sequences grid
 //    (metrics/aggregate.h SeedGrid), aggregated by the cluster bootstrap: the

@@ -1,7 +1,7 @@
-// The reports of an ablation (runners/ablation.h): tables.md, tables.tex and
+// The reports of an ablation (pipelines/ablation.h): tables.md, tables.tex and
 // report.html, generated from ablation.json's numbers.
 
-#include "runners/ablation_report.h"
+#include "pipelines/ablation_report.h"
 
 #include <cmath>
 
@@ -11,16 +11,22 @@
 #include "core/input_file.h"
 #include "core/json_text.h"
 #include "core/strings.h"
+#include "reports/gallery.h"
 #include "reports/paper_tables.h"
 
 namespace tb {
+
+const std::vector<std::string>& ablation_metrics() {
+  static const std::vector<std::string> metrics = {"d_ver", "d_lmk", "d_close_3"};
+  return metrics;
+}
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
 
-const std::vector<std::string> kMetrics = {"d_ver", "d_lmk", "d_close_3"};
+const std::vector<std::string>& kMetrics = ablation_metrics();
 
 std::string row_variant(const std::string& row) { return row.substr(0, row.find('=')); }
 std::string row_label(const std::string& row) {
@@ -49,18 +55,6 @@ json paper_value(const json* table, const std::string& row, const std::string& m
     if (r.value("method", "") == row && r["values"].contains(metric)) return r["values"][metric];
   }
   return nullptr;
-}
-
-std::string html_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else if (c == '"') o += "&quot;";
-    else o += c;
-  }
-  return o;
 }
 
 }  // namespace

@@ -1,4 +1,4 @@
-#include "runners/demo_run.h"
+#include "pipelines/demo_run.h"
 
 #include <algorithm>
 #include <chrono>
@@ -18,10 +18,10 @@
 #include "evaluation/run_lock.h"
 #include "reports/report_html.h"
 #include "model/config.h"
-#include "runners/model_predictions.h"
-#include "runners/render_loader.h"
-#include "runners/training_data.h"
-#include "runners/training_run.h"
+#include "pipelines/model_predictions.h"
+#include "reports/render/render_loader.h"
+#include "pipelines/training_data.h"
+#include "pipelines/training_run.h"
 
 namespace tb {
 
@@ -203,7 +203,7 @@ DemoResult demo_run(const DemoOptions& options) {
   o.preds.push_back(parse_pred_spec(kStillAdapter));
 
   // The reference model, trained here: the small configuration, Stage II
-  // from scratch on the corpus's train part (runners/training_run.h).
+  // from scratch on the corpus's train part (pipelines/training_run.h).
   if (options.model_steps > 0) {
     const auto tm = Clock::now();
     try {

@@ -1,4 +1,4 @@
-#include "runners/model_predictions.h"
+#include "pipelines/model_predictions.h"
 
 #include <cmath>
 #include <cstdio>
@@ -17,7 +17,7 @@
 #include "datasets/formats/npy.h"
 #include "datasets/split.h"
 #include "evaluation/shard.h"
-#include "runners/model_run.h"
+#include "model/model_run.h"
 #include "speech/audio.h"
 
 namespace tb {
@@ -82,7 +82,7 @@ std::optional<ModelPredSpec> parse_model_pred(const std::string& value) {
 
 PredSpec write_model_predictions(const ScoreOptions& options, const ModelPredSpec& spec, const std::string& style,
                                  int threads) {
-  const std::string layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
+  const std::string layout = resolved_layout({options.layout, options.dataset_dir});
   DatasetOptions dopt;
   dopt.alignments_dir = options.alignments_dir;
   const std::unique_ptr<Dataset> ds = open_dataset(layout, options.dataset_dir, dopt);

@@ -1,4 +1,4 @@
-#include "runners/slurm.h"
+#include "pipelines/slurm.h"
 
 #include <cctype>
 #include <cstdlib>

@@ -1,4 +1,4 @@
-#include "runners/training_data.h"
+#include "pipelines/training_data.h"
 
 #include <algorithm>
 #include <cmath>
@@ -89,7 +89,7 @@ PreparedTraining prepare_training_data(const TrainingDataOptions& options, const
   options.check();
   PreparedTraining out;
   if (!options.layout.empty()) check_layout_name(options.layout);  // a typo is named before the folder is looked at
-  out.layout = options.layout.empty() ? detect_layout(options.dataset_dir) : options.layout;
+  out.layout = resolved_layout({options.layout, options.dataset_dir});
   const DatasetFamily* family = family_of_layout(out.layout);
   TB_CHECK(options.stage == 1 || family != nullptr, ConfigError,
            "{}: Stage II trains on vertices; the {} layout has none (use vocaset or biwi; {} is for Stage I: --stage 1)",

@@ -1,4 +1,4 @@
-#include "runners/training_run.h"
+#include "pipelines/training_run.h"
 
 #include <algorithm>
 #include <chrono>
@@ -13,7 +13,7 @@
 #include "core/json_text.h"
 #include "core/progress.h"
 #include "reports/plot.h"
-#include "runners/model_run.h"
+#include "model/model_run.h"
 
 namespace tb {
 

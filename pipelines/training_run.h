@@ -1,6 +1,6 @@
 #pragma once
 // One training run as `talkbench train` and `ablate` run it: the plugin's
-// training on prepared items (runners/training_data.h, model/training.h),
+// training on prepared items (pipelines/training_data.h, model/training.h),
 // a progress bar with the loss, then the run folder's reports:
 //
 //   OUT/checkpoint.safetensors   the trained network (infer, score --pred model:)
@@ -28,7 +28,7 @@
 
 #include "model/config.h"
 #include "model/training_plan.h"
-#include "runners/training_data.h"
+#include "pipelines/training_data.h"
 
 namespace tb {
 

@@ -5,30 +5,19 @@ tb_add_library(tb_runners
     inspect.cpp
     render.cpp
     score.cpp                # talkbench score
-    demo.cpp demo_run.cpp    # talkbench demo
+    merge.cpp                # talkbench merge
+    score_reports.cpp        # the tables, report.html and renders after score and merge
+    demo.cpp                 # talkbench demo
     synth.cpp                # talkbench synth
     mel.cpp                  # talkbench mel
     g2p.cpp                  # talkbench g2p
     align.cpp                # talkbench align
-    model_commands.cpp       # talkbench checkpoint, infer, edit, w2v2
-    model_run.cpp            # the model plugin's C ABI as C++; one item's inputs
-    model_predictions.cpp    # score --pred model:CKPT / torchscript:FILE
-    training_data.cpp        # a dataset's items for Stage I / Stage II training
-    training_run.cpp         # one training run: the plugin, progress, train.json, the loss curve
+    model_commands.cpp       # talkbench checkpoint, infer, edit
+    w2v2.cpp                 # talkbench w2v2
     train.cpp                # talkbench train
-    ablation.cpp             # the ablation pipeline: corpora, Stage I, variants x seeds, scoring, claims
-    ablation_analysis.cpp    # its numbers' analysis: the learning check, directions, verdicts, curves, Laplacian energy
-    ablation_report.cpp      # its tables.md, tables.tex, report.html
     ablate.cpp               # talkbench ablate
     styles.cpp               # talkbench styles
-    slurm.cpp                # sbatch scripts of score --emit-slurm and ablate --emit-slurm
-    plugin_loader.cpp        # dlopen of the plugins below
-    model_loader.cpp         # libtb_model.so (libtorch)
-    render_loader.cpp        # libtb_render.so (VTK)
-  DEPS tb_datasets tb_speech tb_model_core tb_evaluation tb_baselines tb_reports tb_synth ${CMAKE_DL_LIBS})
-# Test binaries elsewhere in the build tree find the plugins here.
-set_source_files_properties(plugin_loader.cpp PROPERTIES
-  COMPILE_DEFINITIONS "TB_BUILD_DIR_COMPILED=\"${PROJECT_BINARY_DIR}\"")
+  DEPS tb_pipelines)
 
 add_executable(talkbench main.cpp)
 target_link_libraries(talkbench PRIVATE tb_runners)

@@ -1,4 +1,4 @@
-// talkbench ablate: the paper's ablations (runners/ablation.h), on one machine
+// talkbench ablate: the paper's ablations (pipelines/ablation.h), on one machine
 // or as tasks of a sweep (--task, --emit-slurm; docs/scale_out.md).
 
 #include <algorithm>
@@ -10,11 +10,11 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/strings.h"
-#include "runners/ablation.h"
-#include "runners/ablation_report.h"
+#include "pipelines/ablation.h"
+#include "pipelines/ablation_report.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
-#include "runners/slurm.h"
+#include "pipelines/slurm.h"
 
 namespace tb {
 

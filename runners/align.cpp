@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "datasets/dataset.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
 #include "speech/align_dataset.h"
@@ -91,9 +92,9 @@ int run_align(const Args& args) {
   }
   AlignDatasetOptions o;
   // The one [LAYOUT:]DIR parser (a folder named "/data/a:b" is a folder; a layout typo is named).
-  std::string root;
-  std::tie(o.layout, root) = split_dataset_spec(dataset);
-  o.root = root;
+  const DatasetSpec spec = parse_dataset_spec(dataset);
+  o.layout = spec.layout;
+  o.root = spec.dir;
   o.split = split;
   o.transcripts = transcripts;
   o.phones_from = phones_from;

@@ -199,14 +199,4 @@ std::uint64_t ArgParser::to_seed(const std::string& option, const std::string& v
       fmt::format("{}: {} expects an integer in [0, 18446744073709551615], got '{}'", command_, option, value));
 }
 
-std::pair<std::string, std::string> split_dataset_spec(const std::string& value) {
-  const auto colon = value.find(':');
-  if (colon != std::string::npos && colon > 0 && value.find('/') > colon) {
-    std::string layout = value.substr(0, colon);
-    check_layout_name(layout);  // a typo is one line before any work, in every command
-    return {layout, value.substr(colon + 1)};
-  }
-  return {"", value};
-}
-
 }  // namespace tb

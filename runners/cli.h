@@ -63,13 +63,6 @@ class ArgParser {
   std::vector<Spec> positionals_;
 };
 
-// A --dataset value "LAYOUT:DIR" (a colon before any '/') or "DIR":
-// {layout, dir}, the layout "" when not given. Throws ConfigError for an
-// unknown LAYOUT, naming the closest (datasets/dataset.h check_layout_name).
-// Example: split_dataset_spec("vocaset:/data/v") == {"vocaset", "/data/v"};
-//          split_dataset_spec("/data/a:b") == {"", "/data/a:b"}.
-std::pair<std::string, std::string> split_dataset_spec(const std::string& value);
-
 // The closest of `candidates` to `word` by edit distance, or "" when none is close.
 std::string closest_match(const std::string& word, const std::vector<std::string>& candidates);
 

@@ -11,7 +11,7 @@
 #include "core/interrupt.h"
 #include "core/provenance.h"
 #include "runners/cli.h"
-#include "runners/model_loader.h"
+#include "model/model_loader.h"
 
 namespace tb {
 

@@ -6,7 +6,7 @@
 #include "core/progress.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
-#include "runners/demo_run.h"
+#include "pipelines/demo_run.h"
 
 namespace tb {
 

@@ -11,7 +11,7 @@
 #include "reports/report_html.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
-#include "runners/render_loader.h"
+#include "reports/render/render_loader.h"
 
 namespace tb {
 

@@ -9,16 +9,18 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "datasets/dataset.h"
 #include "evaluation/run_dir.h"
 #include "evaluation/run_lock.h"
 #include "evaluation/score.h"
 #include "evaluation/shard.h"
 #include "reports/report_html.h"
 #include "runners/cli.h"
-#include "runners/model_predictions.h"
+#include "pipelines/model_predictions.h"
 #include "runners/commands.h"
-#include "runners/render_loader.h"
-#include "runners/slurm.h"
+#include "runners/score_reports.h"
+#include "reports/render/render_loader.h"
+#include "pipelines/slurm.h"
 
 namespace tb {
 
@@ -106,21 +108,6 @@ int emit_score_slurm(const EmitSlurm& e, const Args& score_args) {
   return 0;
 }
 
-// A finished run's tables and report.html, then (--render) its pictures; what
-// was written on stdout.
-int write_reports(const fs::path& out, const ScoreResult& r, bool render) {
-  write_run_reports(out, r.summary);
-  std::printf("wrote %s/{summary.json, tables.md, tables.tex, tables.csv, report.html, metrics.csv}\n",
-              out.string().c_str());
-  std::printf("%lld sequences scored by every method; report: %s/report.html\n",
-              static_cast<long long>(r.sequences), out.string().c_str());
-  if (render) {
-    const RenderSummary rr = render_plugin::render_run(out, RenderRequest{});
-    write_run_reports(out);  // report.html now shows the renders
-    std::printf("render: %zu image(s) in %s/renders\n", rr.images, out.string().c_str());
-  }
-  return 0;
-}
 
 }  // namespace
 
@@ -209,9 +196,9 @@ int run_score(const Args& args_in) {
   }
 
   ScoreOptions o;
-  std::string dataset_dir;
-  std::tie(o.layout, dataset_dir) = split_dataset_spec(dataset);
-  o.dataset_dir = dataset_dir;
+  const DatasetSpec spec = parse_dataset_spec(dataset);
+  o.layout = spec.layout;
+  o.dataset_dir = spec.dir;
   o.split = split;
   o.part = part;
   // Methods in the order given; a model's PredSpec is filled in once it has run.
@@ -272,34 +259,8 @@ int run_score(const Args& args_in) {
                 o.shard.index, o.shard.count, r.summary["assigned"].size(), out.c_str());
     return 0;
   }
-  return write_reports(o.out, r, render);
+  return write_score_reports(o.out, r, render);
 }
 
-int run_merge(const Args& args) {
-  std::vector<std::string> dirs;
-  std::string out;
-  bool render = false;
-  ArgParser p("merge", "Join the shards of a score run (score --shard I/N) into one run folder, identical to a "
-                       "single-machine run: summary.json, tables, report.html, maps/.");
-  p.positionals("SHARD_DIR", "the shards' run folders (a folder whose shards/ holds them stands for them all)",
-                &dirs);
-  p.option("--out", "DIR", "the merged run folder", &out, true);
-  p.flag("--render", "also render the merged run's heatmaps (needs an X display: xvfb-run -a)", &render);
-  p.epilog(
-      "Checks that the shards agree on dataset, split, metrics and options (naming the first difference), and that\n"
-      "together they cover the split exactly once (naming what is missing, with the shard that should have scored\n"
-      "it, or doubled). Example:\n"
-      "  talkbench merge /shared/run1/shards/1 /shared/run1/shards/2 --out /shared/run1\n");
-  if (!p.parse(args)) return 0;
-  if (render) render_plugin::require_display();
-  MergeOptions m;
-  for (const auto& d : dirs) m.shards.push_back(d);
-  m.out = out;
-  m.command = {"talkbench", "merge"};
-  m.command.insert(m.command.end(), args.begin(), args.end());
-  const ScoreResult r = merge_runs(m);
-  const RunLock lock(m.out, "merge");  // held through the tables and renders
-  return write_reports(m.out, r, render);
-}
 
 }  // namespace tb

@@ -1,5 +1,5 @@
 // talkbench train: Stage I or Stage II training of the reference model
-// (runners/training_run.h, model/training.h).
+// (pipelines/training_run.h, model/training.h).
 
 #include <cstdio>
 #include <cstdlib>
@@ -16,8 +16,8 @@
 #include "datasets/family.h"
 #include "runners/cli.h"
 #include "runners/commands.h"
-#include "runners/training_data.h"
-#include "runners/training_run.h"
+#include "pipelines/training_data.h"
+#include "pipelines/training_run.h"
 
 namespace tb {
 
@@ -181,7 +181,9 @@ int run_train(const Args& args) {
   const TrainDistribution dist =
       resolve_distribution(rendezvous, timeout_s, out, [](const char* name) { return std::getenv(name); });
 
-  const auto [layout, dir] = split_dataset_spec(dataset);
+  const DatasetSpec dataset_spec = parse_dataset_spec(dataset);
+  const std::string& layout = dataset_spec.layout;
+  const std::string dir = dataset_spec.dir.string();
   TrainingDataOptions d;
   d.stage = o.stage;
   d.layout = layout;
@@ -204,7 +206,7 @@ int run_train(const Args& args) {
   spec.label = fmt::format("train stage {}", o.stage);
   spec.distributed = dist;
   // Stage II: the head of the data (its topology and rate).
-  const std::string resolved = layout.empty() ? detect_layout(dir) : layout;
+  const std::string resolved = resolved_layout(dataset_spec);
   if (o.stage == 2) {
     if (const DatasetFamily* f = family_of_layout(resolved)) {
       spec.config.fps = f->fps;

@@ -315,7 +315,7 @@ class Job {
 AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
   options.check();
   const auto t0 = std::chrono::steady_clock::now();
-  const std::string layout = options.layout.empty() ? detect_layout(options.root) : options.layout;
+  const std::string layout = resolved_layout({options.layout, options.root});
   // Alignment reads audio only: vertex and audio lengths that disagree (a
   // corpus written at another fps) are no reason to leave a sample out.
   DatasetOptions dso;

@@ -11,6 +11,7 @@ add_subdirectory(baselines)
 add_subdirectory(evaluation)
 add_subdirectory(reports)
 add_subdirectory(render)
+add_subdirectory(pipelines)
 add_subdirectory(runners)
 add_subdirectory(model)
 

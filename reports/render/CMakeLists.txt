@@ -1,3 +1,9 @@
+# tb_render_client: libtb_render.so (below) opened with dlopen, its C ABI as
+# C++; no VTK. The pipelines and render commands call it.
+tb_add_library(tb_render_client
+  SRCS render_loader.cpp
+  DEPS tb_core tb_reports)
+
 # The only production code that links VTK (9.1, Debian). It renders through X
 # (GLX): headless machines run it under `xvfb-run -a`; require_display() checks
 # first.
@@ -20,7 +26,7 @@ tb_add_library(tb_render
 vtk_module_autoinit(TARGETS tb_render MODULES ${VTK_LIBRARIES})
 
 # libtb_render.so: the plugin (plugin.h, a C ABI) that talkbench opens with
-# dlopen for render, score --render and demo --render (runners/render_loader.h).
+# dlopen for render, score --render and demo --render (reports/render/render_loader.h).
 # Only tb_render_plugin() is exported: the static libraries inside are hidden.
 tb_add_library(tb_render_plugin SHARED
   SRCS plugin.cpp

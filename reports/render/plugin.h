@@ -3,14 +3,14 @@
 // live in libtb_render.so, which with the render tests is the only code that
 // links VTK (44 shared libraries, 80-100 ms of start-up on a loaded machine);
 // talkbench opens it with dlopen only for `render`, `score --render` and
-// `demo --render` (runners/render_loader.h), so no other command pays for VTK.
+// `demo --render` (reports/render/render_loader.h), so no other command pays for VTK.
 //
 // The boundary is a C ABI: plain structs and functions, no C++ type and no
 // exception crosses it. A failure comes back as an error kind and a one-line
 // message, and the host rethrows the tb::Error type it names, so `main` prints
 // the same line and exits with the same code as before the split.
 //
-// Example (runners/render_loader.h does this):
+// Example (reports/render/render_loader.h does this):
 //   void* h = dlopen("libtb_render.so", RTLD_NOW | RTLD_LOCAL);
 //   auto get = (const TbRenderPlugin* (*)())dlsym(h, "tb_render_plugin");
 //   const TbRenderPlugin* p = get();  // p->abi_version == TB_RENDER_ABI_VERSION

@@ -7,7 +7,7 @@
 // for report.html (reports/gallery.h reads it).
 //
 // talkbench reaches these through the plugin libtb_render.so (plugin.h, a C
-// ABI; runners/render_loader.h opens it), so that it links no VTK; the render
+// ABI; reports/render/render_loader.h opens it), so that it links no VTK; the render
 // tests, render_check and render_bench link this library (tb_render) directly.
 //
 // Debian's VTK renders only through an X display (GLX); headless machines run

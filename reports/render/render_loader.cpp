@@ -1,4 +1,4 @@
-#include "runners/render_loader.h"
+#include "reports/render/render_loader.h"
 
 #include <new>
 #include <stdexcept>
@@ -7,7 +7,7 @@
 
 #include "core/error.h"
 #include "core/interrupt.h"
-#include "runners/plugin_loader.h"
+#include "core/plugin_loader.h"
 
 namespace tb {
 

@@ -3,7 +3,7 @@
 // renders) on demand, so that only `render`, `score --render` and
 // `demo --render` pay VTK's start-up; talkbench links no VTK.
 //
-// Search order (runners/plugin_loader.h): $TB_RENDER_PLUGIN alone when set;
+// Search order (core/plugin_loader.h): $TB_RENDER_PLUGIN alone when set;
 // <dir of talkbench>/../reports/render/libtb_render.so (the build tree);
 // <dir of talkbench>/../lib/talkbench/libtb_render.so (an install); the build
 // tree it was compiled in; then the dynamic loader's own search for

@@ -73,6 +73,31 @@ TEST(Layouts, DetectAndOpenRefuseClearly) {
   EXPECT_EQ(layout_names().size(), 6u);
 }
 
+TEST(DatasetSpecs, LayoutColonFolderOrAFolderAlone) {
+  const DatasetSpec a = parse_dataset_spec("vocaset:/data/v");
+  EXPECT_EQ(a.layout, "vocaset");
+  EXPECT_EQ(a.dir, "/data/v");
+  // A colon after a '/' belongs to the folder's name; so does one at the start.
+  const DatasetSpec b = parse_dataset_spec("/data/a:b");
+  EXPECT_EQ(b.layout, "");
+  EXPECT_EQ(b.dir, "/data/a:b");
+  EXPECT_EQ(parse_dataset_spec(":x").dir, ":x");
+  EXPECT_EQ(parse_dataset_spec("biwi:rel/dir").dir, "rel/dir");
+  try {
+    parse_dataset_spec("vocasett:/data/v");
+    FAIL() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("did you mean vocaset?"), std::string::npos) << e.what();
+  }
+  // The layout left out is detected from the folder, given or not.
+  TempDir dir;
+  testing::write_vocaset_processed(dir.path(), testing::make_tiny_vocaset({"FaceTalk_A"}, 2, 1));
+  EXPECT_EQ(resolved_layout({"", dir.path()}), "vocaset");
+  EXPECT_EQ(resolved_layout({"biwi", dir.path()}), "biwi");  // given: not looked at
+  EXPECT_EQ(open_dataset(DatasetSpec{"", dir.path()})->list().size(), open_dataset("vocaset", dir.path())->list().size());
+  EXPECT_THROW(resolved_layout({"", dir / "absent"}), DatasetError);
+}
+
 TEST(WavInfo, HeaderOnlyMatchesTheWriter) {
   TempDir dir;
   write_wav(dir / "a.wav", testing::tone(0.5, 22050));

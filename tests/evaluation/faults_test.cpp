@@ -350,6 +350,18 @@ TEST_F(Faults, PathsAndNamesOfAnyBytesSurvive) {
     awkward = awkward || row[2] == "a,b \"q\"\nc";
   }
   EXPECT_TRUE(awkward);
+  // The values handed back are the file's, row for row, the awkward fields whole
+  // (a pipeline uses them instead of reading its own CSV back).
+  ASSERT_EQ(r.values.size(), rows.size() - 1);
+  for (std::size_t i = 0; i < r.values.size(); ++i) {
+    const auto& row = rows[i + 1];
+    const MetricValue& v = r.values[i];
+    EXPECT_EQ(v.method, row[0]);
+    EXPECT_EQ(v.sequence, row[1]);
+    EXPECT_EQ(v.condition, row[2]);
+    EXPECT_EQ(v.metric, row[3]);
+    EXPECT_EQ(v.value, std::stod(row[4])) << row[4];
+  }
   // The reports were written too.
   const std::string md = read_file(run.tables_md());
   EXPECT_NE(md.find("| M@\xC3\xA9 |"), std::string::npos);

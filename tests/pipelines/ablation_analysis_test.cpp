@@ -1,9 +1,9 @@
-// The ablation's analysis (runners/ablation_analysis.h) on hand values:
+// The ablation's analysis (pipelines/ablation_analysis.h) on hand values:
 // directions and verdicts, the learning check against the still template,
 // validation curves, the Laplacian energy. Constructed inputs only: nothing
 // is trained.
 
-#include "runners/ablation_analysis.h"
+#include "pipelines/ablation_analysis.h"
 
 #include <cmath>
 #include <string>

@@ -26,7 +26,7 @@
 #include "datasets/formats/npy.h"
 #include "reports/gallery.h"
 #include "runners/commands.h"
-#include "runners/render_loader.h"
+#include "reports/render/render_loader.h"
 #include "tests/render/image_check.h"
 #include "tests/render/synthetic_run.h"
 #include "tests/support/test_support.h"
@@ -303,7 +303,7 @@ TEST(Render, NoDisplayIsOneLineAndExitOne) {
   EXPECT_NE(text.find("talkbench: render: no X display (DISPLAY is unset)"), std::string::npos) << text;
 }
 
-// talkbench renders through libtb_render.so (runners/render_loader.h): the
+// talkbench renders through libtb_render.so (reports/render/render_loader.h): the
 // build's plugin opens, it writes what the library writes, and its errors
 // cross the C boundary with their type, message and place.
 TEST(RenderPlugin, OpensTheBuiltPlugin) {

@@ -6,7 +6,6 @@ tb_add_test(runners_tests
     styles_test.cpp               # styles: t-SNE maps and silhouettes of style vectors
     train_test.cpp                # train: kill -9 and resume, reruns, bad inputs, Stage I
     ablate_test.cpp               # ablate: the quick built-in end to end, killed and resumed; bad configs; the sweep's tasks
-    ablation_analysis_test.cpp    # ablate's analysis on hand values: verdicts, the still-template check, curves, Laplacian energy
     documented_forms_test.cpp     # every documented form of every file, folder or spec option, through the binary
     inputs_test.cpp               # FIFOs, /dev/zero, text beyond its cap, deep JSON in checkpoints, layout typos
   DEPS tb_runners)

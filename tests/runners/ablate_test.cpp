@@ -16,8 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
-#include "evaluation/summary.h"
-#include "runners/ablation.h"
+#include "pipelines/ablation.h"
 #include "tests/runners/cli_test_util.h"
 #include "tests/support/test_support.h"
 
@@ -113,58 +112,6 @@ TEST(Ablate, ConfigValuesAreCheckedLikeTheCommandLineBeforeAnyWork) {
   EXPECT_NE(d.out.find("ablate --dataset: " + (dir.path() / "none").string() + " is not a folder"), std::string::npos)
       << d.out;
   EXPECT_FALSE(fs::exists(out));
-}
-
-// metrics.csv is RFC 4180 (score quotes a field with a comma, a quote or a
-// line break): read back so, a sequence id and a condition holding them keep
-// their values (split at every comma, they gave no value, or another item's).
-TEST(Ablate, MetricsCsvIsReadAsRfc4180) {
-  testing::TempDir dir;
-  RunResults rr;
-  rr.entries = {{"Lap-Mod@s0", 0, ""}, {"ver_only@s0", 1, ""}};
-  const std::vector<std::string> ids = {"seq,1", "say \"hi\"", "plain"};
-  const std::vector<std::string> conditions = {"a,b \"q\"\nc", "F1", "two\r\nlines"};
-  std::vector<SampleInfo> samples;
-  for (std::size_t i = 0; i < ids.size(); ++i) {
-    SampleInfo info;
-    info.id = ids[i];
-    samples.push_back(info);
-    for (std::size_t e = 0; e < rr.entries.size(); ++e) {
-      SeqResult r;
-      r.scored = true;
-      r.condition = conditions[i];
-      r.frames = 10;
-      r.values["d_ver"] = {true, 0.25 * static_cast<double>(i + 1) + static_cast<double>(e), 0, 0, 0};
-      r.values["d_lmk"] = {i != 1, 2.0, 0, 0, 0};  // undefined on the second: no value
-      rr.results[rr.entries[e].label][ids[i]] = r;
-    }
-  }
-  SummaryOptions so;
-  so.metrics = {"d_ver", "d_lmk"};
-  so.units = {"cm", "cm, \"scaled\""};
-  const fs::path csv = dir.path() / "metrics.csv";
-  std::ofstream(csv, std::ios::binary) << metrics_csv(rr, samples, so);
-  const MetricValues v = read_metrics_csv(csv);
-  ASSERT_EQ(v.size(), 2u);
-  const auto& d = v.at("Lap-Mod@s0").at("d_ver");
-  ASSERT_EQ(d.size(), 3u);
-  EXPECT_EQ(d.at("seq,1=a,b \"q\"\nc"), 0.25);
-  EXPECT_EQ(d.at("say \"hi\"=F1"), 0.5);
-  EXPECT_EQ(d.at("plain=two\r\nlines"), 0.75);
-  EXPECT_EQ(v.at("ver_only@s0").at("d_ver").at("seq,1=a,b \"q\"\nc"), 1.25);
-  EXPECT_EQ(v.at("ver_only@s0").at("d_lmk").size(), 2u);
-  EXPECT_EQ(v.at("ver_only@s0").at("d_lmk").count("say \"hi\"=F1"), 0u);
-  // A damaged file is a FormatError naming it (the records: core_tests Strings.CsvRecords*).
-  std::ofstream(csv, std::ios::binary) << "method,sequence,condition,metric,value,unit,frames,frames_dropped\nM,s,c,d_ver,x,cm,1,0\n";
-  try {
-    read_metrics_csv(csv);
-    ADD_FAILURE() << "accepted";
-  } catch (const FormatError& e) {
-    EXPECT_NE(std::string(e.what()).find("metrics.csv: record 1: value 'x' is not a number"), std::string::npos)
-        << e.what();
-  }
-  std::ofstream(csv, std::ios::binary) << "method,sequence,condition,metric,value,unit,frames,frames_dropped\nM,s,c\n";
-  EXPECT_THROW(read_metrics_csv(csv), FormatError);
 }
 
 std::string bin() { return TB_TALKBENCH_BIN; }

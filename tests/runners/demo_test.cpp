@@ -1,4 +1,4 @@
-#include "runners/demo_run.h"
+#include "pipelines/demo_run.h"
 
 #include <cmath>
 #include <filesystem>

@@ -23,7 +23,7 @@
 #include "core/error.h"
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
-#include "runners/training_run.h"
+#include "pipelines/training_run.h"
 #include "tests/runners/cli_test_util.h"
 #include "tests/support/test_support.h"
 

@@ -1,0 +1,19 @@
+# What a command does, as a library the tests call directly (DESIGN.md 1).
+# The model and render plugins are reached only through their C clients
+# (model/model_run.h, reports/render/render_loader.h); nothing here links
+# libtorch or VTK.
+tb_add_library(tb_pipelines
+  SRCS
+    model_predictions.cpp    # score --pred model:CKPT / torchscript:FILE
+    training_data.cpp        # a dataset's items for Stage I / Stage II training
+    training_run.cpp         # one training run: the plugin, progress, train.json, the loss curve
+    demo_run.cpp             # talkbench demo: corpus, baselines, the reference model, scoring
+    ablation_config.cpp      # its config: the built-ins, the JSON form, the checks
+    ablation.cpp             # the ablation pipeline: corpora, Stage I, variants x seeds, scoring, claims
+    ablation_evidence.cpp    # its numbers gathered: grids from the score run, curves, Laplacian energy, outliers
+    ablation_analysis.cpp    # its numbers' analysis: the learning check, directions, verdicts, curves, Laplacian energy
+    ablation_report.cpp      # its tables.md, tables.tex, report.html
+    styles.cpp               # talkbench styles: style vectors, t-SNE maps, silhouettes
+    slurm.cpp                # sbatch scripts of score --emit-slurm and ablate --emit-slurm
+  DEPS tb_datasets tb_speech tb_model_core tb_model_client tb_render_client tb_evaluation tb_baselines tb_reports
+       tb_synth)
