@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <exception>
+#include <functional>
 #include <mutex>
 #include <thread>
 #include <chrono>
@@ -219,54 +220,35 @@ std::int64_t frames_of(const std::vector<SampleInfo>& samples) {
   return n;
 }
 
-}  // namespace
+// Everything a run has decided before it scores: its sequences, options,
+// configuration and fingerprints, and one plan per method. Read-only while
+// the workers score.
+struct RunPlan {
+  RunPlan(const ScoreOptions& o, const ScoreInputs& i) : options(o), in(i) {}
+  const ScoreOptions& options;
+  const ScoreInputs& in;
+  std::vector<SampleInfo> samples;  // those this run scores (a shard's part of the split)
+  std::string alignments;           // the folder of the dataset's TextGrids
+  EvaluateOptions eopt, dver_opt;
+  std::vector<std::string> units;
+  json config, base_fp;
+  json align_json;  // --align auto: what was aligned; null otherwise
+  bool has_close = false;
+  Identity identity;
+  bool greedy = false;
+  std::vector<MethodPlan> plans;
+  std::vector<Entry> entries;
+  std::vector<std::string> notes;
+};
 
-ScoreResult score_run(const ScoreOptions& options) {
-  const auto t_start = Clock::now();
-  ScoreResult result;
-  auto stage = [&](const std::string& line) {
-    if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
-  };
-
-  // 1. Everything the run reads. The run folder is locked first: a second
-  // run on it is refused before it reads anything.
-  options.check();
-  check_run_layout(options.out, "score");  // the CLI has checked that OUT is a run folder (check_run_folder)
-  std::optional<RunLock> lock;
-  if (options.lock_run_dir) lock.emplace(options.out, "score");
-  const std::unique_ptr<ScoreInputs> inputs_ptr = open_score_inputs(options);
-  ScoreInputs& in = *inputs_ptr;
-  const Dataset& ds = *in.dataset;
-  // The split's sequences, and those this run scores (a shard's part of them).
-  const std::vector<SampleInfo>& split_samples = in.samples;
-  const std::vector<SampleInfo> samples =
-      options.shard.active() ? shard_samples(split_samples, options.shard) : split_samples;
-  const std::vector<std::string>& conditions = in.conditions;
-  const std::vector<std::string>& metric_list = in.metrics;
+// summary.json's run.config: what the run was asked and what it read.
+json run_config_json(const ScoreOptions& options, const ScoreInputs& in, const std::string& alignments) {
   const MetricContext& ctx = in.context;
-  const std::string& layout = in.layout;
-  const fs::path& root = in.root;
-  std::vector<std::string> notes = in.notes;
-  const std::int64_t V = ds.vertices_per_frame();
-  result.read_s += in.open_s;
-
-  EvaluateOptions eopt;
-  eopt.length = parse_length_policy(options.length);
-  eopt.mouth_series = ctx.landmarks != nullptr;
-  EvaluateOptions dver_opt = eopt;
-  dver_opt.vertex_error_map = false;
-  dver_opt.gt_variation_map = false;
-  dver_opt.mouth_series = false;
-  const std::vector<std::string> units = MetricEvaluator(metric_list, ctx, eopt).unit_labels();
-
-  // Configuration and fingerprints.
-  const std::string alignments =
-      options.alignments_dir.empty() ? (root / "alignments").string() : options.alignments_dir.string();
   json config = {
-      {"dataset", {{"layout", layout}, {"dir", root.string()}}},
+      {"dataset", {{"layout", in.layout}, {"dir", in.root.string()}}},
       {"split", options.split},
       {"part", options.split == "all" ? "all" : options.part},
-      {"metrics", metric_list},
+      {"metrics", in.metrics},
       {"metrics_option", options.metrics},
       {"pooling", options.pooling.empty() ? "default per metric" : options.pooling},
       {"length", options.length},
@@ -285,92 +267,103 @@ ScoreResult score_run(const ScoreOptions& options) {
   };
   json preds_json = json::array();
   for (const auto& p : options.preds)
-    preds_json.push_back(
-        {{"adapter", p.adapter}, {"dir", p.dir.string()}, {"label", p.label}, {"simulation", p.simulation},
-         {"reference", p.reference}});
+    preds_json.push_back({{"adapter", p.adapter},
+                          {"dir", p.dir.string()},
+                          {"label", p.label},
+                          {"simulation", p.simulation},
+                          {"reference", p.reference}});
   config["preds"] = preds_json;
-  json base_fp = {{"talkbench", version()},   {"layout", layout},
-                  {"dataset", root.string()}, {"metrics", metric_list},
-                  {"length", options.length}, {"identity", options.identity},
-                  {"scale", ctx.scale},       {"mm_per_unit", ctx.mm_per_unit},
-                  {"alignments", alignments}, {"conditions", conditions}};
   if (options.align == "auto") {
     config["align"] = "auto";
     config["transcripts"] = options.transcripts.string();
-    base_fp["align"] = "auto";
   }
+  return config;
+}
+
+// What every method's results depend on (result_cache.h fingerprints).
+json base_fingerprint(const ScoreOptions& options, const ScoreInputs& in, const std::string& alignments) {
+  json fp = {{"talkbench", version()},        {"layout", in.layout},
+             {"dataset", in.root.string()},   {"metrics", in.metrics},
+             {"length", options.length},      {"identity", options.identity},
+             {"scale", in.context.scale},     {"mm_per_unit", in.context.mm_per_unit},
+             {"alignments", alignments},      {"conditions", in.conditions}};
+  if (options.align == "auto") fp["align"] = "auto";
   for (const auto& [k, digests] : in.input_digests) {
-    for (const FileDigest& d : digests) base_fp["inputs"][k].push_back({d.path, d.bytes, d.hex()});
+    for (const FileDigest& d : digests) fp["inputs"][k].push_back({d.path, d.bytes, d.hex()});
   }
+  return fp;
+}
 
-  stage(fmt::format("score: {} sequences of {} ({}, split {}{}), {} method(s), {} metrics", samples.size(),
-                    root.string(), layout, options.split, options.split == "all" ? "" : " " + options.part,
-                    options.preds.size(), metric_list.size()));
-
-  const RunDir run(options.out);
-  if (options.shard.active()) {
-    write_shard_start(run, split_samples, samples, options.shard);
-    stage(fmt::format("score: shard {}/{} scores {} of the split's {} sequences ({} of {} frames)", options.shard.index,
-                      options.shard.count, samples.size(), split_samples.size(), frames_of(samples),
-                      frames_of(split_samples)));
-  }
-  // 1b. --align auto: the sequences without a usable TextGrid in the
-  // alignments folder are aligned from their audio and transcript, once
-  // (kept in OUT/alignments; a rerun keeps every valid one).
-  const bool has_close = std::any_of(metric_list.begin(), metric_list.end(),
-                                     [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
-  json align_json;
-  if (options.align == "auto" && has_close) {
-    std::vector<std::string> need;
-    for (const SampleInfo& info : samples) {
-      const fs::path tg = fs::path(alignments) / (info.id + ".TextGrid");
-      std::error_code ec;
-      bool usable = fs::is_regular_file(tg, ec);
-      if (usable) {
-        try {
-          read_textgrid_alignment(tg);
-        } catch (const Error&) {
-          usable = false;
-        }
+// --align auto: the sequences without a usable TextGrid in the alignments
+// folder are aligned from their audio and transcript, once (kept in
+// OUT/alignments; a rerun keeps every valid one). Returns summary.json's
+// run.align; a failure adds a note.
+json align_missing(const RunPlan& plan, const RunDir& run, const std::function<void(const std::string&)>& stage,
+                   std::vector<std::string>& notes) {
+  const ScoreOptions& options = plan.options;
+  std::vector<std::string> need;
+  for (const SampleInfo& info : plan.samples) {
+    const fs::path tg = fs::path(plan.alignments) / (info.id + ".TextGrid");
+    std::error_code ec;
+    bool usable = fs::is_regular_file(tg, ec);
+    if (usable) {
+      try {
+        read_textgrid_alignment(tg);
+      } catch (const Error&) {
+        usable = false;
       }
-      if (!usable) need.push_back(info.id);
     }
-    align_json = {{"mode", "auto"}, {"dir", run.alignments_dir().string()}, {"needed", need.size()}};
-    if (!need.empty()) {
-      stage(fmt::format("score: aligning {} sequence(s) without a usable TextGrid in {} (pocketsphinx; kept in {})",
-                        need.size(), alignments, run.alignments_dir().string()));
-      AlignDatasetOptions ao;
-      ao.layout = layout;
-      ao.root = root;
-      ao.ids = need;
-      ao.transcripts = options.transcripts;
-      ao.out_dir = run.alignments_dir();
-      ao.threads = options.threads;
-      ao.progress = !options.quiet;
-      ao.command = options.command;
-      const AlignDatasetReport ar = align_dataset(ao);
-      json failed = json::array();
-      for (const AlignFailure& f : ar.failures) failed.push_back({{"item", f.id}, {"reason", f.error}});
-      align_json["aligned"] = ar.aligned;
-      align_json["kept"] = ar.kept;
-      align_json["failed"] = failed;
-      align_json["engine"] = aligner_version();
-      if (!ar.failures.empty())
-        notes.push_back(fmt::format("--align auto could not align {} of {} sequence(s) (their events come from "
-                                    "the ground-truth geometry; reasons in summary.json run.align.failed): {}",
-                                    ar.failures.size(), need.size(), ar.failures.front().error));
-    }
+    if (!usable) need.push_back(info.id);
   }
+  json align_json = {{"mode", "auto"}, {"dir", run.alignments_dir().string()}, {"needed", need.size()}};
+  if (need.empty()) return align_json;
+  stage(fmt::format("score: aligning {} sequence(s) without a usable TextGrid in {} (pocketsphinx; kept in {})",
+                    need.size(), plan.alignments, run.alignments_dir().string()));
+  AlignDatasetOptions ao;
+  ao.layout = plan.in.layout;
+  ao.root = plan.in.root;
+  ao.ids = need;
+  ao.transcripts = options.transcripts;
+  ao.out_dir = run.alignments_dir();
+  ao.threads = options.threads;
+  ao.progress = !options.quiet;
+  ao.command = options.command;
+  const AlignDatasetReport ar = align_dataset(ao);
+  json failed = json::array();
+  for (const AlignFailure& f : ar.failures) failed.push_back({{"item", f.id}, {"reason", f.error}});
+  align_json["aligned"] = ar.aligned;
+  align_json["kept"] = ar.kept;
+  align_json["failed"] = failed;
+  align_json["engine"] = aligner_version();
+  if (!ar.failures.empty())
+    notes.push_back(fmt::format("--align auto could not align {} of {} sequence(s) (their events come from "
+                                "the ground-truth geometry; reasons in summary.json run.align.failed): {}",
+                                ar.failures.size(), need.size(), ar.failures.front().error));
+  return align_json;
+}
 
-  // 2. Score: the sequences in parallel (each worker loads a sequence's
-  // ground truth once and scores every method on it); what each (sequence,
-  // entry) came to is assembled afterwards in the split's order, so the run
-  // is the same whatever the number of threads.
-  const Identity identity = parse_identity(options.identity);
+// A note when a method's files hold several samples per (sequence, condition).
+void note_samples(const PredSpec& spec, const Adapter& adapter, const std::vector<PredictionKey>& kept,
+                  const SampleChoice& choice, const std::string& option, std::vector<std::string>& notes) {
+  std::set<int> numbers;
+  for (const auto& k : adapter.list()) numbers.insert(k.sample);
+  if (numbers.size() <= 1 && (numbers.empty() || *numbers.begin() == 0)) return;
+  std::set<int> scored;
+  for (const auto& k : kept) scored.insert(k.sample);
+  notes.push_back(fmt::format(
+      "{}: samples {} of each (sequence, condition) found; {} (--samples {})", spec.label, fmt::join(numbers, ", "),
+      choice.mode == SampleChoice::Mode::kAll
+          ? "every sample scored, each metric averaged over them, their spread and diversity under samples"
+          : fmt::format("sample {} scored", fmt::join(scored, ", ")),
+      option));
+}
+
+// One plan per method: its keys by sequence, its fingerprint, its entries
+// (one per condition scored), appended to `entries`.
+std::vector<MethodPlan> method_plans(const ScoreOptions& options, const ScoreInputs& in, const Identity& identity,
+                                     const json& base_fp, std::vector<Entry>& entries,
+                                     std::vector<std::string>& notes) {
   const SampleChoice sample_choice = parse_sample_choice(options.samples);
-  const bool greedy = identity.mode == Identity::Mode::kGreedy;
-  RunResults rr;
-
   std::vector<MethodPlan> plans;
   for (std::size_t mi = 0; mi < options.preds.size(); ++mi) {
     MethodPlan plan;
@@ -379,21 +372,7 @@ ScoreResult score_run(const ScoreOptions& options) {
     const PredSpec& spec = *plan.spec;
     const std::vector<PredictionKey> kept = select_samples(plan.adapter->list(), sample_choice);
     for (const auto& k : kept) plan.keys_of[k.sequence].push_back(k);
-    {
-      std::set<int> numbers;
-      for (const auto& k : plan.adapter->list()) numbers.insert(k.sample);
-      if (numbers.size() > 1 || (!numbers.empty() && *numbers.begin() != 0)) {
-        std::set<int> scored;
-        for (const auto& k : kept) scored.insert(k.sample);
-        notes.push_back(fmt::format(
-            "{}: samples {} of each (sequence, condition) found; {} (--samples {})", spec.label,
-            fmt::join(numbers, ", "),
-            sample_choice.mode == SampleChoice::Mode::kAll
-                ? "every sample scored, each metric averaged over them, their spread and diversity under samples"
-                : fmt::format("sample {} scored", fmt::join(scored, ", ")),
-            options.samples));
-      }
-    }
+    note_samples(spec, *plan.adapter, kept, sample_choice, options.samples, notes);
     json method_fp = base_fp;
     method_fp["samples"] = options.samples;
     method_fp["adapter"] = spec.adapter;
@@ -408,271 +387,423 @@ ScoreResult score_run(const ScoreOptions& options) {
     plan.fingerprint = fingerprint_of(method_fp);
     plan.conditions = entry_conditions(identity, plan.keys_of);
     for (const auto& c : plan.conditions) {
-      plan.entries.push_back(rr.entries.size());
-      rr.entries.push_back({entry_label(identity, spec.label, c), mi, c});
+      plan.entries.push_back(entries.size());
+      entries.push_back({entry_label(identity, spec.label, c), mi, c});
     }
     plans.push_back(std::move(plan));
   }
+  return plans;
+}
 
-  // outcomes[sample][entry]
-  std::vector<std::vector<EntryOutcome>> outcomes(samples.size(), std::vector<EntryOutcome>(rr.entries.size()));
-  SharedState shared;
-  shared.kill_after = env_count("TB_SCORE_KILL_AFTER");
-  shared.interrupt_after = env_count("TB_SCORE_INTERRUPT_AFTER");
-  Progress progress("score", static_cast<std::int64_t>(samples.size() * rr.entries.size()), "seq");
-  auto tick = [&]() {
+// One sequence scored for every entry of every method, by one worker: its
+// ground truth loaded once, when a first entry needs it; each entry's result
+// reused while what it read is unchanged, else scored now and written.
+class SequenceScorer {
+ public:
+  SequenceScorer(const RunPlan& plan, const RunDir& run, SharedState& shared, const std::function<void()>& tick,
+                 std::size_t index, Worker& worker)
+      : plan_(plan),
+        run_(run),
+        shared_(shared),
+        tick_(tick),
+        i_(index),
+        info_(plan.samples[index]),
+        w_(worker),
+        gtvar_path_(run.gt_variation_of(info_.id)) {}
+
+  void score_all(std::vector<EntryOutcome>& out) {
+    for (const MethodPlan& method : plan_.plans) {
+      const auto kit = method.keys_of.find(info_.id);
+      for (std::size_t ci = 0; ci < method.conditions.size(); ++ci) {
+        throw_if_interrupted("score");
+        if (shared_.stop) return;
+        score_entry(method, kit, ci, out[method.entries[ci]]);
+      }
+    }
+  }
+
+ private:
+  using Keys = std::map<std::string, std::vector<PredictionKey>>;
+
+  void score_entry(const MethodPlan& method, Keys::const_iterator kit, std::size_t ci, EntryOutcome& o) {
+    const PredSpec& spec = *method.spec;
+    const Adapter& adapter = *method.adapter;
+    const std::string& entry = plan_.entries[method.entries[ci]].label;
+    const std::string& condition = method.conditions[ci];
+    const fs::path result_path = run_.result_file(entry, info_.id, result_token(plan_.identity, condition));
+    const fs::path map_path = run_.sequence_map(entry, info_.id);
+    const std::vector<PredictionKey> cands =
+        kit == method.keys_of.end() ? std::vector<PredictionKey>{}
+                                    : candidates(plan_.identity, condition, kit->second, plan_.in.conditions);
+    if (cands.empty()) {
+      o.skipped.push_back(
+          {info_.id, kit == method.keys_of.end()
+                         ? fmt::format("no prediction in {} (expected {})", spec.dir.string(), adapter.pattern())
+                         : fmt::format("no prediction conditioned on {} in {} (its conditions for this sequence: {})",
+                                       condition_name(plan_.identity, condition), spec.dir.string(),
+                                       conditions_of(kit->second))});
+      tick_();
+      return;
+    }
+    // The ground truth is read (and its files digested) whether the sequence
+    // is scored now or its result reused: a result is reused only while every
+    // file it read holds the same bytes.
+    const Sample* loaded = load_gt();
+    if (loaded == nullptr) {  // a damaged dataset file: this sequence is skipped, the run goes on
+      o.skipped.push_back({info_.id, load_error_});
+      tick_();
+      return;
+    }
+    if (reuse(method, adapter, cands, *loaded, result_path, map_path, o)) {
+      tick_();
+      return;
+    }
+    SeqResult r = score_now(adapter, cands, *loaded, map_path, o);
+    const auto t3 = Clock::now();
+    write_result(result_path, r, method.fingerprint, entry, info_.id);
+    w_.write_s += seconds_since(t3);
+    o.result = std::move(r);
+    o.scored_now = true;
+    tick_();
+    const long long done = ++shared_.scored;
+    if (shared_.kill_after >= 0 && done >= shared_.kill_after) std::raise(SIGKILL);
+    if (shared_.interrupt_after >= 0 && done == shared_.interrupt_after) std::raise(SIGINT);
+  }
+
+  // Resume: a result is reused while its configuration, its inputs and its
+  // maps are what it recorded; one edited or damaged since it was written is
+  // scored again and counted.
+  bool reuse(const MethodPlan& method, const Adapter& adapter, const std::vector<PredictionKey>& cands,
+             const Sample& loaded, const fs::path& result_path, const fs::path& map_path, EntryOutcome& o) {
+    ResultState state = ResultState::kAbsent;
+    std::optional<SeqResult> cached = read_result(result_path, method.fingerprint, &state);
+    if (state == ResultState::kChanged) ++shared_.changed;
+    if (!cached) return false;
+    const auto t0 = Clock::now();
+    if (cached->inputs != result_inputs(current_digests(adapter, cands), loaded.inputs)) cached.reset();
+    if (cached && cached->scored) {
+      if (gt_map_is(cached->gt_map) && map_matches(map_path, cached->error_map)) {
+        for (const auto& rj : cached->rejected) o.skipped.push_back(rj);
+        o.result = std::move(*cached);
+        o.reused = true;
+      } else {
+        ++shared_.changed;
+      }
+    } else if (cached) {
+      o.skipped.push_back({info_.id, cached->reason});
+      o.result = std::move(*cached);
+      o.reused = true;
+    }
+    w_.read_s += seconds_since(t0);
+    return o.reused;
+  }
+
+  // The entry scored now: the prediction chosen (identity.h), every sample of
+  // it scored, a sequence with NaN or Inf skipped with the reason, the maps
+  // written.
+  SeqResult score_now(const Adapter& adapter, const std::vector<PredictionKey>& cands, const Sample& gt_sample,
+                      const fs::path& map_path, EntryOutcome& o) {
+    const VertexSequence& gt = gt_sample.vertices;
+    SeqResult r;
+    r.inputs = result_inputs({}, gt_sample.inputs);
+    auto skip = [&](const std::string& reason) {
+      r.scored = false;
+      r.reason = reason;
+      o.skipped.push_back({info_.id, reason});
+    };
+    // NaN or Inf shows in the scoring pass itself (SequenceScores::finite);
+    // the ground truth is scanned only then, to name the frames.
+    auto gt_finite = [&]() {
+      if (!gt_scan_) gt_scan_ = find_non_finite(gt);
+      return gt_scan_->count == 0;
+    };
+    Choice choice = choose_prediction(adapter, cands, gt, info_.id, plan_.eopt.length, plan_.greedy, w_.dver, gt_finite);
+    w_.read_s += choice.read_s;
+    w_.score_s += choice.score_s;
+    r.inputs = result_inputs(choice.digests, gt_sample.inputs);
+    r.non_finite = choice.non_finite;
+    r.rejected = choice.rejected;
+    r.candidates = choice.candidates;
+    std::vector<SequenceScores> per_sample;
+    bool all_finite = true;
+    if (!choice.gt_non_finite && !choice.chosen.empty()) {
+      const auto t1 = Clock::now();
+      SequenceInput si;
+      si.gt = &gt;
+      si.template_v3 = gt_sample.template_v3.empty() ? nullptr : gt_sample.template_v3.data();
+      si.alignment = gt_sample.alignment ? &*gt_sample.alignment : nullptr;
+      // Every sample of the chosen condition (one unless --samples all).
+      for (const VertexSequence& p : choice.chosen) {
+        si.pred = &p;
+        per_sample.push_back(w_.evaluator.evaluate(si));
+        all_finite = all_finite && per_sample.back().finite;
+      }
+      w_.score_s += seconds_since(t1);
+    }
+    if (choice.gt_non_finite || (!all_finite && !gt_finite())) {
+      skip(fmt::format("the ground truth has {} non-finite coordinate(s) (NaN or Inf) in {}", gt_scan_->count,
+                       frames_text(gt_scan_->frames)));
+    } else if (choice.chosen.empty()) {
+      skip(choice.reason.empty() ? "no usable prediction" : choice.reason);
+    } else if (!all_finite) {  // a single prediction (several samples were scanned when chosen)
+      ++r.non_finite;
+      skip(non_finite_reason(choice.chosen_keys.front(), find_non_finite(choice.chosen.front())));
+    } else {
+      // Conditions left out of the greedy choice (NaN or Inf) are listed, never silent.
+      for (const auto& rj : r.rejected) o.skipped.push_back(rj);
+      record_scores(r, choice, per_sample, gt, map_path);
+    }
+    return r;
+  }
+
+  // A scored entry's values, events, mouth series and maps.
+  void record_scores(SeqResult& r, const Choice& choice, std::vector<SequenceScores>& per_sample,
+                     const VertexSequence& gt, const fs::path& map_path) {
+    const std::vector<std::string>& metric_list = plan_.in.metrics;
+    const double scale = plan_.in.context.scale;
+    SequenceScores sc = combine_samples(per_sample, w_.evaluator);
+    if (per_sample.size() > 1) {
+      for (const auto& k : choice.chosen_keys) r.samples.push_back(k.sample);
+      r.sample_spread = sample_spread(per_sample, metric_list);
+      r.sample_diversity = sample_diversity(choice.chosen) * scale;
+    }
+    r.scored = true;
+    r.condition = choice.condition;
+    r.frames = sc.length.frames;
+    r.pred_frames = choice.chosen.front().frames();
+    r.gt_frames = gt.frames();
+    r.pred_dropped = sc.length.pred_dropped;
+    r.gt_dropped = sc.length.gt_dropped;
+    for (std::size_t k = 0; k < metric_list.size(); ++k) r.values[metric_list[k]] = sc.values[k];
+    r.events = sc.events;
+    r.events_source = std::string(events_source_name(sc.events_source));
+    // "aligned": events from talkbench's own alignment (--align auto).
+    if (auto_aligned_ && r.events_source == "alignment") r.events_source = "aligned";
+    r.mouth_pred = sc.mouth_pred;
+    r.mouth_gt = sc.mouth_gt;
+    const auto t2 = Clock::now();
+    // The maps go to disk, not into memory: the split's means are read back
+    // at the end, so memory does not grow with the split.
+    r.error_map = write_vertex_map(map_path, scaled(sc.vertex_error, scale), Durability::kResumePoint);
+    if (!gt_written_) {
+      gt_file_ = write_vertex_map(gtvar_path_, scaled(sc.gt_variation, scale), Durability::kResumePoint);
+      gt_looked_ = gt_written_ = true;
+    }
+    r.gt_map = *gt_file_;
+    w_.write_s += seconds_since(t2);
+  }
+
+  // The ground truth, loaded once; null (with load_error_) when it cannot be.
+  const Sample* load_gt() {
+    if (sample_ || !load_error_.empty()) return sample_ ? &*sample_ : nullptr;
+    const auto t0 = Clock::now();
+    try {
+      sample_ = plan_.in.dataset->load(info_);
+    } catch (const Error& e) {
+      load_error_ = fmt::format("dataset: {}", e.what());
+    }
+    w_.read_s += seconds_since(t0);
+    if (!sample_) return nullptr;
+    {
+      std::lock_guard<std::mutex> g(shared_.mutex);
+      if (i_ < shared_.template_index && !sample_->template_v3.empty()) {
+        shared_.template_positions = sample_->template_v3;
+        shared_.template_index = i_;
+      }
+      if (!sample_->alignment_error.empty()) shared_.alignment_errors[info_.id] = sample_->alignment_error;
+    }
+    if (!sample_->alignment && !plan_.align_json.is_null()) use_own_alignment();
+    return &*sample_;
+  }
+
+  // --align auto: the sequence's alignment from OUT/alignments.
+  void use_own_alignment() {
+    const fs::path tg = run_.alignment_of(info_.id);
+    std::error_code ec;
+    if (!fs::is_regular_file(tg, ec)) return;
+    try {
+      FileDigest d;
+      sample_->alignment = read_textgrid_alignment(tg, &d);
+      sample_->inputs.push_back(d);
+      auto_aligned_ = true;
+      std::lock_guard<std::mutex> g(shared_.mutex);
+      shared_.auto_aligned.insert(info_.id);
+      shared_.alignment_errors.erase(info_.id);
+    } catch (const Error& e) {
+      std::lock_guard<std::mutex> g(shared_.mutex);
+      shared_.alignment_errors[info_.id] = e.what();
+    }
+  }
+
+  // results/_gt/<seq>.npy: its digest as found (once) or as written now;
+  // written once per run by the first entry scored now, so a map left by a
+  // changed ground truth is never kept.
+  bool gt_map_is(const FileDigest& recorded) {
+    if (!gt_looked_) {
+      gt_looked_ = true;
+      try {
+        gt_file_ = digest_file(gtvar_path_);
+      } catch (const Error&) {
+      }
+    }
+    return gt_file_ && gt_file_->bytes == recorded.bytes && gt_file_->xxh3 == recorded.xxh3;
+  }
+
+  const RunPlan& plan_;
+  const RunDir& run_;
+  SharedState& shared_;
+  const std::function<void()>& tick_;
+  const std::size_t i_;
+  const SampleInfo& info_;
+  Worker& w_;
+  std::optional<Sample> sample_;
+  bool auto_aligned_ = false;          // its alignment is OUT/alignments' (--align auto)
+  std::string load_error_;             // why it could not be loaded
+  std::optional<NonFinite> gt_scan_;   // the ground truth scanned for NaN or Inf, only once a pass shows one
+  const fs::path gtvar_path_;
+  std::optional<FileDigest> gt_file_;
+  bool gt_looked_ = false, gt_written_ = false;
+};
+
+// Every sequence scored on `threads` workers (each takes the next sequence);
+// the first error stops them all and is rethrown. outcomes[sample][entry].
+std::vector<std::vector<EntryOutcome>> score_sequences(const RunPlan& plan, const RunDir& run, SharedState& shared,
+                                                       std::vector<std::unique_ptr<Worker>>& workers) {
+  const std::vector<SampleInfo>& samples = plan.samples;
+  std::vector<std::vector<EntryOutcome>> outcomes(samples.size(), std::vector<EntryOutcome>(plan.entries.size()));
+  Progress progress("score", static_cast<std::int64_t>(samples.size() * plan.entries.size()), "seq");
+  const std::function<void()> tick = [&]() {
     std::lock_guard<std::mutex> g(shared.mutex);
     progress.tick();
   };
-
-  // One sequence, every entry of every method.
-  auto score_sequence = [&](std::size_t i, Worker& w) {
-    const SampleInfo& info = samples[i];
-    std::vector<EntryOutcome>& out = outcomes[i];
-    std::optional<Sample> sample;  // loaded once, when a first entry needs it
-    bool auto_aligned = false;     // its alignment is OUT/alignments' (--align auto)
-    std::string load_error;        // why it could not be loaded
-    std::optional<NonFinite> gt_scan;  // the ground truth scanned for NaN or Inf, only once a pass shows one
-    auto load_gt = [&]() -> const Sample* {
-      if (!sample && load_error.empty()) {
-        const auto t0 = Clock::now();
-        try {
-          sample = ds.load(info);
-        } catch (const Error& e) {
-          load_error = fmt::format("dataset: {}", e.what());
-        }
-        w.read_s += seconds_since(t0);
-        if (sample) {
-          std::lock_guard<std::mutex> g(shared.mutex);
-          if (i < shared.template_index && !sample->template_v3.empty()) {
-            shared.template_positions = sample->template_v3;
-            shared.template_index = i;
-          }
-          if (!sample->alignment_error.empty()) shared.alignment_errors[info.id] = sample->alignment_error;
-        }
-        if (sample && !sample->alignment && !align_json.is_null()) {
-          const fs::path tg = run.alignment_of(info.id);
-          std::error_code ec;
-          if (fs::is_regular_file(tg, ec)) {
-            try {
-              FileDigest d;
-              sample->alignment = read_textgrid_alignment(tg, &d);
-              sample->inputs.push_back(d);
-              auto_aligned = true;
-              std::lock_guard<std::mutex> g(shared.mutex);
-              shared.auto_aligned.insert(info.id);
-              shared.alignment_errors.erase(info.id);
-            } catch (const Error& e) {
-              std::lock_guard<std::mutex> g(shared.mutex);
-              shared.alignment_errors[info.id] = e.what();
-            }
-          }
-        }
-      }
-      return sample ? &*sample : nullptr;
-    };
-    // results/_gt/<seq>.npy: its digest as found (once) or as written now;
-    // written once per run by the first entry scored now, so a map left by a
-    // changed ground truth is never kept.
-    const fs::path gtvar_path = run.gt_variation_of(info.id);
-    std::optional<FileDigest> gt_file;
-    bool gt_looked = false, gt_written = false;
-    auto gt_map_is = [&](const FileDigest& recorded) {
-      if (!gt_looked) {
-        gt_looked = true;
-        try {
-          gt_file = digest_file(gtvar_path);
-        } catch (const Error&) {
-        }
-      }
-      return gt_file && gt_file->bytes == recorded.bytes && gt_file->xxh3 == recorded.xxh3;
-    };
-    for (const MethodPlan& plan : plans) {
-      const PredSpec& spec = *plan.spec;
-      const Adapter& adapter = *plan.adapter;
-      const auto kit = plan.keys_of.find(info.id);
-      for (std::size_t ci = 0; ci < plan.conditions.size(); ++ci) {
-        throw_if_interrupted("score");
-        if (shared.stop) return;
-        const std::size_t ei = plan.entries[ci];
-        const std::string& entry = rr.entries[ei].label;
-        EntryOutcome& o = out[ei];
-        const fs::path result_path = run.result_file(entry, info.id, result_token(identity, plan.conditions[ci]));
-        const fs::path map_path = run.sequence_map(entry, info.id);
-
-        const std::vector<PredictionKey> cands =
-            kit == plan.keys_of.end() ? std::vector<PredictionKey>{}
-                                      : candidates(identity, plan.conditions[ci], kit->second, conditions);
-        if (cands.empty()) {
-          o.skipped.push_back(
-              {info.id, kit == plan.keys_of.end()
-                            ? fmt::format("no prediction in {} (expected {})", spec.dir.string(), adapter.pattern())
-                            : fmt::format("no prediction conditioned on {} in {} (its conditions for this sequence: {})",
-                                          condition_name(identity, plan.conditions[ci]), spec.dir.string(),
-                                          conditions_of(kit->second))});
-          tick();
-          continue;
-        }
-
-        // The ground truth is read (and its files digested) whether the
-        // sequence is scored now or its result reused: a result is reused only
-        // while every file it read holds the same bytes.
-        const Sample* loaded = load_gt();
-        if (loaded == nullptr) {  // a damaged dataset file: this sequence is skipped, the run goes on
-          o.skipped.push_back({info.id, load_error});
-          tick();
-          continue;
-        }
-
-        // Resume: a result is reused while its configuration, its inputs and
-        // its maps are what it recorded; one edited or damaged since it was
-        // written is scored again and counted.
-        ResultState state = ResultState::kAbsent;
-        std::optional<SeqResult> cached = read_result(result_path, plan.fingerprint, &state);
-        if (state == ResultState::kChanged) ++shared.changed;
-        if (cached) {
-          const auto t0 = Clock::now();
-          if (cached->inputs != result_inputs(current_digests(adapter, cands), loaded->inputs)) cached.reset();
-          if (cached && cached->scored) {
-            if (gt_map_is(cached->gt_map) && map_matches(map_path, cached->error_map)) {
-              for (const auto& rj : cached->rejected) o.skipped.push_back(rj);
-              o.result = std::move(*cached);
-              o.reused = true;
-            } else {
-              ++shared.changed;
-            }
-          } else if (cached) {
-            o.skipped.push_back({info.id, cached->reason});
-            o.result = std::move(*cached);
-            o.reused = true;
-          }
-          w.read_s += seconds_since(t0);
-          if (o.reused) {
-            tick();
-            continue;
-          }
-        }
-
-        // Score now.
-        const Sample& gt_sample = *loaded;
-        const VertexSequence& gt = gt_sample.vertices;
-        SeqResult r;
-        r.inputs = result_inputs({}, gt_sample.inputs);
-        auto skip = [&](const std::string& reason) {
-          r.scored = false;
-          r.reason = reason;
-          o.skipped.push_back({info.id, reason});
-        };
-        // NaN or Inf shows in the scoring pass itself (SequenceScores::finite);
-        // the ground truth is scanned only then, to name the frames.
-        auto gt_finite = [&]() {
-          if (!gt_scan) gt_scan = find_non_finite(gt);
-          return gt_scan->count == 0;
-        };
-        auto gt_reason = [&]() {
-          return fmt::format("the ground truth has {} non-finite coordinate(s) (NaN or Inf) in {}", gt_scan->count,
-                             frames_text(gt_scan->frames));
-        };
-        {
-          Choice choice = choose_prediction(adapter, cands, gt, info.id, eopt.length, greedy, w.dver, gt_finite);
-          w.read_s += choice.read_s;
-          w.score_s += choice.score_s;
-          r.inputs = result_inputs(choice.digests, gt_sample.inputs);
-          r.non_finite = choice.non_finite;
-          r.rejected = choice.rejected;
-          r.candidates = choice.candidates;
-          std::vector<SequenceScores> per_sample;
-          bool all_finite = true;
-          if (!choice.gt_non_finite && !choice.chosen.empty()) {
-            const auto t1 = Clock::now();
-            SequenceInput si;
-            si.gt = &gt;
-            si.template_v3 = gt_sample.template_v3.empty() ? nullptr : gt_sample.template_v3.data();
-            si.alignment = gt_sample.alignment ? &*gt_sample.alignment : nullptr;
-            // Every sample of the chosen condition (one unless --samples all).
-            for (const VertexSequence& p : choice.chosen) {
-              si.pred = &p;
-              per_sample.push_back(w.evaluator.evaluate(si));
-              all_finite = all_finite && per_sample.back().finite;
-            }
-            w.score_s += seconds_since(t1);
-          }
-          if (choice.gt_non_finite || (!all_finite && !gt_finite())) {
-            skip(gt_reason());
-          } else if (choice.chosen.empty()) {
-            skip(choice.reason.empty() ? "no usable prediction" : choice.reason);
-          } else if (!all_finite) {  // a single prediction (several samples were scanned when chosen)
-            ++r.non_finite;
-            skip(non_finite_reason(choice.chosen_keys.front(), find_non_finite(choice.chosen.front())));
-          } else {
-            // Conditions left out of the greedy choice (NaN or Inf) are listed, never silent.
-            for (const auto& rj : r.rejected) o.skipped.push_back(rj);
-            SequenceScores sc = combine_samples(per_sample, w.evaluator);
-            if (per_sample.size() > 1) {
-              for (const auto& k : choice.chosen_keys) r.samples.push_back(k.sample);
-              r.sample_spread = sample_spread(per_sample, metric_list);
-              r.sample_diversity = sample_diversity(choice.chosen) * ctx.scale;
-            }
-            r.scored = true;
-            r.condition = choice.condition;
-            r.frames = sc.length.frames;
-            r.pred_frames = choice.chosen.front().frames();
-            r.gt_frames = gt.frames();
-            r.pred_dropped = sc.length.pred_dropped;
-            r.gt_dropped = sc.length.gt_dropped;
-            for (std::size_t k = 0; k < metric_list.size(); ++k) r.values[metric_list[k]] = sc.values[k];
-            r.events = sc.events;
-            r.events_source = std::string(events_source_name(sc.events_source));
-            // "aligned": events from talkbench's own alignment (--align auto).
-            if (auto_aligned && r.events_source == "alignment") r.events_source = "aligned";
-            r.mouth_pred = sc.mouth_pred;
-            r.mouth_gt = sc.mouth_gt;
-            const auto t2 = Clock::now();
-            // The maps go to disk, not into memory: the split's means are read
-            // back at the end, so memory does not grow with the split.
-            r.error_map = write_vertex_map(map_path, scaled(sc.vertex_error, ctx.scale), Durability::kResumePoint);
-            if (!gt_written) {
-              gt_file = write_vertex_map(gtvar_path, scaled(sc.gt_variation, ctx.scale), Durability::kResumePoint);
-              gt_looked = gt_written = true;
-            }
-            r.gt_map = *gt_file;
-            w.write_s += seconds_since(t2);
-          }
-        }
-        const auto t3 = Clock::now();
-        write_result(result_path, r, plan.fingerprint, entry, info.id);
-        w.write_s += seconds_since(t3);
-        o.result = std::move(r);
-        o.scored_now = true;
-        tick();
-        const long long done = ++shared.scored;
-        if (shared.kill_after >= 0 && done >= shared.kill_after) std::raise(SIGKILL);
-        if (shared.interrupt_after >= 0 && done == shared.interrupt_after) std::raise(SIGINT);
-      }
+  std::atomic<std::size_t> next{0};
+  auto work = [&](Worker& w) {
+    try {
+      for (std::size_t i = next++; i < samples.size() && !shared.stop; i = next++)
+        SequenceScorer(plan, run, shared, tick, i, w).score_all(outcomes[i]);
+    } catch (...) {
+      std::lock_guard<std::mutex> g(shared.mutex);
+      if (!shared.error) shared.error = std::current_exception();
+      shared.stop = true;
     }
   };
-
-  const int threads = std::max(1, std::min<int>(options.threads, static_cast<int>(samples.size())));
-  std::vector<std::unique_ptr<Worker>> workers;
-  for (int t = 0; t < threads; ++t) workers.push_back(std::make_unique<Worker>(metric_list, ctx, eopt, dver_opt));
-  {
-    std::atomic<std::size_t> next{0};
-    auto work = [&](Worker& w) {
-      try {
-        for (std::size_t i = next++; i < samples.size() && !shared.stop; i = next++) score_sequence(i, w);
-      } catch (...) {
-        std::lock_guard<std::mutex> g(shared.mutex);
-        if (!shared.error) shared.error = std::current_exception();
-        shared.stop = true;
-      }
-    };
-    std::vector<std::thread> pool;
-    for (int t = 1; t < threads; ++t) pool.emplace_back(work, std::ref(*workers[static_cast<std::size_t>(t)]));
-    work(*workers[0]);
-    for (auto& t : pool) t.join();
-  }
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < workers.size(); ++t) pool.emplace_back(work, std::ref(*workers[t]));
+  work(*workers[0]);
+  for (auto& t : pool) t.join();
   progress.finish();
   if (shared.error) std::rethrow_exception(shared.error);
+  return outcomes;
+}
+
+// The facts of the run: what its tables need besides the outcomes.
+RunFacts run_facts(const RunPlan& plan) {
+  const ScoreOptions& options = plan.options;
+  const ScoreInputs& in = plan.in;
+  const Dataset& ds = *in.dataset;
+  RunFacts facts;
+  facts.config = plan.config;
+  facts.layout = in.layout;
+  facts.root = in.root;
+  facts.out = options.out;
+  facts.synthetic = in.synthetic;
+  facts.fps = ds.fps();
+  facts.dataset_units = ds.units();
+  facts.vertices = ds.vertices_per_frame();
+  facts.conditions = in.conditions;
+  facts.metrics = in.metrics;
+  facts.units = plan.units;
+  facts.context_units = in.context.units;
+  facts.scale = in.context.scale;
+  facts.mm_per_unit = in.context.mm_per_unit;
+  facts.has_landmarks = in.context.landmarks != nullptr;
+  facts.notes = plan.notes;
+  facts.alignments = plan.alignments;
+  facts.align = options.align;
+  facts.align_report = plan.align_json;
+  facts.dataset_skipped = skipped_items_json(ds.skipped());
+  facts.dataset_notes = skipped_items_json(ds.notes());
+  facts.loader_skipped = in.dataset_skipped;
+  facts.input_digests = plan.base_fp.value("inputs", json::object());
+  facts.preds = options.preds;
+  facts.entries = plan.entries;
+  for (const MethodPlan& method : plan.plans) {
+    facts.fingerprints.push_back(method.fingerprint);
+    for (const auto& sk : method.adapter->skipped()) facts.adapter_skipped[method.spec->label].push_back(sk);
+  }
+  facts.identity = options.identity;
+  facts.length = options.length;
+  facts.pooling = options.pooling;
+  facts.bootstrap_resamples = options.bootstrap_resamples;
+  facts.seed = options.seed;
+  return facts;
+}
+
+// The plan of a run from its opened inputs; `stage` prints a line.
+void plan_run(RunPlan& plan, const RunDir& run, const std::function<void(const std::string&)>& stage) {
+  const ScoreOptions& options = plan.options;
+  const ScoreInputs& in = plan.in;
+  plan.samples = options.shard.active() ? shard_samples(in.samples, options.shard) : in.samples;
+  plan.notes = in.notes;
+  plan.eopt.length = parse_length_policy(options.length);
+  plan.eopt.mouth_series = in.context.landmarks != nullptr;
+  plan.dver_opt = plan.eopt;
+  plan.dver_opt.vertex_error_map = false;
+  plan.dver_opt.gt_variation_map = false;
+  plan.dver_opt.mouth_series = false;
+  plan.units = MetricEvaluator(in.metrics, in.context, plan.eopt).unit_labels();
+  plan.alignments = options.alignments_dir.empty() ? (in.root / "alignments").string() : options.alignments_dir.string();
+  plan.config = run_config_json(options, in, plan.alignments);
+  plan.base_fp = base_fingerprint(options, in, plan.alignments);
+  stage(fmt::format("score: {} sequences of {} ({}, split {}{}), {} method(s), {} metrics", plan.samples.size(),
+                    in.root.string(), in.layout, options.split, options.split == "all" ? "" : " " + options.part,
+                    options.preds.size(), in.metrics.size()));
+  if (options.shard.active()) {
+    write_shard_start(run, in.samples, plan.samples, options.shard);
+    stage(fmt::format("score: shard {}/{} scores {} of the split's {} sequences ({} of {} frames)", options.shard.index,
+                      options.shard.count, plan.samples.size(), in.samples.size(), frames_of(plan.samples),
+                      frames_of(in.samples)));
+  }
+  plan.has_close = std::any_of(in.metrics.begin(), in.metrics.end(),
+                               [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
+  if (options.align == "auto" && plan.has_close) plan.align_json = align_missing(plan, run, stage, plan.notes);
+  plan.identity = parse_identity(options.identity);
+  plan.greedy = plan.identity.mode == Identity::Mode::kGreedy;
+  plan.plans = method_plans(options, in, plan.identity, plan.base_fp, plan.entries, plan.notes);
+}
+
+}  // namespace
+
+// The run is planned (inputs opened, configuration, fingerprints, --align
+// auto), its sequences scored in parallel (score_sequences; what each
+// (sequence, entry) came to is assembled in the split's order, so the run is
+// the same whatever the number of threads), then a shard writes its manifest
+// and a run its outputs (run_output.h).
+ScoreResult score_run(const ScoreOptions& options) {
+  const auto t_start = Clock::now();
+  ScoreResult result;
+  const std::function<void(const std::string&)> stage = [&](const std::string& line) {
+    if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
+  };
+  // The run folder is locked first: a second run on it is refused before it reads anything.
+  options.check();
+  check_run_layout(options.out, "score");  // the CLI has checked that OUT is a run folder (check_run_folder)
+  std::optional<RunLock> lock;
+  if (options.lock_run_dir) lock.emplace(options.out, "score");
+  const std::unique_ptr<ScoreInputs> inputs = open_score_inputs(options);
+  result.read_s += inputs->open_s;
+  const RunDir run(options.out);
+  RunPlan plan(options, *inputs);
+  plan_run(plan, run, stage);
+
+  SharedState shared;
+  shared.kill_after = env_count("TB_SCORE_KILL_AFTER");
+  shared.interrupt_after = env_count("TB_SCORE_INTERRUPT_AFTER");
+  const int threads = std::max(1, std::min<int>(options.threads, static_cast<int>(plan.samples.size())));
+  std::vector<std::unique_ptr<Worker>> workers;
+  for (int t = 0; t < threads; ++t)
+    workers.push_back(std::make_unique<Worker>(inputs->metrics, inputs->context, plan.eopt, plan.dver_opt));
+  std::vector<std::vector<EntryOutcome>> outcomes = score_sequences(plan, run, shared, workers);
   for (const auto& w : workers) {
     result.read_s += w->read_s;
     result.score_s += w->score_s;
@@ -680,7 +811,7 @@ ScoreResult score_run(const ScoreOptions& options) {
   }
   result.changed = shared.changed;
   // An alignment that could not be read is said here, not only in summary.json's notes.
-  if (has_close && !shared.alignment_errors.empty()) {
+  if (plan.has_close && !shared.alignment_errors.empty()) {
     const std::size_t n = shared.alignment_errors.size();
     stage(fmt::format("score: {} sequence(s) have an alignment that could not be read; their closure events come from "
                       "the ground-truth geometry: {}{}",
@@ -688,50 +819,14 @@ ScoreResult score_run(const ScoreOptions& options) {
                       n > 1 ? fmt::format("; and {} more (summary.json run.notes)", n - 1) : std::string()));
   }
 
-  // The facts of the run: what its tables need besides the outcomes.
-  RunFacts facts;
-  facts.config = config;
-  facts.layout = layout;
-  facts.root = root;
-  facts.out = options.out;
-  facts.synthetic = in.synthetic;
-  facts.fps = ds.fps();
-  facts.dataset_units = ds.units();
-  facts.vertices = V;
-  facts.conditions = conditions;
-  facts.metrics = metric_list;
-  facts.units = units;
-  facts.context_units = ctx.units;
-  facts.scale = ctx.scale;
-  facts.mm_per_unit = ctx.mm_per_unit;
-  facts.has_landmarks = ctx.landmarks != nullptr;
-  facts.notes = notes;
-  facts.alignments = alignments;
-  facts.align = options.align;
-  facts.align_report = align_json;
-  facts.dataset_skipped = skipped_items_json(ds.skipped());
-  facts.dataset_notes = skipped_items_json(ds.notes());
-  facts.loader_skipped = in.dataset_skipped;
-  facts.input_digests = base_fp.value("inputs", json::object());
-  facts.preds = options.preds;
-  facts.entries = rr.entries;
-  for (const MethodPlan& plan : plans) {
-    facts.fingerprints.push_back(plan.fingerprint);
-    for (const auto& sk : plan.adapter->skipped()) facts.adapter_skipped[plan.spec->label].push_back(sk);
-  }
-  facts.identity = options.identity;
-  facts.length = options.length;
-  facts.pooling = options.pooling;
-  facts.bootstrap_resamples = options.bootstrap_resamples;
-  facts.seed = options.seed;
-
+  const RunFacts facts = run_facts(plan);
   RunExtras extras;
   extras.alignment_errors = shared.alignment_errors;
   extras.command = options.command;
   const std::vector<float>& template_positions = shared.template_positions;
   extras.write_template = [&]() {
-    if (!in.mesh) return false;
-    const Mesh& mesh = *in.mesh;
+    if (!inputs->mesh) return false;
+    const Mesh& mesh = *inputs->mesh;
     const std::vector<float>& pos =
         template_positions.size() == mesh.positions.size() ? template_positions : mesh.positions;
     write_ply(run.template_ply(), pos, mesh.topology);
@@ -745,22 +840,21 @@ ScoreResult score_run(const ScoreOptions& options) {
     count_outcomes(outcomes, result);
     result.write_s += seconds_since(t_write);
     result.total_s = seconds_since(t_start);
-    result.summary = write_shard_manifest(run, facts, split_samples, samples, outcomes, shared.template_index,
+    result.summary = write_shard_manifest(run, facts, inputs->samples, plan.samples, outcomes, shared.template_index,
                                           extras.alignment_errors, options.shard, result);
     stage(fmt::format("score: shard {}/{}: {} of the split's {} sequences x {} entries in {} ({}); merge the shards "
                       "with talkbench merge",
-                      options.shard.index, options.shard.count, samples.size(), split_samples.size(),
-                      rr.entries.size(), format_duration(result.total_s), resume_text(result)));
+                      options.shard.index, options.shard.count, plan.samples.size(), inputs->samples.size(),
+                      plan.entries.size(), format_duration(result.total_s), resume_text(result)));
     return result;
   }
 
-  rr = assemble_results(facts, samples, outcomes, result);
-  json summary = write_run_outputs(facts, rr, samples, extras, result, seconds_since(t_start));
+  RunResults rr = assemble_results(facts, plan.samples, outcomes, result);
+  json summary = write_run_outputs(facts, rr, plan.samples, extras, result, seconds_since(t_start));
   result.sequences = static_cast<std::int64_t>(summary["run"]["n_sequences"].get<std::size_t>());
-  stage(
-      fmt::format("score: {} sequences x {} method(s) in {} ({}; reading {}, metrics {}, writing {})",
-                  result.sequences, rr.entries.size(), format_duration(result.total_s), resume_text(result),
-                  format_duration(result.read_s), format_duration(result.score_s), format_duration(result.write_s)));
+  stage(fmt::format("score: {} sequences x {} method(s) in {} ({}; reading {}, metrics {}, writing {})",
+                    result.sequences, rr.entries.size(), format_duration(result.total_s), resume_text(result),
+                    format_duration(result.read_s), format_duration(result.score_s), format_duration(result.write_s)));
   result.summary = std::move(summary);
   return result;
 }
