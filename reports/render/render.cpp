@@ -635,99 +635,210 @@ std::string joined(const std::vector<double>& v) {
   return out;
 }
 
-}  // namespace
+// What maps/meta.json says: the methods, the sequences, the unit and what
+// the maps show.
+struct RenderMeta {
+  std::vector<std::string> methods, sequences;
+  std::string unit, map_description, map_quantity, layout;
+};
 
-RenderResult render_run(const std::filesystem::path& run_dir, const RenderOptions& options) {
-  options.check();
-  const RunDir run(run_dir);
+RenderMeta read_render_meta(const RunDir& run, const RenderOptions& options) {
   const std::string meta_file = run.maps_meta().string();
   const nlohmann::json meta = read_json(run.maps_meta());
   if (!meta.is_object() || !meta.contains("methods") || !meta["methods"].is_array()) {
     throw format_error(meta_file, "", "expected an object with an array \"methods\"");
   }
-  std::vector<std::string> methods;
-  for (const auto& m : meta["methods"]) {
-    if (!m.is_string()) throw format_error(meta_file, "methods", "expected strings");
-    methods.push_back(m.get<std::string>());
+  RenderMeta m;
+  for (const auto& x : meta["methods"]) {
+    if (!x.is_string()) throw format_error(meta_file, "methods", "expected strings");
+    m.methods.push_back(x.get<std::string>());
   }
-  TB_CHECK(!methods.empty(), DatasetError, "{}: no methods to render", meta_file);
-  std::vector<std::string> sequences;
+  TB_CHECK(!m.methods.empty(), DatasetError, "{}: no methods to render", meta_file);
   if (meta.contains("sequences") && meta["sequences"].is_array()) {
-    for (const auto& s : meta["sequences"]) {
-      if (s.is_string()) sequences.push_back(s.get<std::string>());
+    for (const auto& x : meta["sequences"]) {
+      if (x.is_string()) m.sequences.push_back(x.get<std::string>());
     }
   }
   auto meta_string = [&](const char* key) {
     return meta.contains(key) && meta[key].is_string() ? meta[key].get<std::string>() : std::string();
   };
-  const std::string unit = meta_string("error_unit");
+  m.unit = meta_string("error_unit");
   // Maps of another per-vertex quantity than the error (ablate's Laplacian
   // energy): what they show, for the pictures' subtitles and bar titles.
-  const std::string map_description = meta_string("map_description");
-  const std::string map_quantity = meta_string("map_quantity");
-  const std::string layout = meta_string("layout");
+  m.map_description = meta_string("map_description");
+  m.map_quantity = meta_string("map_quantity");
+  m.layout = meta_string("layout");
   if (!options.sequence.empty()) {
-    TB_CHECK(sequences.empty() || std::find(sequences.begin(), sequences.end(), options.sequence) != sequences.end(),
+    TB_CHECK(m.sequences.empty() || std::find(m.sequences.begin(), m.sequences.end(), options.sequence) !=
+                                        m.sequences.end(),
              ConfigError, "render: --sequence {} is not among the run's {} sequences", options.sequence,
-             sequences.size());
+             m.sequences.size());
   }
+  return m;
+}
 
-  const Mesh mesh = read_mesh(run.template_ply());
-  const std::int64_t vertices = mesh.num_vertices();
+// The maps a render draws: per method its errors, the differences to the
+// first method, the ground truth's variation and the weighting mask, with
+// their colour ranges.
+struct RenderMaps {
+  std::vector<std::vector<float>> errors, diffs;
+  std::vector<float> variation;
+  double hi = 1, d = 1, var_hi = 1;
+  WeightMaskOptions mask_options;
+  WeightMask mask;
+};
 
-  // The maps.
-  std::vector<std::vector<float>> errors;
-  for (const auto& m : methods) {
-    errors.push_back(read_map(options.sequence.empty() ? run.method_map(m) : run.sequence_map(m, options.sequence),
-                              vertices));
+RenderMaps read_render_maps(const RunDir& run, const RenderMeta& meta, const RenderOptions& options,
+                            std::int64_t vertices) {
+  RenderMaps m;
+  for (const auto& x : meta.methods) {
+    m.errors.push_back(read_map(options.sequence.empty() ? run.method_map(x) : run.sequence_map(x, options.sequence),
+                                vertices));
   }
-  const std::vector<float> variation = read_map(run.gt_variation_map(), vertices);
-
-  RenderResult result;
+  m.variation = read_map(run.gt_variation_map(), vertices);
   double hi = options.error_max;
   if (hi <= 0) {
-    for (const auto& e : errors) hi = std::max(hi, static_cast<double>(*std::max_element(e.begin(), e.end())));
+    for (const auto& e : m.errors) hi = std::max(hi, static_cast<double>(*std::max_element(e.begin(), e.end())));
   }
-  if (hi <= 0) hi = 1;  // every error is zero: any range shows it
-  result.error_range_hi = hi;
-
-  std::vector<std::vector<float>> diffs;
+  m.hi = hi <= 0 ? 1 : hi;  // every error is zero: any range shows it
   double d = 0;
-  for (std::size_t i = 1; i < errors.size(); ++i) {
+  for (std::size_t i = 1; i < m.errors.size(); ++i) {
     std::vector<float> diff(static_cast<std::size_t>(vertices));
     for (std::size_t v = 0; v < diff.size(); ++v) {
-      diff[v] = errors[i][v] - errors[0][v];
+      diff[v] = m.errors[i][v] - m.errors[0][v];
       d = std::max(d, static_cast<double>(std::abs(diff[v])));
     }
-    diffs.push_back(std::move(diff));
+    m.diffs.push_back(std::move(diff));
   }
-  if (d <= 0) d = 1;
-  result.difference_range = diffs.empty() ? 0 : d;
+  m.d = d <= 0 ? 1 : d;
+  m.mask_options.levels = options.mask_levels.empty() ? default_mask_levels(meta.layout) : options.mask_levels;
+  m.mask_options.quantiles = options.mask_quantiles;
+  m.mask = derive_weight_mask(m.variation, m.mask_options);
+  const double var_hi = *std::max_element(m.variation.begin(), m.variation.end());
+  m.var_hi = var_hi <= 0 ? 1 : var_hi;
+  return m;
+}
 
-  WeightMaskOptions mask_options;
-  mask_options.levels = options.mask_levels.empty() ? default_mask_levels(layout) : options.mask_levels;
-  mask_options.quantiles = options.mask_quantiles;
-  const WeightMask mask = derive_weight_mask(variation, mask_options);
-  double var_hi = *std::max_element(variation.begin(), variation.end());
-  if (var_hi <= 0) var_hi = 1;
+// A sequence's mouth series (maps/mouth/<sequence>.json), the methods in the
+// run's order so that colours match across plots.
+MouthSeries read_mouth_series(const std::filesystem::path& mouth_file, const std::string& mouth_seq,
+                              const RenderMeta& meta) {
+  const std::vector<std::string>& methods = meta.methods;
+  const std::string& unit = meta.unit;
+  const nlohmann::json j = read_json(mouth_file);
+  const std::string f = mouth_file.string();
+  if (!j.is_object()) throw format_error(f, "", "expected an object");
+  MouthSeries s;
+  s.sequence = mouth_seq;
+  s.unit = unit;
+  if (!j.contains("fps") || !j["fps"].is_number()) throw format_error(f, "fps", "expected a number");
+  s.fps = j["fps"].get<double>();
+  if (!j.contains("gt")) throw format_error(f, "gt", "expected an array of numbers");
+  s.gt = read_float_vector(j["gt"], f, "gt");
+  if (j.contains("methods")) {
+    if (!j["methods"].is_object()) throw format_error(f, "methods", "expected an object of arrays");
+    for (const auto& m : methods) {  // the run's order, so colours match across plots
+      if (j["methods"].contains(m)) {
+        s.methods.push_back(m);
+        s.predicted.push_back(read_float_vector(j["methods"][m], f, "methods." + m));
+      }
+    }
+  }
+  if (j.contains("events")) {
+    if (!j["events"].is_array()) throw format_error(f, "events", "expected an array of frames");
+    for (const auto& e : j["events"]) {
+      if (!e.is_number_integer()) throw format_error(f, "events", "expected integer frames");
+      s.events.push_back(e.get<std::int64_t>());
+    }
+  }
+  if (j.contains("events_source") && j["events_source"].is_string()) s.events_source = j["events_source"];
+  return s;
+}
 
-  const std::filesystem::path out = options.out_dir.empty() ? run.renders_dir() : options.out_dir;
-  result.out_dir = out;
+// The inner-mouth distance plot of the chosen sequence, else of the first
+// with a mouth file; a line on stderr when there is none.
+void render_mouth(const RunDir& run, const RenderMeta& meta, const RenderOptions& options,
+                  const std::filesystem::path& out, RenderResult& result) {
   std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  TB_CHECK(!ec, IoError, "{}: cannot create the folder: {}", out.string(), ec.message());
+  std::string mouth_seq = options.sequence;
+  if (mouth_seq.empty()) {
+    for (const auto& s : meta.sequences) {
+      if (std::filesystem::exists(run.mouth_json(s), ec)) {
+        mouth_seq = s;
+        break;
+      }
+    }
+  }
+  const std::filesystem::path mouth_file = run.mouth_json(mouth_seq);
+  if (mouth_seq.empty() || !std::filesystem::exists(mouth_file, ec)) {
+    std::fprintf(stderr, "render: no maps/mouth/<sequence>.json%s: no mouth-distance plot\n",
+                 mouth_seq.empty() ? "" : fmt::format(" for {}", mouth_seq).c_str());
+    return;
+  }
+  const MouthSeries s = read_mouth_series(mouth_file, mouth_seq, meta);
+  const std::string file = fmt::format("mouth_{}.png", path_component(mouth_seq));
+  render_mouth_plot(s, options.size_px * 5 / 4, options.size_px * 3 / 4, out / file);
+  result.images.push_back(
+      {file,
+       fmt::format("inner-mouth distance over time, sequence {}: ground truth (black) and {} method(s); "
+                   "dashed lines: {} closure events ({})",
+                   mouth_seq, s.methods.size(), s.events.size(), s.events_source.empty() ? "?" : s.events_source),
+       "mouth"});
+}
 
-  const std::string scope =
-      options.sequence.empty()
-          ? (sequences.empty() ? std::string("mean over the split")
-                               : fmt::format("mean over the split ({} sequences)", sequences.size()))
-          : fmt::format("mean over sequence {}", options.sequence);
-  const std::string suffix = options.sequence.empty() ? "" : "__" + path_component(options.sequence);
-  const std::string unit_text = unit.empty() ? "dataset units" : unit;
+// Data files: one .vtp with every array, one coloured PLY per picture kind.
+void write_render_data(const Mesh& mesh, const RenderMeta& meta, const RenderMaps& m, const std::string& suffix,
+                       const std::filesystem::path& out, RenderResult& result) {
+  const std::vector<std::string>& methods = meta.methods;
+  std::vector<PointArray> arrays;
+  for (std::size_t i = 0; i < methods.size(); ++i) arrays.push_back({"error_" + methods[i], m.errors[i]});
+  for (std::size_t i = 1; i < methods.size(); ++i) {
+    arrays.push_back({fmt::format("diff_{}_minus_{}", methods[i], methods[0]), m.diffs[i - 1]});
+  }
+  arrays.push_back({"gt_variation", m.variation});
+  arrays.push_back({"weight_mask", m.mask.weight});
+  arrays.push_back({"weight_level", std::vector<float>(m.mask.level.begin(), m.mask.level.end())});
+  const std::string vtp = fmt::format("maps{}.vtp", suffix);
+  write_vtp(out / vtp, mesh, arrays);
+  result.data_files.push_back(vtp);
+  for (std::size_t i = 0; i < methods.size(); ++i) {
+    const std::string ply = fmt::format("error_{}{}.ply", path_component(methods[i]), suffix);
+    write_colored_ply(out / ply, mesh, m.errors[i], ColorMap::kViridis, 0, m.hi);
+    result.data_files.push_back(ply);
+  }
+  write_colored_ply(out / "variation.ply", mesh, m.variation, ColorMap::kViridis, 0, m.var_hi);
+  result.data_files.push_back("variation.ply");
+}
 
-  const int n_views = 2 * static_cast<int>(errors.size() + diffs.size() + 2);
-  Progress progress("render", n_views + 1, "views");
-  MeshRenderer renderer(mesh, options.size_px);
+// OUT/index.json: the pictures and data files, the ranges, the mask.
+void write_render_index(const RenderResult& result, const RenderMeta& meta, const RenderMaps& m,
+                        const RenderOptions& options, const std::filesystem::path& out) {
+  nlohmann::json index;
+  index["images"] = nlohmann::json::array();
+  for (const auto& img : result.images) {
+    index["images"].push_back({{"file", img.file}, {"caption", img.caption}, {"kind", img.kind}});
+  }
+  index["data_files"] = result.data_files;
+  index["error_unit"] = meta.unit;
+  index["error_range"] = {0.0, m.hi};
+  index["difference_range"] = {-result.difference_range, result.difference_range};
+  index["variation_range"] = {0.0, m.var_hi};
+  index["mask"] = {{"levels", m.mask_options.levels},
+                   {"quantiles", m.mask_options.effective_quantiles()},
+                   {"thresholds", m.mask.thresholds},
+                   {"counts", m.mask.counts}};
+  index["sequence"] = options.sequence;
+  index["size_px"] = options.size_px;
+  write_file_atomic(out / "index.json", dump_json(index, 2) + "\n");
+}
+
+// Every picture of the maps: per method its errors, the differences, the
+// ground truth's variation, the weighting mask; front and side views each.
+void render_maps(MeshRenderer& renderer, const RenderMeta& meta, const RenderMaps& m, const std::string& scope,
+                 const std::string& suffix, const std::filesystem::path& out, Progress& progress,
+                 RenderResult& result) {
+  const std::vector<std::string>& methods = meta.methods;
+  const std::string unit_text = meta.unit.empty() ? "dataset units" : meta.unit;
   auto emit = [&](const std::vector<float>& scalars, const ScalarStyle& style, const std::string& stem,
                   const std::string& kind, const std::string& caption) {
     for (View view : {View::kFront, View::kSide}) {
@@ -737,17 +848,17 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
       progress.tick();
     }
   };
-
+  const double hi = m.hi, d = m.d, var_hi = m.var_hi;
   for (std::size_t i = 0; i < methods.size(); ++i) {
     ScalarStyle style;
     style.title = methods[i];
-    style.subtitle = map_description.empty()
+    style.subtitle = meta.map_description.empty()
                          ? fmt::format("per-vertex L2 error (d_ver of each vertex), {}", scope)
-                         : fmt::format("{}, {}", map_description, scope);
-    style.bar_title = fmt::format("{}\n({})", map_quantity.empty() ? std::string("error") : map_quantity, unit_text);
+                         : fmt::format("{}, {}", meta.map_description, scope);
+    style.bar_title = fmt::format("{}\n({})", meta.map_quantity.empty() ? std::string("error") : meta.map_quantity, unit_text);
     style.range_lo = 0;
     style.range_hi = hi;
-    emit(errors[i], style, "error_" + path_component(methods[i]), "error",
+    emit(m.errors[i], style, "error_" + path_component(methods[i]), "error",
          fmt::format("{}: per-vertex mean L2 error, {}; colour range 0 to {} {} shared by all methods", methods[i],
                      scope, fmt_value(hi), unit_text));
   }
@@ -759,7 +870,7 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
     style.map = ColorMap::kCoolWarm;
     style.range_lo = -d;
     style.range_hi = d;
-    emit(diffs[i - 1], style, fmt::format("diff_{}_minus_{}", path_component(methods[i]), path_component(methods[0])),
+    emit(m.diffs[i - 1], style, fmt::format("diff_{}_minus_{}", path_component(methods[i]), path_component(methods[0])),
          "difference",
          fmt::format("{} minus {}: difference of per-vertex error, {}; blue: {} errs less, red: more (range +-{} {})",
                      methods[i], methods[0], scope, methods[i], fmt_value(d), unit_text));
@@ -771,118 +882,61 @@ RenderResult render_run(const std::filesystem::path& run_dir, const RenderOption
     style.bar_title = fmt::format("std\n({})", unit_text);
     style.range_lo = 0;
     style.range_hi = var_hi;
-    emit(variation, style, "variation", "variation",
+    emit(m.variation, style, "variation", "variation",
          fmt::format("ground truth: per-vertex temporal std, mean over sequences (0 to {} {})", fmt_value(var_hi),
                      unit_text));
   }
   {
     ScalarStyle style;
-    style.title = fmt::format("Weighting mask: {} levels", mask_options.levels.size());
-    const std::vector<double> q = mask_options.effective_quantiles();
+    style.title = fmt::format("Weighting mask: {} levels", m.mask_options.levels.size());
+    const std::vector<double> q = m.mask_options.effective_quantiles();
     style.subtitle = q.empty() ? std::string("one level everywhere")
                                : fmt::format("level = number of variation quantiles [{}] exceeded", joined(q));
     style.bar_title = "weight";
-    for (std::size_t k = 0; k < mask_options.levels.size(); ++k) {
+    for (std::size_t k = 0; k < m.mask_options.levels.size(); ++k) {
       style.level_labels.push_back(
-          fmt::format("{}\n{} v", fmt_value(mask_options.levels[k]), mask.counts[k]));
+          fmt::format("{}\n{} v", fmt_value(m.mask_options.levels[k]), m.mask.counts[k]));
     }
-    std::vector<float> levels(mask.level.begin(), mask.level.end());
+    std::vector<float> levels(m.mask.level.begin(), m.mask.level.end());
     emit(levels, style, "mask", "mask",
          fmt::format("weighting mask: weights [{}] at variation thresholds [{}] {} (quantiles [{}])",
-                     joined(mask_options.levels), joined(mask.thresholds), unit_text, joined(q)));
+                     joined(m.mask_options.levels), joined(m.mask.thresholds), unit_text, joined(q)));
   }
+}
 
-  // Mouth distance: the chosen sequence, else the first with a mouth file.
-  std::string mouth_seq = options.sequence;
-  if (mouth_seq.empty()) {
-    for (const auto& s : sequences) {
-      if (std::filesystem::exists(run.mouth_json(s), ec)) {
-        mouth_seq = s;
-        break;
-      }
-    }
-  }
-  const std::filesystem::path mouth_file = run.mouth_json(mouth_seq);
-  if (!mouth_seq.empty() && std::filesystem::exists(mouth_file, ec)) {
-    const nlohmann::json j = read_json(mouth_file);
-    const std::string f = mouth_file.string();
-    if (!j.is_object()) throw format_error(f, "", "expected an object");
-    MouthSeries s;
-    s.sequence = mouth_seq;
-    s.unit = unit;
-    if (!j.contains("fps") || !j["fps"].is_number()) throw format_error(f, "fps", "expected a number");
-    s.fps = j["fps"].get<double>();
-    if (!j.contains("gt")) throw format_error(f, "gt", "expected an array of numbers");
-    s.gt = read_float_vector(j["gt"], f, "gt");
-    if (j.contains("methods")) {
-      if (!j["methods"].is_object()) throw format_error(f, "methods", "expected an object of arrays");
-      for (const auto& m : methods) {  // the run's order, so colours match across plots
-        if (j["methods"].contains(m)) {
-          s.methods.push_back(m);
-          s.predicted.push_back(read_float_vector(j["methods"][m], f, "methods." + m));
-        }
-      }
-    }
-    if (j.contains("events")) {
-      if (!j["events"].is_array()) throw format_error(f, "events", "expected an array of frames");
-      for (const auto& e : j["events"]) {
-        if (!e.is_number_integer()) throw format_error(f, "events", "expected integer frames");
-        s.events.push_back(e.get<std::int64_t>());
-      }
-    }
-    if (j.contains("events_source") && j["events_source"].is_string()) s.events_source = j["events_source"];
-    const std::string file = fmt::format("mouth_{}.png", path_component(mouth_seq));
-    render_mouth_plot(s, options.size_px * 5 / 4, options.size_px * 3 / 4, out / file);
-    result.images.push_back(
-        {file,
-         fmt::format("inner-mouth distance over time, sequence {}: ground truth (black) and {} method(s); "
-                     "dashed lines: {} closure events ({})",
-                     mouth_seq, s.methods.size(), s.events.size(), s.events_source.empty() ? "?" : s.events_source),
-         "mouth"});
-  } else {
-    std::fprintf(stderr, "render: no maps/mouth/<sequence>.json%s: no mouth-distance plot\n",
-                 mouth_seq.empty() ? "" : fmt::format(" for {}", mouth_seq).c_str());
-  }
+}  // namespace
+
+RenderResult render_run(const std::filesystem::path& run_dir, const RenderOptions& options) {
+  options.check();
+  const RunDir run(run_dir);
+  const RenderMeta meta = read_render_meta(run, options);
+  const Mesh mesh = read_mesh(run.template_ply());
+  const RenderMaps maps = read_render_maps(run, meta, options, mesh.num_vertices());
+  RenderResult result;
+  result.error_range_hi = maps.hi;
+  result.difference_range = maps.diffs.empty() ? 0 : maps.d;
+
+  const std::filesystem::path out = options.out_dir.empty() ? run.renders_dir() : options.out_dir;
+  result.out_dir = out;
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  TB_CHECK(!ec, IoError, "{}: cannot create the folder: {}", out.string(), ec.message());
+  const std::string scope =
+      options.sequence.empty()
+          ? (meta.sequences.empty() ? std::string("mean over the split")
+                                    : fmt::format("mean over the split ({} sequences)", meta.sequences.size()))
+          : fmt::format("mean over sequence {}", options.sequence);
+  const std::string suffix = options.sequence.empty() ? "" : "__" + path_component(options.sequence);
+
+  const int n_views = 2 * static_cast<int>(maps.errors.size() + maps.diffs.size() + 2);
+  Progress progress("render", n_views + 1, "views");
+  MeshRenderer renderer(mesh, options.size_px);
+  render_maps(renderer, meta, maps, scope, suffix, out, progress, result);
+  render_mouth(run, meta, options, out, result);
   progress.tick();
-
-  // Data files: one .vtp with every array, one coloured PLY per picture kind.
-  std::vector<PointArray> arrays;
-  for (std::size_t i = 0; i < methods.size(); ++i) arrays.push_back({"error_" + methods[i], errors[i]});
-  for (std::size_t i = 1; i < methods.size(); ++i) {
-    arrays.push_back({fmt::format("diff_{}_minus_{}", methods[i], methods[0]), diffs[i - 1]});
-  }
-  arrays.push_back({"gt_variation", variation});
-  arrays.push_back({"weight_mask", mask.weight});
-  arrays.push_back({"weight_level", std::vector<float>(mask.level.begin(), mask.level.end())});
-  const std::string vtp = fmt::format("maps{}.vtp", suffix);
-  write_vtp(out / vtp, mesh, arrays);
-  result.data_files.push_back(vtp);
-  for (std::size_t i = 0; i < methods.size(); ++i) {
-    const std::string ply = fmt::format("error_{}{}.ply", path_component(methods[i]), suffix);
-    write_colored_ply(out / ply, mesh, errors[i], ColorMap::kViridis, 0, hi);
-    result.data_files.push_back(ply);
-  }
-  write_colored_ply(out / "variation.ply", mesh, variation, ColorMap::kViridis, 0, var_hi);
-  result.data_files.push_back("variation.ply");
+  write_render_data(mesh, meta, maps, suffix, out, result);
   progress.finish();
-
-  nlohmann::json index;
-  index["images"] = nlohmann::json::array();
-  for (const auto& img : result.images) {
-    index["images"].push_back({{"file", img.file}, {"caption", img.caption}, {"kind", img.kind}});
-  }
-  index["data_files"] = result.data_files;
-  index["error_unit"] = unit;
-  index["error_range"] = {0.0, hi};
-  index["difference_range"] = {-result.difference_range, result.difference_range};
-  index["variation_range"] = {0.0, var_hi};
-  index["mask"] = {{"levels", mask_options.levels},
-                   {"quantiles", mask_options.effective_quantiles()},
-                   {"thresholds", mask.thresholds},
-                   {"counts", mask.counts}};
-  index["sequence"] = options.sequence;
-  index["size_px"] = options.size_px;
-  write_file_atomic(out / "index.json", dump_json(index, 2) + "\n");
+  write_render_index(result, meta, maps, options, out);
   return result;
 }
 
