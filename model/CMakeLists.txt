@@ -37,7 +37,9 @@ if(TB_BUILD_MODEL)
       torchscript.cpp    # a user's TorchScript model (torch/script.h only here)
       losses.cpp         # Stage II: weighted vertex MAE, temporal MAE, Lap-Mod, Tikhonov
       mae_kernels.cpp    # the fused MAE pass's inner loops (no libtorch, -O3)
-      training.cpp       # Stage I and Stage II training: Adam, clipping, resume points
+      adam.cpp           # Adam with bias correction, the gradients' global norm
+      train_state.cpp    # the resume point: parameters, Adam's moments, the state's JSON
+      training.cpp       # Stage I and Stage II training: the loop, validation, best checkpoint, resume
       distributed.cpp    # data-parallel training: one rank of a c10d Gloo process group
     DEPS tb_core tb_model_core tb_formats ${TORCH_LIBRARIES} ${TB_GLOO_LIBRARY})
   target_include_directories(tb_model_impl SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})

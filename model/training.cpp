@@ -17,9 +17,11 @@
 #include "core/error.h"
 #include "core/json_text.h"
 #include "datasets/formats/safetensors.h"
+#include "model/adam.h"
 #include "model/checkpoint.h"
 #include "model/distributed.h"
 #include "model/losses.h"
+#include "model/train_state.h"
 #include "metrics/aggregate.h"
 
 namespace tb {
@@ -28,8 +30,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-
-constexpr const char* kStateFormat = "talkbench-train-state-1";
 
 // The tensors of one batch.
 struct Batch {
@@ -344,11 +344,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       p.value().set_requires_grad(false);
     }
   }
-  std::vector<torch::Tensor> adam_m, adam_v;
-  for (const auto& p : params) {
-    adam_m.push_back(torch::zeros_like(p));
-    adam_v.push_back(torch::zeros_like(p));
-  }
+  Adam adam(params, o.beta1, o.beta2, o.eps);
+  std::vector<torch::Tensor>& adam_m = adam.first_moments();
+  std::vector<torch::Tensor>& adam_v = adam.second_moments();
 
   LossContext lc;
   if (stage == 2) {
@@ -403,12 +401,8 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   std::exception_ptr resume_error;  // data-parallel: rank 0's, thrown once the others know
   if (writer && fs::exists(state_path)) {
     try {
-      const SafeTensors st = SafeTensors::read(state_path);
-      const auto& meta = st.metadata();
-      const auto it = meta.find("talkbench.train_state");
-      TB_CHECK(meta.count("format") && meta.at("format") == kStateFormat && it != meta.end(), FormatError,
-               "{}: not a talkbench training state", state_path.string());
-      const json s = parse_json(it->second, state_path.string() + ": the training state's metadata");
+      const TrainStateFile file = read_train_state(state_path);
+      const json& s = file.state;
       if (s.value("request_digest", "") != request_digest) {
         const std::string d = json_difference(s.value("request", json()), request_json).path;
         throw ConfigError(fmt::format(
@@ -427,12 +421,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
             "uninterrupted run (libtorch's sums depend on the thread count); give --threads {}, or another --out",
             request.out_dir.string(), at_step, s["threads"].dump(), request.threads, s["threads"].dump()));
       }
-      torch::NoGradGuard no_grad;
-      for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
-      for (std::size_t i = 0; i < params.size(); ++i) {
-        adam_m[i].copy_(from_array(st.tensor("adam.m." + names[i])));
-        adam_v[i].copy_(from_array(st.tensor("adam.v." + names[i])));
-      }
+      restore_train_state(file, net, names, adam);
       step = s.at("step").get<std::int64_t>();
       elapsed_s = s.value("elapsed_s", 0.0);
       history = s.at("history");
@@ -532,18 +521,6 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       }
     }
     if (!writer) return;
-    std::vector<std::pair<std::string, NdArray>> tensors;
-    auto put = [&](const std::string& name, const torch::Tensor& t) {
-      const auto c = t.detach().contiguous();
-      const float* d = c.data_ptr<float>();
-      tensors.emplace_back(name, NdArray::from_vector<float>(std::vector<float>(d, d + c.numel()),
-                                                             std::vector<std::int64_t>(c.sizes().begin(), c.sizes().end())));
-    };
-    for (const auto& p : net->named_parameters()) put(p.key(), p.value());
-    for (std::size_t i = 0; i < params.size(); ++i) {
-      put("adam.m." + names[i], adam_m[i]);
-      put("adam.v." + names[i], adam_v[i]);
-    }
     std::string generator;
     {
       std::lock_guard<std::mutex> lock(gen.mutex());
@@ -554,7 +531,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
               {"provenance", provenance}, {"best", best}};
     if (request.threads > 0) s["threads"] = request.threads;
     if (group) s["generators"] = generators;
-    write_safetensors(state_path, tensors, {{"format", kStateFormat}, {"talkbench.train_state", s.dump()}});
+    write_train_state(state_path, net, names, adam, s);
   };
 
   const auto per_epoch = static_cast<std::int64_t>(
@@ -764,25 +741,10 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
                "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
     }
     {
-      torch::NoGradGuard no_grad;
-      double norm_sq = 0;
-      for (auto& p : params) {
-        if (p.grad().defined()) norm_sq += p.grad().pow(2).sum().item<double>();
-      }
-      const double norm = std::sqrt(norm_sq);
+      const double norm = adam.grad_norm();
       TB_CHECK(std::isfinite(norm), ModelError,
                "training diverged at step {}: the gradient norm is {} (lower lr or check the data)", step + 1, norm);
-      const double scale = o.clip > 0 && norm > o.clip ? o.clip / (norm + 1e-6) : 1.0;
-      const double t = static_cast<double>(step + 1);
-      const double bc1 = 1.0 - std::pow(o.beta1, t), bc2 = 1.0 - std::pow(o.beta2, t);
-      for (std::size_t i = 0; i < params.size(); ++i) {
-        if (!params[i].grad().defined()) continue;
-        const auto g = params[i].grad() * scale;
-        adam_m[i].mul_(o.beta1).add_(g, 1.0 - o.beta1);
-        adam_v[i].mul_(o.beta2).addcmul_(g, g, 1.0 - o.beta2);
-        const auto denom = (adam_v[i] / bc2).sqrt_().add_(o.eps);
-        params[i].addcdiv_(adam_m[i], denom, -lr / bc1);
-      }
+      adam.step(lr, step + 1, o.clip > 0 && norm > o.clip ? o.clip / (norm + 1e-6) : 1.0);
     }
     lap("optimiser", tp);
     ++step;

@@ -19,6 +19,7 @@ if(TB_BUILD_MODEL)
       parity_test.cpp      # Wav2Vec2 base and an FFT block against PyTorch (tests/fixtures/model)
       losses_test.cpp      # Stage II loss terms, Lap-Mod against the per-frame Laplacian
       training_test.cpp    # Stage I / II training: losses fall, frozen parts, resume bit for bit
+      adam_test.cpp        # Adam against its formula; the training state written, read and restored
       fixture_weights.cpp
     DEPS tb_model tb_model_impl)
   target_precompile_headers(model_tests PRIVATE <torch/torch.h>)  # its own: an executable is -fPIE
