@@ -244,21 +244,9 @@ torch::Tensor bytes_of_hex(const std::string& s, const std::string& what) {
 
 torch::Tensor from_array(const NdArray& a) { return tensor_from_array(a); }
 
-}  // namespace
-
-json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events) {
-  const TrainOptions& o = request.options;
-  o.check();
-  const int stage = o.stage;
-  std::vector<std::int32_t> train_index, val_index;
-  std::vector<std::int64_t> train_lengths;
-  for (std::size_t i = 0; i < data.items.size(); ++i) {
-    const TrainItem& it = data.items[i];
-    (it.validation ? val_index : train_index).push_back(static_cast<std::int32_t>(i));
-    if (!it.validation) train_lengths.push_back(it.target_frames);
-  }
-  TB_CHECK(!train_index.empty(), ConfigError, "training: the split has no training item");
-  const std::int64_t dim = stage == 1 ? request.config.mel_bins : 3 * data.vertices;
+// Every item's shapes against the configuration; ShapeError or ConfigError
+// naming the item.
+void check_training_data(const TrainRequest& request, const TrainData& data, std::int64_t dim) {
   for (const TrainItem& it : data.items) {
     TB_CHECK(it.phone_ids.size() == it.durations.size() && !it.phone_ids.empty(), ShapeError,
              "training item {}: {} phone ids and {} durations", it.id, it.phone_ids.size(), it.durations.size());
@@ -267,24 +255,21 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
              it.target_frames, dim);
     TB_CHECK(!it.style_audio.empty(), ShapeError, "training item {}: no style audio", it.id);
   }
-  if (stage == 2) {
+  if (request.options.stage == 2) {
     TB_CHECK(data.vertices == request.config.vertices, ConfigError,
              "training: the configuration animates {} vertices; the data has {}", request.config.vertices,
              data.vertices);
     TB_CHECK(static_cast<std::int64_t>(data.vertex_weights.size()) == data.vertices, ShapeError,
              "training: {} mask weights for {} vertices", data.vertex_weights.size(), data.vertices);
   }
+}
 
-  // Data-parallel training: join the other ranks (a ModelError naming the
-  // rendezvous and the rank when they do not come).
-  std::unique_ptr<ProcessGroup> group;
-  if (request.distributed.enabled()) group = ProcessGroup::join(request.distributed);
-  const int rank = group ? group->rank() : 0, world = group ? group->world_size() : 1;
-  const bool writer = rank == 0;  // only rank 0 reads and writes out_dir
-
-  // The network: parameters from the seed, then (Stage II) the Stage I tensors.
-  torch::manual_seed(o.seed);
-  nn::Network net(request.config);
+// Stage II from a Stage I checkpoint: its tensors but F_s2's; Stage II's
+// output weights at zero; the output bias at the training items' mean target
+// frame. Returns train.json's "init" ({} from scratch).
+json initialise_network(nn::Network& net, const TrainRequest& request, const TrainData& data,
+                        const std::vector<std::int32_t>& train_index, std::int64_t dim) {
+  const int stage = request.options.stage;
   json init_info = json::object();
   if (!request.init.empty()) {
     TB_CHECK(stage == 2, ConfigError, "training: an initial checkpoint is for Stage II only");
@@ -331,25 +316,13 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     auto& bias = stage == 1 ? net->mel_linear->bias : net->vertex_out->bias;
     bias.copy_(torch::from_blob(m.data(), {dim}, torch::kFloat32));
   }
-  std::vector<std::string> names;
-  std::vector<torch::Tensor> params;
-  std::int64_t total_params = 0, trained_params = 0;
-  for (auto& p : net->named_parameters()) {
-    total_params += p.value().numel();
-    if (trained_in(stage, request.init.empty(), p.key())) {
-      names.push_back(p.key());
-      params.push_back(p.value());
-      trained_params += p.value().numel();
-    } else {
-      p.value().set_requires_grad(false);
-    }
-  }
-  Adam adam(params, o.beta1, o.beta2, o.eps);
-  std::vector<torch::Tensor>& adam_m = adam.first_moments();
-  std::vector<torch::Tensor>& adam_v = adam.second_moments();
+  return init_info;
+}
 
+// Stage II's loss inputs: the mask weights, the landmarks, Lap-Mod's Laplacian.
+LossContext loss_context(const TrainOptions& o, const TrainData& data) {
   LossContext lc;
-  if (stage == 2) {
+  if (o.stage == 2) {
     const auto v = data.vertices;
     lc.weights = torch::from_blob(const_cast<float*>(data.vertex_weights.data()), {v}, torch::kFloat32).clone();
     lc.ones = torch::ones({v}, torch::kFloat32);
@@ -370,6 +343,206 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
       lc.laplacian = torch::sparse_coo_tensor(idx, val, {v, v}).coalesce();
     }
   }
+  return lc;
+}
+
+// A validation pass's sums over the validation items (eval mode, no
+// gradients): the loss, and for Stage II the mean vertex distance and the
+// still template's. Data-parallel: each rank runs its part of every
+// validation batch and the sums are all-reduced.
+struct ValidationSums {
+  double loss = 0, dver = 0, still = 0;
+  bool still_known = true;  // every item has its template (absolute output)
+  std::int64_t n = 0;       // items
+};
+
+ValidationSums validation_sums(nn::Network& net, const TrainRequest& request, const TrainData& data,
+                               const std::vector<std::int32_t>& val_index, std::int64_t dim, const LossContext& lc,
+                               ProcessGroup* group, int rank, int world) {
+  const TrainOptions& o = request.options;
+  const int stage = o.stage;
+  const bool writer = rank == 0;
+  torch::NoGradGuard no_grad;
+  net->eval();
+  double loss_sum = 0, dver_sum = 0, still_sum = 0;
+  bool still_known = true;
+  std::int64_t n = 0;
+  std::vector<std::int32_t> sorted = val_index;
+  for (std::size_t i = 0; i < sorted.size(); i += static_cast<std::size_t>(o.batch_size)) {
+    const std::size_t end = std::min(sorted.size(), i + static_cast<std::size_t>(o.batch_size));
+    const std::vector<std::int32_t> whole(sorted.begin() + static_cast<std::ptrdiff_t>(i),
+                                          sorted.begin() + static_cast<std::ptrdiff_t>(end));
+    const auto size = static_cast<std::int64_t>(whole.size());
+    n += size;
+    const std::vector<std::int32_t> idx = group ? part_of(whole, rank, world) : whole;
+    if (idx.empty()) continue;
+    const Share share = group ? share_of(data, idx, whole, writer) : Share{};
+    const Share* sh = group ? &share : nullptr;
+    const Batch b = make_batch(data, idx, dim);
+    const auto style = net->style(b.audio, b.samples);
+    const auto d = net->decode(b.ids, b.durations, style);
+    if (stage == 1) {
+      const auto l = mel_mae(net->mel(d), b.target, b.pad);
+      loss_sum += (sh != nullptr ? l * sh->frames : l).item<double>() * size;
+    } else {
+      const auto x = net->resampled(d, b.frames);
+      const auto pred = net->vertex_out(x);  // past an item's frames the bias: mean_vertex_distance leaves them out
+      loss_sum += stage_two_loss(net, x, b, o.loss, lc, sh).total.item<double>() * size;
+      const double dver = mean_vertex_distance(pred, b.target, b.pad);
+      dver_sum += (sh != nullptr ? dver * sh->frames : dver) * size;
+      // Doing nothing: the displacement 0, or the subject's template held still.
+      torch::Tensor still = torch::zeros_like(pred);
+      if (!request.config.displacement()) {
+        for (std::size_t k = 0; k < idx.size(); ++k) {
+          const TrainItem& it = data.items[static_cast<std::size_t>(idx[k])];
+          if (static_cast<std::int64_t>(it.template_v3.size()) != dim) {
+            still_known = false;
+            continue;
+          }
+          still[static_cast<std::int64_t>(k)].copy_(
+              torch::from_blob(const_cast<float*>(it.template_v3.data()), {1, dim}, torch::kFloat32)
+                  .expand({pred.size(1), dim}));
+        }
+      }
+      const double sd = mean_vertex_distance(still, b.target, b.pad);
+      still_sum += (sh != nullptr ? sd * sh->frames : sd) * size;
+    }
+  }
+  if (group) {
+    auto sums = torch::tensor({loss_sum, dver_sum, still_sum, still_known ? 0.0 : 1.0}, torch::kFloat64);
+    group->allreduce_sum(sums);
+    loss_sum = sums[0].item<double>();
+    dver_sum = sums[1].item<double>();
+    still_sum = sums[2].item<double>();
+    still_known = sums[3].item<double>() == 0;
+  }
+  return {loss_sum, dver_sum, still_sum, still_known, n};
+}
+
+// What the checkpoints of a finished run record besides the weights: what
+// determines them (no times).
+struct FinalRun {
+  const TrainRequest& request;
+  const TrainData& data;
+  const std::string& status;
+  std::int64_t step, resumed_from;
+  const json& init_info;
+  const json& history;
+  const json& provenance;
+  const json& best;  // null: no validation pass
+  int world_size;    // 0: one process
+};
+
+// checkpoint.safetensors (the best validation pass's weights, or the last
+// ones without validation) and last.safetensors; best.safetensors, which
+// each improvement wrote, is removed once the checkpoint holds it. A rerun
+// that trained no step rewrites nothing that already holds the same.
+void write_checkpoints(const FinalRun& f, nn::Network& net, const fs::path& out_dir) {
+  const TrainOptions& o = f.request.options;
+  const fs::path ckpt_path = out_dir / "checkpoint.safetensors";
+  const fs::path last_path = out_dir / "last.safetensors";
+  const fs::path best_path = out_dir / "best.safetensors";
+  const json& history = f.history;
+  const json& best = f.best;
+  const std::int64_t step = f.step;
+  // What the checkpoint records is what determines it (no times).
+  json training = {{"stage", o.stage},
+                   {"status", f.status},
+                   {"step", step},
+                   {"options", o.to_json()},
+                   {"init", f.init_info},
+                   {"data", f.data.digest},
+                   {"target_scale", f.request.target_scale},
+                   {"final_loss", history["train"].empty() ? json() : history["train"].back()[1]}};
+  if (!history["val"].empty()) training["final_val"] = history["val"].back();
+  if (f.world_size > 0) training["world_size"] = f.world_size;
+  // A rerun that trained no step has the state's network, which the
+  // checkpoints of the same metadata hold already: nothing to write (a
+  // finished run on a full disk, or a read-only folder, reruns fine).
+  const bool trained_now = f.resumed_from != step;
+  auto meta_of = [&](json t) {
+    return std::map<std::string, std::string>{{"talkbench.provenance", f.provenance.dump()},
+                                              {"talkbench.training", t.dump()}};
+  };
+  if (best.is_null()) {
+    // No validation item: the last weights are the checkpoint.
+    training["weights"] = "last";
+    const auto meta = meta_of(training);
+    if (trained_now || !checkpoint_holds(ckpt_path, meta, net->config)) save_checkpoint(ckpt_path, net, meta);
+  } else {
+    json last = training;
+    last["weights"] = "last";
+    const auto last_meta = meta_of(last);
+    if (trained_now || !checkpoint_holds(last_path, last_meta, net->config)) save_checkpoint(last_path, net, last_meta);
+    training["weights"] = "best";
+    training["best"] = best;
+    const auto meta = meta_of(training);
+    if (trained_now || !checkpoint_holds(ckpt_path, meta, net->config)) {
+      // The best weights: the network itself when the last step was the
+      // best, else the file each improvement wrote.
+      if (best["step"].get<std::int64_t>() != step) {
+        const std::map<std::string, std::string> best_meta = {{"talkbench.best", best.dump()}};
+        TB_CHECK(checkpoint_holds(best_path, best_meta, net->config), ModelError,
+                 "{}: does not hold the best weights of step {} (removed or changed during the run); "
+                 "{} holds the last weights",
+                 best_path.string(), best["step"].get<std::int64_t>(), last_path.string());
+        const SafeTensors st = SafeTensors::read(best_path);
+        torch::NoGradGuard no_grad;
+        for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
+      }
+      save_checkpoint(ckpt_path, net, meta);
+    }
+    std::error_code ec;
+    fs::remove(best_path, ec);  // the checkpoint holds them now
+  }
+}
+
+}  // namespace
+
+json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events) {
+  const TrainOptions& o = request.options;
+  o.check();
+  const int stage = o.stage;
+  std::vector<std::int32_t> train_index, val_index;
+  std::vector<std::int64_t> train_lengths;
+  for (std::size_t i = 0; i < data.items.size(); ++i) {
+    const TrainItem& it = data.items[i];
+    (it.validation ? val_index : train_index).push_back(static_cast<std::int32_t>(i));
+    if (!it.validation) train_lengths.push_back(it.target_frames);
+  }
+  TB_CHECK(!train_index.empty(), ConfigError, "training: the split has no training item");
+  const std::int64_t dim = stage == 1 ? request.config.mel_bins : 3 * data.vertices;
+  check_training_data(request, data, dim);
+
+  // Data-parallel training: join the other ranks (a ModelError naming the
+  // rendezvous and the rank when they do not come).
+  std::unique_ptr<ProcessGroup> group;
+  if (request.distributed.enabled()) group = ProcessGroup::join(request.distributed);
+  const int rank = group ? group->rank() : 0, world = group ? group->world_size() : 1;
+  const bool writer = rank == 0;  // only rank 0 reads and writes out_dir
+
+  // The network: parameters from the seed, then (Stage II) the Stage I tensors.
+  torch::manual_seed(o.seed);
+  nn::Network net(request.config);
+  const json init_info = initialise_network(net, request, data, train_index, dim);
+  std::vector<std::string> names;
+  std::vector<torch::Tensor> params;
+  std::int64_t total_params = 0, trained_params = 0;
+  for (auto& p : net->named_parameters()) {
+    total_params += p.value().numel();
+    if (trained_in(stage, request.init.empty(), p.key())) {
+      names.push_back(p.key());
+      params.push_back(p.value());
+      trained_params += p.value().numel();
+    } else {
+      p.value().set_requires_grad(false);
+    }
+  }
+  Adam adam(params, o.beta1, o.beta2, o.eps);
+  std::vector<torch::Tensor>& adam_m = adam.first_moments();
+  std::vector<torch::Tensor>& adam_v = adam.second_moments();
+
+  const LossContext lc = loss_context(o, data);
 
   // The resume point, when there is one of this request.
   if (writer) fs::create_directories(request.out_dir);
@@ -554,60 +727,10 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   // part of every validation batch and the sums are all-reduced.
   auto validate = [&](std::int64_t at_step) {
     if (val_index.empty()) return;
-    torch::NoGradGuard no_grad;
-    net->eval();
-    double loss_sum = 0, dver_sum = 0, still_sum = 0;
-    bool still_known = true;
-    std::int64_t n = 0;
-    std::vector<std::int32_t> sorted = val_index;
-    for (std::size_t i = 0; i < sorted.size(); i += static_cast<std::size_t>(o.batch_size)) {
-      const std::size_t end = std::min(sorted.size(), i + static_cast<std::size_t>(o.batch_size));
-      const std::vector<std::int32_t> whole(sorted.begin() + static_cast<std::ptrdiff_t>(i),
-                                            sorted.begin() + static_cast<std::ptrdiff_t>(end));
-      const auto size = static_cast<std::int64_t>(whole.size());
-      n += size;
-      const std::vector<std::int32_t> idx = group ? part_of(whole, rank, world) : whole;
-      if (idx.empty()) continue;
-      const Share share = group ? share_of(data, idx, whole, writer) : Share{};
-      const Share* sh = group ? &share : nullptr;
-      const Batch b = make_batch(data, idx, dim);
-      const auto style = net->style(b.audio, b.samples);
-      const auto d = net->decode(b.ids, b.durations, style);
-      if (stage == 1) {
-        const auto l = mel_mae(net->mel(d), b.target, b.pad);
-        loss_sum += (sh != nullptr ? l * sh->frames : l).item<double>() * size;
-      } else {
-        const auto x = net->resampled(d, b.frames);
-        const auto pred = net->vertex_out(x);  // past an item's frames the bias: mean_vertex_distance leaves them out
-        loss_sum += stage_two_loss(net, x, b, o.loss, lc, sh).total.item<double>() * size;
-        const double dver = mean_vertex_distance(pred, b.target, b.pad);
-        dver_sum += (sh != nullptr ? dver * sh->frames : dver) * size;
-        // Doing nothing: the displacement 0, or the subject's template held still.
-        torch::Tensor still = torch::zeros_like(pred);
-        if (!request.config.displacement()) {
-          for (std::size_t k = 0; k < idx.size(); ++k) {
-            const TrainItem& it = data.items[static_cast<std::size_t>(idx[k])];
-            if (static_cast<std::int64_t>(it.template_v3.size()) != dim) {
-              still_known = false;
-              continue;
-            }
-            still[static_cast<std::int64_t>(k)].copy_(
-                torch::from_blob(const_cast<float*>(it.template_v3.data()), {1, dim}, torch::kFloat32)
-                    .expand({pred.size(1), dim}));
-          }
-        }
-        const double sd = mean_vertex_distance(still, b.target, b.pad);
-        still_sum += (sh != nullptr ? sd * sh->frames : sd) * size;
-      }
-    }
-    if (group) {
-      auto sums = torch::tensor({loss_sum, dver_sum, still_sum, still_known ? 0.0 : 1.0}, torch::kFloat64);
-      group->allreduce_sum(sums);
-      loss_sum = sums[0].item<double>();
-      dver_sum = sums[1].item<double>();
-      still_sum = sums[2].item<double>();
-      still_known = sums[3].item<double>() == 0;
-    }
+    const ValidationSums v = validation_sums(net, request, data, val_index, dim, lc, group.get(), rank, world);
+    const double loss_sum = v.loss, dver_sum = v.dver, still_sum = v.still;
+    const bool still_known = v.still_known;
+    const std::int64_t n = v.n;
     json e = {{"step", at_step}, {"epoch", static_cast<double>(at_step) / static_cast<double>(per_epoch)},
               {"val_loss", loss_sum / n}};
     if (stage == 2) {
@@ -796,56 +919,9 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
                   {"phase_s", phase_s}};
   if (group) summary["distributed"] = {{"rank", rank}, {"world_size", world}};
   if (status != "interrupted" && writer) {
-    // What the checkpoint records is what determines it (no times).
-    json training = {{"stage", stage},
-                     {"status", status},
-                     {"step", step},
-                     {"options", o.to_json()},
-                     {"init", init_info},
-                     {"data", data.digest},
-                     {"target_scale", request.target_scale},
-                     {"final_loss", history["train"].empty() ? json() : history["train"].back()[1]}};
-    if (!history["val"].empty()) training["final_val"] = history["val"].back();
-    if (group) training["world_size"] = world;
-    // A rerun that trained no step has the state's network, which the
-    // checkpoints of the same metadata hold already: nothing to write (a
-    // finished run on a full disk, or a read-only folder, reruns fine).
-    const bool trained_now = resumed_from != step;
-    auto meta_of = [&](json t) {
-      return std::map<std::string, std::string>{{"talkbench.provenance", provenance.dump()},
-                                                {"talkbench.training", t.dump()}};
-    };
-    if (best.is_null()) {
-      // No validation item: the last weights are the checkpoint.
-      training["weights"] = "last";
-      const auto meta = meta_of(training);
-      if (trained_now || !checkpoint_holds(ckpt_path, meta, net->config)) save_checkpoint(ckpt_path, net, meta);
-    } else {
-      json last = training;
-      last["weights"] = "last";
-      const auto last_meta = meta_of(last);
-      if (trained_now || !checkpoint_holds(last_path, last_meta, net->config)) save_checkpoint(last_path, net, last_meta);
-      training["weights"] = "best";
-      training["best"] = best;
-      const auto meta = meta_of(training);
-      if (trained_now || !checkpoint_holds(ckpt_path, meta, net->config)) {
-        // The best weights: the network itself when the last step was the
-        // best, else the file each improvement wrote.
-        if (best["step"].get<std::int64_t>() != step) {
-          const std::map<std::string, std::string> best_meta = {{"talkbench.best", best.dump()}};
-          TB_CHECK(checkpoint_holds(best_path, best_meta, net->config), ModelError,
-                   "{}: does not hold the best weights of step {} (removed or changed during the run); "
-                   "{} holds the last weights",
-                   best_path.string(), best["step"].get<std::int64_t>(), last_path.string());
-          const SafeTensors st = SafeTensors::read(best_path);
-          torch::NoGradGuard no_grad;
-          for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
-        }
-        save_checkpoint(ckpt_path, net, meta);
-      }
-      std::error_code ec;
-      fs::remove(best_path, ec);  // the checkpoint holds them now
-    }
+    const FinalRun fr{request, data, status, step, resumed_from, init_info, history, provenance, best,
+                      group ? world : 0};
+    write_checkpoints(fr, net, request.out_dir);
     summary["checkpoint"] = ckpt_path.string();
     summary["best"] = best;
   }
