@@ -497,6 +497,78 @@ void write_checkpoints(const FinalRun& f, nn::Network& net, const fs::path& out_
   }
 }
 
+// Data-parallel: every rank's dropout generator state (hex, in rank order),
+// after checking that the ranks' parameters agree (InternalError naming the
+// rank that differs).
+json rank_generators(ProcessGroup& group, at::Generator& gen, const std::vector<torch::Tensor>& params,
+                     std::int64_t step) {
+  const int rank = group.rank(), world = group.world_size();
+  json generators;
+  torch::Tensor mine;
+  {
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    mine = gen.get_state();
+  }
+  auto all = torch::zeros({world, mine.numel()}, torch::kInt64);
+  all[rank].copy_(mine.to(torch::kInt64));
+  auto sums = torch::zeros({world}, torch::kFloat64);
+  {
+    torch::NoGradGuard no_grad;
+    double sum = 0;
+    for (const auto& p : params) sum += p.detach().to(torch::kFloat64).abs().sum().item<double>();
+    sums[rank] = sum;
+  }
+  group.allreduce_sum(all);
+  group.allreduce_sum(sums);
+  for (int r = 0; r < world; ++r) {
+    generators.push_back(hex_of(all[r].to(torch::kUInt8)));
+    TB_CHECK(sums[r].item<double>() == sums[0].item<double>(), InternalError,
+             "data-parallel training: after step {} rank {}'s parameters differ from rank 0's (sum |p| {} vs {})",
+             step, r, sums[r].item<double>(), sums[0].item<double>());
+  }
+  return generators;
+}
+
+// Data-parallel: the ranks' gradients summed (one float32 buffer) and their
+// loss values (float64, with a flag per parameter: which ranks' graphs
+// reached it); returns the summed loss, `terms` the summed terms.
+double allreduce_step(ProcessGroup& group, std::vector<torch::Tensor>& params,
+                      const std::vector<std::string>& term_order, bool has_items, double loss_value,
+                      std::map<std::string, double>& terms) {
+  torch::NoGradGuard no_grad;
+  const auto np = static_cast<std::int64_t>(params.size()), nt = static_cast<std::int64_t>(term_order.size());
+  std::int64_t numel = 0;
+  for (const auto& p : params) numel += p.numel();
+  auto flat = torch::zeros({numel}, torch::kFloat32);
+  auto scalars = torch::zeros({np + 1 + nt}, torch::kFloat64);
+  auto* sc = scalars.data_ptr<double>();
+  std::int64_t at = 0;
+  for (std::int64_t i = 0; i < np; ++i) {
+    const auto& p = params[static_cast<std::size_t>(i)];
+    if (p.grad().defined()) {
+      flat.slice(0, at, at + p.numel()).copy_(p.grad().reshape({-1}));
+      sc[i] = 1;
+    }
+    at += p.numel();
+  }
+  sc[np] = loss_value;
+  for (std::int64_t k = 0; k < nt && has_items; ++k) {
+    sc[np + 1 + k] = terms.at(term_order[static_cast<std::size_t>(k)]);
+  }
+  group.allreduce_sum(flat);
+  group.allreduce_sum(scalars);
+  at = 0;
+  for (std::int64_t i = 0; i < np; ++i) {
+    auto& p = params[static_cast<std::size_t>(i)];
+    p.mutable_grad() = sc[i] > 0 ? flat.slice(0, at, at + p.numel()).view(p.sizes()) : torch::Tensor();
+    at += p.numel();
+  }
+  loss_value = sc[np];
+  terms.clear();
+  for (std::int64_t k = 0; k < nt; ++k) terms[term_order[static_cast<std::size_t>(k)]] = sc[np + 1 + k];
+  return loss_value;
+}
+
 }  // namespace
 
 json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events) {
@@ -668,31 +740,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   // ranks' dropout generators go to rank 0, their parameters are checked to
   // agree, and rank 0 writes.
   auto save_state = [&]() {
-    json generators;
-    if (group) {
-      torch::Tensor mine;
-      {
-        std::lock_guard<std::mutex> lock(gen.mutex());
-        mine = gen.get_state();
-      }
-      auto all = torch::zeros({world, mine.numel()}, torch::kInt64);
-      all[rank].copy_(mine.to(torch::kInt64));
-      auto sums = torch::zeros({world}, torch::kFloat64);
-      {
-        torch::NoGradGuard no_grad;
-        double sum = 0;
-        for (const auto& p : params) sum += p.detach().to(torch::kFloat64).abs().sum().item<double>();
-        sums[rank] = sum;
-      }
-      group->allreduce_sum(all);
-      group->allreduce_sum(sums);
-      for (int r = 0; r < world; ++r) {
-        generators.push_back(hex_of(all[r].to(torch::kUInt8)));
-        TB_CHECK(sums[r].item<double>() == sums[0].item<double>(), InternalError,
-                 "data-parallel training: after step {} rank {}'s parameters differ from rank 0's (sum |p| {} vs {})",
-                 step, r, sums[r].item<double>(), sums[0].item<double>());
-      }
-    }
+    const json generators = group ? rank_generators(*group, gen, params, step) : json();
     if (!writer) return;
     std::string generator;
     {
@@ -826,39 +874,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
     if (b.size > 0) loss.total.backward();
     lap("backward", tp);
     if (group) {
-      // Sum the ranks' gradients (one float32 buffer) and loss values (float64,
-      // with a flag per parameter: which ranks' graphs reached it).
-      torch::NoGradGuard no_grad;
-      const auto np = static_cast<std::int64_t>(params.size()), nt = static_cast<std::int64_t>(term_order.size());
-      std::int64_t numel = 0;
-      for (const auto& p : params) numel += p.numel();
-      auto flat = torch::zeros({numel}, torch::kFloat32);
-      auto scalars = torch::zeros({np + 1 + nt}, torch::kFloat64);
-      auto* sc = scalars.data_ptr<double>();
-      std::int64_t at = 0;
-      for (std::int64_t i = 0; i < np; ++i) {
-        const auto& p = params[static_cast<std::size_t>(i)];
-        if (p.grad().defined()) {
-          flat.slice(0, at, at + p.numel()).copy_(p.grad().reshape({-1}));
-          sc[i] = 1;
-        }
-        at += p.numel();
-      }
-      sc[np] = loss_value;
-      for (std::int64_t k = 0; k < nt && b.size > 0; ++k) {
-        sc[np + 1 + k] = loss.terms.at(term_order[static_cast<std::size_t>(k)]);
-      }
-      group->allreduce_sum(flat);
-      group->allreduce_sum(scalars);
-      at = 0;
-      for (std::int64_t i = 0; i < np; ++i) {
-        auto& p = params[static_cast<std::size_t>(i)];
-        p.mutable_grad() = sc[i] > 0 ? flat.slice(0, at, at + p.numel()).view(p.sizes()) : torch::Tensor();
-        at += p.numel();
-      }
-      loss_value = sc[np];
-      loss.terms.clear();
-      for (std::int64_t k = 0; k < nt; ++k) loss.terms[term_order[static_cast<std::size_t>(k)]] = sc[np + 1 + k];
+      loss_value = allreduce_step(*group, params, term_order, b.size > 0, loss_value, loss.terms);
       lap("allreduce", tp);
       TB_CHECK(std::isfinite(loss_value), ModelError,
                "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
