@@ -18,8 +18,7 @@ if(TB_BUILD_MODEL)
       network_test.cpp     # shapes, masks, length regulation, determinism, checkpoints
       parity_test.cpp      # Wav2Vec2 base and an FFT block against PyTorch (tests/fixtures/model)
       losses_test.cpp      # Stage II loss terms, Lap-Mod against the per-frame Laplacian
-      training_test.cpp    # Stage I / II training: losses fall, frozen parts, resume bit for bit
-      adam_test.cpp        # Adam against its formula; the training state written, read and restored
+      training_test.cpp    # Stage I / II training: losses fall, frozen parts, resume bit for bit; Adam; the resume point
       fixture_weights.cpp
     DEPS tb_model tb_model_impl)
   target_precompile_headers(model_tests PRIVATE <torch/torch.h>)  # its own: an executable is -fPIE
