@@ -259,13 +259,17 @@ json write_shard_manifest(const RunDir& run, const RunFacts& facts, const std::v
   return j;
 }
 
+void MergeOptions::check() const {
+  TB_CHECK(!shards.empty(), ConfigError, "merge: give the shards' run folders");
+  TB_CHECK(!out.empty(), ConfigError, "merge: give --out");
+}
+
 ScoreResult merge_runs(const MergeOptions& options) {
   const auto t_start = Clock::now();
   auto stage = [&](const std::string& line) {
     if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
   };
-  TB_CHECK(!options.shards.empty(), ConfigError, "merge: give the shards' run folders");
-  TB_CHECK(!options.out.empty(), ConfigError, "merge: give --out");
+  options.check();
   check_run_folder(options.out, "merge");
 
   // 1. The shard folders, their manifests.

@@ -73,6 +73,8 @@ struct MergeOptions {
   std::filesystem::path out;         // the merged run folder (may be one of the shards' parent)
   std::vector<std::string> command;  // for provenance
   bool quiet = false;                // no stage lines on stderr
+  // Throws ConfigError: no shard folder, or no out.
+  void check() const;
 };
 
 // Checks that `out` is a run folder (check_run_folder), that the shards

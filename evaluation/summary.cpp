@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "core/error.h"
 #include "core/strings.h"
 #include "metrics/registry.h"
 
@@ -58,8 +59,16 @@ std::string why_nothing_common(const RunResults& rr, const std::vector<SampleInf
   return fmt::format("{}", fmt::join(parts, "; "));
 }
 
+void SummaryOptions::check() const {
+  TB_CHECK(units.size() == metrics.size(), ConfigError, "summary: {} unit labels for {} metrics", units.size(),
+           metrics.size());
+  if (!pooling.empty()) parse_pooling(pooling);
+  aggregate.check();
+}
+
 json methods_json(const RunResults& rr, const std::vector<std::string>& common, const std::vector<PredSpec>& preds,
                   bool greedy, const SummaryOptions& options) {
+  options.check();
   json methods = json::object();
   static const std::map<std::string, SeqResult> kNone;
   for (const auto& e : rr.entries) {
@@ -142,6 +151,7 @@ json methods_json(const RunResults& rr, const std::vector<std::string>& common, 
 }
 
 json comparisons_json(const RunResults& rr, const std::vector<std::string>& common, const SummaryOptions& options) {
+  options.check();
   json comparisons = json::array();
   const auto& entries = rr.entries;
   for (std::size_t i = 0; i < entries.size(); ++i) {
@@ -195,6 +205,7 @@ void for_each_metric_row(const RunResults& rr, const std::vector<SampleInfo>& sa
 }  // namespace
 
 std::string metrics_csv(const RunResults& rr, const std::vector<SampleInfo>& samples, const SummaryOptions& options) {
+  options.check();
   std::string csv = "method,sequence,condition,metric,value,unit,frames,frames_dropped\n";
   for_each_metric_row(rr, samples, options,
                       [&](const std::string& label, const SampleInfo& s, const SeqResult& r, std::size_t k,

@@ -46,6 +46,9 @@ struct SummaryOptions {
   std::vector<std::string> units;    // unit label per metric
   std::string pooling;               // "" = each metric's default, else "sequences" | "frames"
   AggregateOptions aggregate;        // bootstrap B and seed
+  // Throws ConfigError: a unit label per metric, a known pooling, the
+  // aggregate options' own checks.
+  void check() const;
 };
 
 // summary.json's "methods": per entry the metrics' aggregates over `common`,

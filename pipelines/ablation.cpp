@@ -175,7 +175,7 @@ class Ablation {
  public:
   Ablation(const AblationConfig& effective, const AblateOptions& options)
       : config_(effective), options_(options), tasks_(ablation_tasks(effective)), digest_(config_digest(effective)) {
-    TB_CHECK(!options.out.empty(), ConfigError, "ablate: give --out");
+    options.check();
     options_.out = fs::absolute(options.out).lexically_normal();
   }
 
@@ -571,6 +571,14 @@ json Ablation::report(bool measured) {
 }
 
 }  // namespace
+
+void AblateOptions::check() const {
+  TB_CHECK(!out.empty(), ConfigError, "ablate: give --out");
+  TB_CHECK(layout.empty() || layout == "vocaset" || layout == "biwi", ConfigError,
+           "ablate: layout {}: vocaset or biwi", layout);
+  TB_CHECK(seeds >= 0 && seeds <= 100, ConfigError, "ablate: seeds {} is outside [0, 100] (0: the config's)", seeds);
+  TB_CHECK(threads >= 1 && threads <= 64, ConfigError, "ablate: threads {} is outside [1, 64]", threads);
+}
 
 AblationConfig effective_ablation_config(const AblationConfig& config_in, const AblateOptions& options) {
   AblationConfig config = config_in;

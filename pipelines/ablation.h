@@ -101,6 +101,9 @@ struct AblateOptions {
   int threads = 1;            // libtorch threads per training run
   bool render = true;         // heatmaps (needs a display; skipped with a note when there is none)
   std::vector<std::string> command;  // for provenance
+  // Throws ConfigError naming the field: no out, a layout other than vocaset
+  // or biwi, seeds outside [0, 100], threads outside [1, 64].
+  void check() const;
 };
 
 struct AblationTask {

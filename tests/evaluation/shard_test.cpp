@@ -4,6 +4,7 @@
 // shards that do not belong together.
 
 #include "evaluation/shard.h"
+#include "evaluation/summary.h"
 
 #include <signal.h>
 #include <sys/wait.h>
@@ -551,6 +552,34 @@ TEST_F(ShardRun, AShardRefusesAlignAutoAndABadSpec) {
   o.shard = {1, 2};
   o.align = "auto";
   EXPECT_THROW(o.check(), ConfigError);
+}
+
+TEST(MergeOptions, NoShardOrNoOutIsAConfigError) {
+  MergeOptions m;
+  EXPECT_THROW(m.check(), ConfigError);
+  m.shards = {"s1"};
+  EXPECT_THROW(m.check(), ConfigError);
+  m.out = "merged";
+  EXPECT_NO_THROW(m.check());
+}
+
+TEST(SummaryOptions, AUnitPerMetricAKnownPoolingAndValidAggregateOptions) {
+  SummaryOptions o;
+  o.metrics = {"d_ver", "d_lmk"};
+  o.units = {"cm"};
+  EXPECT_THROW(o.check(), ConfigError);  // metrics_csv would read past the units
+  o.units.push_back("cm");
+  EXPECT_NO_THROW(o.check());
+  o.pooling = "frame";
+  EXPECT_THROW(o.check(), ConfigError);
+  o.pooling = "frames";
+  o.aggregate.bootstrap_resamples = 0;
+  EXPECT_THROW(o.check(), ConfigError);
+  o.aggregate.bootstrap_resamples = 2000;
+  EXPECT_NO_THROW(o.check());
+  RunResults rr;
+  o.units.pop_back();
+  EXPECT_THROW(metrics_csv(rr, {}, o), ConfigError);
 }
 
 }  // namespace
