@@ -14,13 +14,16 @@ import struct
 import sys
 
 VOLATILE = re.compile(r"(_s$|^elapsed|^time|timing|^provenance$|^git$|^started|^finished|^written_utc|^date|^host|"
-                      r"^wall|seconds|_per_second|throughput|^xxh3$|^request_digest$|^init$)")
+                      r"^wall|seconds|_per_second|throughput|^xxh3$|^request_digest$)")
+# Digests of files that differ only in provenance (checked as files themselves).
+DIGEST_KEYS = {"init"}
 LOGS = {"log_score.txt", "log_train.txt", "log_styles.txt", "log_ablate.txt", "log_demo.txt"}
 
 
 def strip(x):
     if isinstance(x, dict):
-        return {k: strip(v) for k, v in x.items() if not VOLATILE.search(k)}
+        return {k: strip(v) for k, v in x.items()
+                if not VOLATILE.search(k) and not (k in DIGEST_KEYS and isinstance(v, str))}
     if isinstance(x, list):
         return [strip(v) for v in x]
     if isinstance(x, str) and x[:1] in "{[":
