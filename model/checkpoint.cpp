@@ -49,15 +49,16 @@ torch::Tensor tensor_from_array(const NdArray& a) {
   return torch::from_blob(v.data(), shape, torch::kFloat32).clone();
 }
 
+NdArray array_from_tensor(const torch::Tensor& tensor) {
+  const auto t = tensor.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
+  const float* d = t.data_ptr<float>();
+  return NdArray::from_vector<float>(std::vector<float>(d, d + t.numel()),
+                                     std::vector<std::int64_t>(t.sizes().begin(), t.sizes().end()));
+}
+
 void save_checkpoint(const fs::path& path, nn::Network& net, const std::map<std::string, std::string>& metadata) {
   std::vector<std::pair<std::string, NdArray>> tensors;
-  for (const auto& p : net->named_parameters()) {
-    const auto t = p.value().detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
-    const float* d = t.data_ptr<float>();
-    std::vector<float> values(d, d + t.numel());
-    std::vector<std::int64_t> shape(t.sizes().begin(), t.sizes().end());
-    tensors.emplace_back(p.key(), NdArray::from_vector<float>(values, shape));
-  }
+  for (const auto& p : net->named_parameters()) tensors.emplace_back(p.key(), array_from_tensor(p.value()));
   std::map<std::string, std::string> meta = metadata;
   meta["format"] = kCheckpointFormat;
   meta["talkbench.config"] = net->config.to_json().dump();

@@ -64,5 +64,7 @@ std::vector<std::pair<std::string, NdArray>> read_weights_file(const std::filesy
 
 // A float32 CPU copy of an array of any numeric dtype.
 torch::Tensor tensor_from_array(const NdArray& a);
+// The inverse: a tensor's values as a float32 array of its shape.
+NdArray array_from_tensor(const torch::Tensor& t);
 
 }  // namespace tb

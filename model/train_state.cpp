@@ -14,16 +14,10 @@ using nlohmann::json;
 void write_train_state(const fs::path& path, nn::Network& net, const std::vector<std::string>& names, Adam& adam,
                        const json& state) {
   std::vector<std::pair<std::string, NdArray>> tensors;
-  auto put = [&](const std::string& name, const torch::Tensor& t) {
-    const auto c = t.detach().contiguous();
-    const float* d = c.data_ptr<float>();
-    tensors.emplace_back(name, NdArray::from_vector<float>(std::vector<float>(d, d + c.numel()),
-                                                           std::vector<std::int64_t>(c.sizes().begin(), c.sizes().end())));
-  };
-  for (const auto& p : net->named_parameters()) put(p.key(), p.value());
+  for (const auto& p : net->named_parameters()) tensors.emplace_back(p.key(), array_from_tensor(p.value()));
   for (std::size_t i = 0; i < names.size(); ++i) {
-    put("adam.m." + names[i], adam.first_moments()[i]);
-    put("adam.v." + names[i], adam.second_moments()[i]);
+    tensors.emplace_back("adam.m." + names[i], array_from_tensor(adam.first_moments()[i]));
+    tensors.emplace_back("adam.v." + names[i], array_from_tensor(adam.second_moments()[i]));
   }
   write_safetensors(path, tensors, {{"format", kTrainStateFormat}, {"talkbench.train_state", state.dump()}});
 }

@@ -242,8 +242,6 @@ torch::Tensor bytes_of_hex(const std::string& s, const std::string& what) {
   return t;
 }
 
-torch::Tensor from_array(const NdArray& a) { return tensor_from_array(a); }
-
 // Every item's shapes against the configuration; ShapeError or ConfigError
 // naming the item.
 void check_training_data(const TrainRequest& request, const TrainData& data, std::int64_t dim) {
@@ -488,7 +486,7 @@ void write_checkpoints(const FinalRun& f, nn::Network& net, const fs::path& out_
                  best_path.string(), best["step"].get<std::int64_t>(), last_path.string());
         const SafeTensors st = SafeTensors::read(best_path);
         torch::NoGradGuard no_grad;
-        for (auto& p : net->named_parameters()) p.value().copy_(from_array(st.tensor(p.key())));
+        for (auto& p : net->named_parameters()) p.value().copy_(tensor_from_array(st.tensor(p.key())));
       }
       save_checkpoint(ckpt_path, net, meta);
     }

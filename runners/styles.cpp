@@ -23,12 +23,6 @@ namespace tb {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-constexpr int kMaxCheckpoints = 2;
-
-}  // namespace
-
 int run_styles(const Args& args) {
   std::vector<std::string> checkpoints;
   std::string dataset, out, split_name, part_name = "val", max_points_text, perplexity_text, seed_text,
@@ -68,16 +62,16 @@ int run_styles(const Args& args) {
       "    --dataset esd:ESD --part test --out styles/\n");
   if (!p.parse(args)) return 0;
   if (checkpoints.empty()) throw UsageError("styles: give --checkpoint FILE (once, or twice to compare two)");
-  TB_CHECK(static_cast<int>(checkpoints.size()) <= kMaxCheckpoints, ConfigError,
-           "styles: {} checkpoints given; styles compares at most {} (e.g. Stage I, then Stage II)",
-           checkpoints.size(), kMaxCheckpoints);
+  StylesOptions o;
+  o.checkpoints.assign(checkpoints.begin(), checkpoints.end());
+  o.out = out;
+  o.check();  // the count of checkpoints, before any file is looked at
   for (const auto& c : checkpoints) {
     TB_CHECK(fs::exists(c), IoError, "--checkpoint {}: no such file", c);
     require_regular_file(c);  // a FIFO: one line, never a blocked open
   }
   const int max_points =
       max_points_text.empty() ? 2000 : static_cast<int>(p.to_int("--max-points", max_points_text, 2, 5000));
-  StylesOptions o;
   TsneOptions& tsne_options = o.tsne;
   if (!perplexity_text.empty()) tsne_options.perplexity = p.to_double("--perplexity", perplexity_text, 1.0, 1e6);
   const std::uint64_t seed = seed_text.empty() ? 0 : p.to_seed("--seed", seed_text);
@@ -97,9 +91,7 @@ int run_styles(const Args& args) {
     }
   }
 
-  o.checkpoints.assign(checkpoints.begin(), checkpoints.end());
   o.dataset = parse_dataset_spec(dataset);
-  o.out = out;
   o.split = split_name;
   o.all_parts = all_parts;
   o.part = part;
