@@ -264,15 +264,12 @@ void MergeOptions::check() const {
   TB_CHECK(!out.empty(), ConfigError, "merge: give --out");
 }
 
-ScoreResult merge_runs(const MergeOptions& options) {
-  const auto t_start = Clock::now();
-  auto stage = [&](const std::string& line) {
-    if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
-  };
-  options.check();
-  check_run_folder(options.out, "merge");
+namespace {
 
-  // 1. The shard folders, their manifests.
+// The shard folders named by `options`: each given folder, or the shards/*
+// folders inside one that holds no shard.json (sorted). Throws ConfigError
+// for a missing folder or one given twice.
+std::vector<fs::path> shard_dirs(const MergeOptions& options) {
   std::vector<fs::path> dirs;
   for (const auto& d : options.shards) {
     std::error_code ec;
@@ -287,40 +284,54 @@ ScoreResult merge_runs(const MergeOptions& options) {
       dirs.push_back(d);
     }
   }
-  {
-    std::set<fs::path> seen;
-    for (const auto& d : dirs) {
-      std::error_code ec;
-      const fs::path c = fs::weakly_canonical(d, ec);
-      TB_CHECK(seen.insert(ec ? d : c).second, ConfigError, "merge: {} is given twice", d.string());
-    }
+  std::set<fs::path> seen;
+  for (const auto& d : dirs) {
+    std::error_code ec;
+    const fs::path c = fs::weakly_canonical(d, ec);
+    TB_CHECK(seen.insert(ec ? d : c).second, ConfigError, "merge: {} is given twice", d.string());
   }
+  return dirs;
+}
+
+// The shards merge reads: the manifests of `dirs` (those without one are
+// `not_started`), and the first finished shard, which the others must match.
+struct ShardSet {
   std::vector<Shard> shards;
   std::vector<std::string> not_started;  // folders without shard.json
+  const Shard* ref = nullptr;
+};
+
+// Throws DatasetError when no folder holds a finished shard.
+void read_shards(const std::vector<fs::path>& dirs, ShardSet& set) {
   for (const auto& d : dirs) {
     if (!fs::exists(manifest_path(d))) {
-      not_started.push_back(d.string());
+      set.not_started.push_back(d.string());
       continue;
     }
-    shards.push_back(read_shard(d));
+    set.shards.push_back(read_shard(d));
   }
-  const Shard* ref = nullptr;
-  for (const auto& s : shards)
+  for (const auto& s : set.shards)
     if (s.complete) {
-      ref = &s;
+      set.ref = &s;
       break;
     }
-  TB_CHECK(ref != nullptr, DatasetError, "merge: none of the {} folder(s) holds a finished shard{}{}", dirs.size(),
-           shards.empty() ? "" : fmt::format(" ({} started and did not finish: {})", shards.size(), shards[0].label()),
-           not_started.empty() ? "" : fmt::format(" (no shard.json in {})", some_names(not_started, 3)));
+  TB_CHECK(set.ref != nullptr, DatasetError, "merge: none of the {} folder(s) holds a finished shard{}{}", dirs.size(),
+           set.shards.empty()
+               ? ""
+               : fmt::format(" ({} started and did not finish: {})", set.shards.size(), set.shards[0].label()),
+           set.not_started.empty() ? "" : fmt::format(" (no shard.json in {})", some_names(set.not_started, 3)));
+}
 
-  // 2. They agree.
-  const json ref_split = ref->manifest.at("split");
-  const json ref_facts = comparable_facts(*ref->facts);
-  const std::string ref_version = ref->manifest.value("talkbench", "");
-  for (const auto& s : shards) {
+// Every shard is of the reference's split; every finished one of its run
+// (same talkbench, same facts). Throws ConfigError naming the first difference.
+void check_shards_agree(const ShardSet& set) {
+  const Shard& ref = *set.ref;
+  const json ref_split = ref.manifest.at("split");
+  const json ref_facts = comparable_facts(*ref.facts);
+  const std::string ref_version = ref.manifest.value("talkbench", "");
+  for (const auto& s : set.shards) {
     const std::string where = manifest_path(s.dir).string();
-    const std::string first = manifest_path(ref->dir).string();
+    const std::string first = manifest_path(ref.dir).string();
     std::string d = first_json_difference(json{{"split", s.manifest.at("split")}}, json{{"split", ref_split}});
     TB_CHECK(d.empty(), ConfigError, "merge: {} and {} are shards of different splits: {}", where, first, d);
     if (!s.complete) continue;
@@ -331,94 +342,168 @@ ScoreResult merge_runs(const MergeOptions& options) {
     TB_CHECK(d.empty(), ConfigError, "merge: {} and {} are shards of different runs; first difference: {}", where,
              first, d);
   }
+}
 
-  // 3. Together they cover the split exactly once.
+// The split as the reference shard's manifest records it.
+std::vector<SampleInfo> split_of(const Shard& ref) {
   std::vector<SampleInfo> split;
-  for (const auto& e : ref_split) {
+  for (const auto& e : ref.manifest.at("split")) {
     SampleInfo info;
     info.id = e.at("id").get<std::string>();
     info.frames = e.at("frames").get<std::int64_t>();
     split.push_back(info);
   }
-  std::map<std::string, std::vector<const Shard*>> owners;
-  for (const auto& s : shards)
+  return split;
+}
+
+using Owners = std::map<std::string, std::vector<const Shard*>>;  // sequence -> the finished shards that scored it
+
+// "N of the split's M sequences are missing: WHO (n): ids; ..." grouped by the
+// shard that should have scored them; "" when none is missing.
+std::string missing_text(const std::vector<SampleInfo>& split, const Owners& owners, const ShardSet& set) {
+  std::map<std::string, std::vector<std::string>> missing_by;
+  std::vector<std::string> missing_order;
+  std::size_t missing = 0;
+  std::map<int, std::vector<int>> partitions;
+  for (const auto& info : split) {
+    if (owners.count(info.id)) continue;
+    ++missing;
+    std::string who;
+    for (const auto& s : set.shards)
+      if (!s.complete && std::find(s.assigned.begin(), s.assigned.end(), info.id) != s.assigned.end())
+        who = fmt::format("{}, which did not finish", s.label());
+    if (who.empty()) {
+      const int count = set.ref->spec.count;
+      if (!partitions.count(count)) partitions[count] = shard_assignment(split, count);
+      const std::size_t k = static_cast<std::size_t>(
+          std::find_if(split.begin(), split.end(), [&](const SampleInfo& x) { return x.id == info.id; }) -
+          split.begin());
+      who = fmt::format("shard {}/{}, not among the folders given", partitions[count][k], count);
+    }
+    if (!missing_by.count(who)) missing_order.push_back(who);
+    missing_by[who].push_back(info.id);
+  }
+  if (missing == 0) return "";
+  std::string text = fmt::format("{} of the split's {} sequences are missing:", missing, split.size());
+  for (std::size_t i = 0; i < missing_order.size(); ++i)
+    text += fmt::format("{} {} ({}): {}", i ? ";" : "", missing_order[i], missing_by[missing_order[i]].size(),
+                        some_names(missing_by[missing_order[i]]));
+  return text;
+}
+
+// Together the finished shards cover the split exactly once. Throws
+// DatasetError naming what is missing, doubled or foreign.
+void check_coverage(const std::vector<SampleInfo>& split, const ShardSet& set) {
+  Owners owners;
+  for (const auto& s : set.shards)
     if (s.complete)
       for (const auto& id : s.assigned) owners[id].push_back(&s);
-  {
-    std::set<std::string> in_split;
-    for (const auto& info : split) in_split.insert(info.id);
-    std::vector<std::string> problems;
-    // Missing: grouped by the shard that should have scored them.
-    std::map<std::string, std::vector<std::string>> missing_by;
-    std::vector<std::string> missing_order;
-    std::size_t missing = 0;
-    std::map<int, std::vector<int>> partitions;
-    for (const auto& info : split) {
-      if (owners.count(info.id)) continue;
-      ++missing;
-      std::string who;
-      for (const auto& s : shards)
-        if (!s.complete && std::find(s.assigned.begin(), s.assigned.end(), info.id) != s.assigned.end())
-          who = fmt::format("{}, which did not finish", s.label());
-      if (who.empty()) {
-        const int count = ref->spec.count;
-        if (!partitions.count(count)) partitions[count] = shard_assignment(split, count);
-        const std::size_t k = static_cast<std::size_t>(
-            std::find_if(split.begin(), split.end(), [&](const SampleInfo& x) { return x.id == info.id; }) -
-            split.begin());
-        who = fmt::format("shard {}/{}, not among the folders given", partitions[count][k], count);
-      }
-      if (!missing_by.count(who)) missing_order.push_back(who);
-      missing_by[who].push_back(info.id);
+  std::set<std::string> in_split;
+  for (const auto& info : split) in_split.insert(info.id);
+  std::vector<std::string> problems;
+  if (std::string text = missing_text(split, owners, set); !text.empty()) problems.push_back(text);
+  std::vector<std::string> doubled;
+  for (const auto& [id, who] : owners) {
+    if (who.size() > 1) {
+      std::vector<std::string> labels;
+      for (const Shard* s : who) labels.push_back(s->label());
+      doubled.push_back(fmt::format("{} (in {})", id, some_names(labels, 3)));
     }
-    if (missing > 0) {
-      std::string text = fmt::format("{} of the split's {} sequences are missing:", missing, split.size());
-      for (std::size_t i = 0; i < missing_order.size(); ++i)
-        text += fmt::format("{} {} ({}): {}", i ? ";" : "", missing_order[i], missing_by[missing_order[i]].size(),
-                            some_names(missing_by[missing_order[i]]));
-      problems.push_back(text);
-    }
-    std::vector<std::string> doubled;
-    for (const auto& [id, who] : owners) {
-      if (who.size() > 1) {
-        std::vector<std::string> labels;
-        for (const Shard* s : who) labels.push_back(s->label());
-        doubled.push_back(fmt::format("{} (in {})", id, some_names(labels, 3)));
-      }
-      if (!in_split.count(id)) problems.push_back(fmt::format("{} is not a sequence of the split", id));
-    }
-    if (!doubled.empty())
-      problems.push_back(fmt::format("{} sequence(s) are in two shards: {}", doubled.size(), some_names(doubled, 4)));
-    std::string msg;
-    for (const auto& p : problems) msg += (msg.empty() ? "" : "; ") + p;
-    TB_CHECK(problems.empty(), DatasetError,
-             "merge: the shards do not cover the split exactly once: {} (rerun the named shards with the same "
-             "command and their --shard I/N; a rerun reuses what they scored){}",
-             msg, not_started.empty() ? "" : fmt::format("; no shard.json in {}", some_names(not_started, 3)));
+    if (!in_split.count(id)) problems.push_back(fmt::format("{} is not a sequence of the split", id));
   }
+  if (!doubled.empty())
+    problems.push_back(fmt::format("{} sequence(s) are in two shards: {}", doubled.size(), some_names(doubled, 4)));
+  std::string msg;
+  for (const auto& p : problems) msg += (msg.empty() ? "" : "; ") + p;
+  TB_CHECK(problems.empty(), DatasetError,
+           "merge: the shards do not cover the split exactly once: {} (rerun the named shards with the same "
+           "command and their --shard I/N; a rerun reuses what they scored){}",
+           msg, set.not_started.empty() ? "" : fmt::format("; no shard.json in {}", some_names(set.not_started, 3)));
+}
 
-  // 4. Every result the shards recorded is what they wrote (its content
-  // digest), its maps are the bytes it recorded, and the shards read the same
-  // bytes of every input they share; all checked before anything is written.
-  RunFacts facts = *ref->facts;
-  std::vector<std::vector<EntryOutcome>> outcomes(split.size(), std::vector<EntryOutcome>(facts.entries.size()));
-  std::map<std::string, std::size_t> index_of;
-  for (std::size_t k = 0; k < split.size(); ++k) index_of[split[k].id] = k;
+// What the finished shards recorded, checked: the outcomes per sequence of
+// the split and entry, the files to copy into the merged run, and the inputs
+// each result read (the same bytes wherever two results read one file).
+struct Collected {
   struct Copy {
     fs::path src, dst;
   };
-  std::vector<Copy> copies;
   struct Seen {
     json digest;  // [bytes, xxh3]
     const Shard* shard;
   };
+  std::vector<std::vector<EntryOutcome>> outcomes;  // [sequence of the split][entry]
+  std::vector<Copy> copies;
   std::map<std::string, Seen> input_seen;  // input file -> its digest and the first shard that read it
-  ScoreResult result;
-  for (const auto& s : shards) {
+  std::int64_t changed = 0;                // the shards' resume counts of changed results
+};
+
+// The inputs one result read: the same bytes wherever another result read
+// them. Throws ConfigError naming both shards and the file.
+void check_inputs(const SeqResult& result, const Shard& s, Collected& c) {
+  for (const char* side : {"dataset", "predictions"}) {
+    for (const json& d : result.inputs.value(side, json::array())) {
+      const std::string path = d.at(0).get<std::string>();
+      const json digest = json::array({d.at(1), d.at(2)});
+      const auto [it, first] = c.input_seen.emplace(path, Collected::Seen{digest, &s});
+      TB_CHECK(first || it->second.digest == digest, ConfigError,
+               "merge: {} and {} read different bytes of {} ({} vs {}): the input changed between the "
+               "shards; score every shard again on the same inputs (a rerun reuses what still matches)",
+               it->second.shard->label(), s.label(), printable_utf8(path), digest_text(it->second.digest),
+               digest_text(digest));
+    }
+  }
+}
+
+// One entry `ei` of sequence `id` as shard `s` recorded it (`e`), into `o`:
+// its result read and checked against its content digest and its maps, the
+// files queued for copying into `out`.
+void collect_entry(const Shard& s, const RunFacts& facts, const std::string& id, std::size_t ei, const json& e,
+                   const fs::path& out, EntryOutcome& o, Collected& c) {
+  const std::string rerun = fmt::format("rerun {} with its --shard {}/{}", s.label(), s.spec.index, s.spec.count);
+  o.skipped = skipped_items_from_json(e.at("skipped"));
+  o.reused = e.at("reused").get<bool>();
+  o.scored_now = e.at("scored_now").get<bool>();
+  if (e.at("result").is_null()) return;
+  const fs::path rel = e.at("result").get<std::string>();
+  const fs::path src = s.dir / rel;
+  const std::string& label = facts.entries[ei].label;
+  ResultState state = ResultState::kAbsent;
+  o.result = read_result(src, s.facts->fingerprints[facts.entries[ei].method], &state);
+  TB_CHECK(state != ResultState::kAbsent, FormatError,
+           "merge: {} is missing (the shard's folder changed after it finished); {}", src.string(), rerun);
+  TB_CHECK(o.result.has_value(), FormatError, "merge: {} {}; {}", src.string(),
+           state == ResultState::kOther
+               ? "is a result of another configuration than its shard's"
+               : "was edited or damaged after the shard finished (its content_xxh3 does not match its content)",
+           rerun);
+  c.copies.push_back({src, out / rel});
+  if (o.result->scored) {
+    const RunDir shard_run(s.dir), merged(out);
+    for (const auto& [from, to, digest] :
+         {std::tuple{shard_run.sequence_map(label, id), merged.sequence_map(label, id), &o.result->error_map},
+          std::tuple{shard_run.gt_variation_of(id), merged.gt_variation_of(id), &o.result->gt_map}}) {
+      TB_CHECK(map_matches(from, *digest), FormatError,
+               "merge: {} does not hold the {} bytes its result {} recorded (missing, damaged or edited after "
+               "the shard finished); {}",
+               from.string(), digest->bytes, src.string(), rerun);
+      c.copies.push_back({from, to});
+    }
+  }
+  check_inputs(*o.result, s, c);
+}
+
+// Every result the shards recorded is what they wrote (its content digest),
+// its maps are the bytes it recorded, and the shards read the same bytes of
+// every input they share; all checked before anything is written.
+Collected collect_results(const ShardSet& set, const RunFacts& facts, const std::vector<SampleInfo>& split,
+                          const fs::path& out) {
+  Collected c;
+  c.outcomes.assign(split.size(), std::vector<EntryOutcome>(facts.entries.size()));
+  std::map<std::string, std::size_t> index_of;
+  for (std::size_t k = 0; k < split.size(); ++k) index_of[split[k].id] = k;
+  for (const auto& s : set.shards) {
     if (!s.complete) continue;
-    const RunDir shard_run(s.dir);
-    const RunFacts& sf = *s.facts;
-    const std::string rerun = fmt::format("rerun {} with its --shard {}/{}", s.label(), s.spec.index, s.spec.count);
     const json& outs = s.manifest.at("outcomes");
     for (std::size_t i = 0; i < outs.size(); ++i) {
       const std::string id = outs[i].at("id").get<std::string>();
@@ -428,63 +513,22 @@ ScoreResult merge_runs(const MergeOptions& options) {
       const json& entries = outs[i].at("entries");
       TB_CHECK(entries.size() == facts.entries.size(), FormatError, "{}: {} has {} entries, the run {}",
                manifest_path(s.dir).string(), id, entries.size(), facts.entries.size());
-      for (std::size_t ei = 0; ei < entries.size(); ++ei) {
-        EntryOutcome& o = outcomes[k][ei];
-        const json& e = entries[ei];
-        o.skipped = skipped_items_from_json(e.at("skipped"));
-        o.reused = e.at("reused").get<bool>();
-        o.scored_now = e.at("scored_now").get<bool>();
-        if (e.at("result").is_null()) continue;
-        const fs::path rel = e.at("result").get<std::string>();
-        const fs::path src = s.dir / rel;
-        const std::string& label = facts.entries[ei].label;
-        ResultState state = ResultState::kAbsent;
-        o.result = read_result(src, sf.fingerprints[facts.entries[ei].method], &state);
-        TB_CHECK(state != ResultState::kAbsent, FormatError,
-                 "merge: {} is missing (the shard's folder changed after it finished); {}", src.string(), rerun);
-        TB_CHECK(o.result.has_value(), FormatError, "merge: {} {}; {}", src.string(),
-                 state == ResultState::kOther
-                     ? "is a result of another configuration than its shard's"
-                     : "was edited or damaged after the shard finished (its content_xxh3 does not match its content)",
-                 rerun);
-        copies.push_back({src, options.out / rel});
-        if (o.result->scored) {
-          const RunDir merged(options.out);
-          for (const auto& [from, to, digest] :
-               {std::tuple{shard_run.sequence_map(label, id), merged.sequence_map(label, id), &o.result->error_map},
-                std::tuple{shard_run.gt_variation_of(id), merged.gt_variation_of(id), &o.result->gt_map}}) {
-            TB_CHECK(map_matches(from, *digest), FormatError,
-                     "merge: {} does not hold the {} bytes its result {} recorded (missing, damaged or edited after "
-                     "the shard finished); {}",
-                     from.string(), digest->bytes, src.string(), rerun);
-            copies.push_back({from, to});
-          }
-        }
-        // The inputs it read: the same bytes wherever another result read them.
-        for (const char* side : {"dataset", "predictions"}) {
-          for (const json& d : o.result->inputs.value(side, json::array())) {
-            const std::string path = d.at(0).get<std::string>();
-            const json digest = json::array({d.at(1), d.at(2)});
-            const auto [it, first] = input_seen.emplace(path, Seen{digest, &s});
-            TB_CHECK(first || it->second.digest == digest, ConfigError,
-                     "merge: {} and {} read different bytes of {} ({} vs {}): the input changed between the "
-                     "shards; score every shard again on the same inputs (a rerun reuses what still matches)",
-                     it->second.shard->label(), s.label(), printable_utf8(path), digest_text(it->second.digest),
-                     digest_text(digest));
-          }
-        }
-      }
+      for (std::size_t ei = 0; ei < entries.size(); ++ei)
+        collect_entry(s, facts, id, ei, entries[ei], out, c.outcomes[k][ei], c);
     }
-    result.changed += s.manifest.at("resume").value("changed", std::int64_t{0});
+    c.changed += s.manifest.at("resume").value("changed", std::int64_t{0});
   }
+  return c;
+}
 
-  // 5. The merged run folder: the shards' per-sequence files, then the outputs.
-  std::optional<RunLock> lock;
-  lock.emplace(options.out, "merge");
-  const RunDir run(options.out);
-  const std::string ref_out = ref->facts->out.string();
-  const std::string out_text = options.out.string();
-  facts.out = options.out;
+// The reference shard's facts moved to the merged folder `out`: its out and
+// the prediction folders inside it, the adapters' skipped files cleared
+// (merge_shard fills them from every shard).
+RunFacts merged_facts(const Shard& ref, const fs::path& out) {
+  RunFacts facts = *ref.facts;
+  const std::string ref_out = ref.facts->out.string();
+  const std::string out_text = out.string();
+  facts.out = out;
   facts.config["out"] = out_text;
   for (std::size_t i = 0; i < facts.preds.size(); ++i) {
     const std::string rel = run_relative(facts.preds[i].dir.string(), ref_out);
@@ -493,79 +537,121 @@ ScoreResult merge_runs(const MergeOptions& options) {
       facts.config["preds"][i]["dir"] = facts.preds[i].dir.string();
   }
   facts.adapter_skipped.clear();
+  return facts;
+}
 
+// Model predictions made inside the shard's folder: their files and their
+// manifests (sequences and left_out joined with what other shards wrote) into `out`.
+void copy_shard_predictions(const RunFacts& sf, const std::string& out_text) {
+  for (const auto& p : sf.preds) {
+    const std::string rel = run_relative(p.dir.string(), sf.out.string());
+    if (rel.rfind("<run>/", 0) != 0) continue;
+    const fs::path dst = run_absolute(rel, out_text);
+    std::error_code ec;
+    if (fs::is_directory(p.dir, ec))
+      for (const auto& f : fs::directory_iterator(p.dir))
+        if (f.is_regular_file()) copy_file_into(f.path(), dst / f.path().filename());
+    const fs::path man_src = p.dir.parent_path() / (p.dir.filename().string() + ".json");
+    const fs::path man_dst = dst.parent_path() / (dst.filename().string() + ".json");
+    if (fs::is_regular_file(man_src, ec)) {
+      json m = parse_json(read_file(man_src), man_src.string());
+      if (fs::is_regular_file(man_dst, ec)) {
+        json merged = parse_json(read_file(man_dst), man_dst.string());
+        for (const char* key : {"sequences", "left_out"}) {
+          const json part = m.value(key, json::object());  // kept alive: items() refers to it
+          for (const auto& [k2, v] : part.items()) merged[key][k2] = v;
+        }
+        m = merged;
+      }
+      write_file_atomic(man_dst, dump_json(m, 2) + "\n");
+    }
+  }
+}
+
+// What the merged run takes from every finished shard besides its results.
+struct MergedParts {
+  json merged_from = json::array();           // summary's run.merged_from
+  std::optional<std::int64_t> best_template;  // the lowest template_index seen with a template.ply
+  fs::path template_src;
+};
+
+// Shard `s`'s part of the merged run: the files its adapters ignored (once
+// each, in the order first seen), its alignment errors, the template
+// candidate, its model predictions, its times.
+void merge_shard(const Shard& s, const std::string& out_text, RunFacts& facts, RunExtras& extras, ScoreResult& result,
+                 MergedParts& parts) {
+  const RunDir shard_run(s.dir);
+  const RunFacts& sf = *s.facts;
+  for (const auto& [label, items] : sf.adapter_skipped) {
+    auto& merged = facts.adapter_skipped[label];
+    for (const auto& it : items)
+      if (std::none_of(merged.begin(), merged.end(),
+                       [&](const SkippedItem& m) { return m.item == it.item && m.reason == it.reason; }))
+        merged.push_back(it);
+  }
+  for (const auto& [id, why] : s.manifest.at("alignment_errors").items())
+    extras.alignment_errors[id] = why.get<std::string>();
+  const json& ti = s.manifest.at("template_index");
+  if (ti.is_number() && (!parts.best_template || ti.get<std::int64_t>() < *parts.best_template) &&
+      fs::exists(shard_run.template_ply())) {
+    parts.best_template = ti.get<std::int64_t>();
+    parts.template_src = shard_run.template_ply();
+  }
+  if (!parts.best_template && parts.template_src.empty() && fs::exists(shard_run.template_ply()))
+    parts.template_src = shard_run.template_ply();
+  copy_shard_predictions(sf, out_text);
+  const json& t = s.manifest.at("timing_s");
+  result.read_s += t.value("read", 0.0);
+  result.score_s += t.value("score", 0.0);
+  result.write_s += t.value("write_results", 0.0);
+  parts.merged_from.push_back({{"dir", s.dir.string()},
+                               {"shard", s.manifest.at("shard")},
+                               {"sequences", s.assigned.size()},
+                               {"total_s", t.value("total", 0.0)}});
+}
+
+}  // namespace
+
+ScoreResult merge_runs(const MergeOptions& options) {
+  const auto t_start = Clock::now();
+  auto stage = [&](const std::string& line) {
+    if (!options.quiet) std::fprintf(stderr, "%s\n", line.c_str());
+  };
+  options.check();
+  check_run_folder(options.out, "merge");
+
+  // 1. The shard folders, their manifests. 2. They agree. 3. Together they
+  // cover the split exactly once. 4. Their results and inputs check out.
+  ShardSet set;
+  read_shards(shard_dirs(options), set);
+  check_shards_agree(set);
+  const std::vector<SampleInfo> split = split_of(*set.ref);
+  check_coverage(split, set);
+  Collected c = collect_results(set, *set.ref->facts, split, options.out);
+  ScoreResult result;
+  result.changed = c.changed;
+
+  // 5. The merged run folder: the shards' per-sequence files, then the outputs.
+  std::optional<RunLock> lock;
+  lock.emplace(options.out, "merge");
+  const RunDir run(options.out);
+  RunFacts facts = merged_facts(*set.ref, options.out);
   RunExtras extras;
   extras.command = options.command;
-  json merged_from = json::array();
-  std::optional<std::int64_t> best_template;
-  fs::path template_src;
-  for (const Copy& c : copies) copy_file_into(c.src, c.dst);
-  const std::size_t files = copies.size();
-  for (const auto& s : shards) {
-    if (!s.complete) continue;
-    const RunDir shard_run(s.dir);
-    const RunFacts& sf = *s.facts;
-    // Files its adapters ignored: once each, in the order first seen.
-    for (const auto& [label, items] : sf.adapter_skipped) {
-      auto& merged = facts.adapter_skipped[label];
-      for (const auto& it : items)
-        if (std::none_of(merged.begin(), merged.end(),
-                         [&](const SkippedItem& m) { return m.item == it.item && m.reason == it.reason; }))
-          merged.push_back(it);
-    }
-    for (const auto& [id, why] : s.manifest.at("alignment_errors").items())
-      extras.alignment_errors[id] = why.get<std::string>();
-    const json& ti = s.manifest.at("template_index");
-    if (ti.is_number() && (!best_template || ti.get<std::int64_t>() < *best_template) &&
-        fs::exists(shard_run.template_ply())) {
-      best_template = ti.get<std::int64_t>();
-      template_src = shard_run.template_ply();
-    }
-    if (!best_template && template_src.empty() && fs::exists(shard_run.template_ply()))
-      template_src = shard_run.template_ply();
-    // Model predictions made inside the shard's folder: their files and manifests.
-    for (const auto& p : sf.preds) {
-      const std::string rel = run_relative(p.dir.string(), sf.out.string());
-      if (rel.rfind("<run>/", 0) != 0) continue;
-      const fs::path dst = run_absolute(rel, out_text);
-      std::error_code ec;
-      if (fs::is_directory(p.dir, ec))
-        for (const auto& f : fs::directory_iterator(p.dir))
-          if (f.is_regular_file()) copy_file_into(f.path(), dst / f.path().filename());
-      const fs::path man_src = p.dir.parent_path() / (p.dir.filename().string() + ".json");
-      const fs::path man_dst = dst.parent_path() / (dst.filename().string() + ".json");
-      if (fs::is_regular_file(man_src, ec)) {
-        json m = parse_json(read_file(man_src), man_src.string());
-        if (fs::is_regular_file(man_dst, ec)) {
-          json merged = parse_json(read_file(man_dst), man_dst.string());
-          for (const char* key : {"sequences", "left_out"}) {
-            const json part = m.value(key, json::object());  // kept alive: items() refers to it
-            for (const auto& [k2, v] : part.items()) merged[key][k2] = v;
-          }
-          m = merged;
-        }
-        write_file_atomic(man_dst, dump_json(m, 2) + "\n");
-      }
-    }
-    const json& t = s.manifest.at("timing_s");
-    result.read_s += t.value("read", 0.0);
-    result.score_s += t.value("score", 0.0);
-    result.write_s += t.value("write_results", 0.0);
-    merged_from.push_back({{"dir", s.dir.string()},
-                           {"shard", s.manifest.at("shard")},
-                           {"sequences", s.assigned.size()},
-                           {"total_s", t.value("total", 0.0)}});
-  }
+  for (const Collected::Copy& copy : c.copies) copy_file_into(copy.src, copy.dst);
+  MergedParts parts;
+  for (const auto& s : set.shards)
+    if (s.complete) merge_shard(s, options.out.string(), facts, extras, result, parts);
   extras.write_template = [&]() {
-    if (template_src.empty()) return false;
-    copy_file_into(template_src, run.template_ply());
+    if (parts.template_src.empty()) return false;
+    copy_file_into(parts.template_src, run.template_ply());
     return true;
   };
-  extras.run_extra["merged_from"] = merged_from;
-  stage(fmt::format("merge: {} shard(s), {} sequences, {} file(s) into {}", merged_from.size(), split.size(), files,
-                    options.out.string()));
+  extras.run_extra["merged_from"] = parts.merged_from;
+  stage(fmt::format("merge: {} shard(s), {} sequences, {} file(s) into {}", parts.merged_from.size(), split.size(),
+                    c.copies.size(), options.out.string()));
 
-  RunResults rr = assemble_results(facts, split, outcomes, result);
+  RunResults rr = assemble_results(facts, split, c.outcomes, result);
   const double before = seconds_since(t_start);
   json summary = write_run_outputs(facts, rr, split, extras, result, before);
   result.sequences = static_cast<std::int64_t>(summary["run"]["n_sequences"].get<std::size_t>());
