@@ -25,10 +25,6 @@ namespace tb {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-}  // namespace
-
 std::string label_problem(const std::string& label) {
   if (label.empty()) return "is empty";
   if (label.size() > kMaxLabelBytes)
@@ -126,36 +122,67 @@ void ScoreOptions::check() const {
   }
 }
 
-std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
-  options.check();
-  auto in = std::make_unique<ScoreInputs>();
+namespace {
 
-  // The dataset, the split, the sequences.
+// The dataset folder opened with its layout (given or detected). Throws
+// DatasetError for a missing folder or an audio-only layout.
+void open_scored_dataset(const ScoreOptions& options, ScoreInputs& in) {
   TB_CHECK(fs::is_directory(options.dataset_dir), DatasetError, "{}: no such dataset folder",
            options.dataset_dir.string());
-  in->layout = resolved_layout({options.layout, options.dataset_dir});
-  if (family_of_layout(in->layout) == nullptr) {
+  in.layout = resolved_layout({options.layout, options.dataset_dir});
+  if (family_of_layout(in.layout) == nullptr) {
     std::vector<std::string> mesh_layouts;
     for (const auto& f : dataset_families())
       mesh_layouts.insert(mesh_layouts.end(), f.layouts.begin(), f.layouts.end());
     // open_dataset names an unknown layout; a known audio-only one has nothing to score against.
-    if (std::find(layout_names().begin(), layout_names().end(), in->layout) != layout_names().end())
+    if (std::find(layout_names().begin(), layout_names().end(), in.layout) != layout_names().end())
       throw DatasetError(
           fmt::format("{}: the {} layout holds audio only, no vertex sequences to score "
                       "predictions against; score reads {}",
-                      options.dataset_dir.string(), in->layout, fmt::join(mesh_layouts, ", ")));
+                      options.dataset_dir.string(), in.layout, fmt::join(mesh_layouts, ", ")));
   }
   DatasetOptions dopt;
   dopt.load_audio = false;
   dopt.alignments_dir = options.alignments_dir;
-  in->dataset = open_dataset(in->layout, options.dataset_dir, dopt);
-  const Dataset& ds = *in->dataset;
-  const Split split = load_split(options.split);
+  in.dataset = open_dataset(in.layout, options.dataset_dir, dopt);
+}
+
+// The DatasetError for a split part that selects no sequence: what the folder
+// lists, its subjects, the first items its loader skipped.
+DatasetError no_sequence_error(const ScoreOptions& options, const ScoreInputs& in) {
+  const Dataset& ds = *in.dataset;
+  std::set<std::string> subjects;
+  for (const auto& s : ds.list()) subjects.insert(s.subject);
+  std::string skipped;
+  if (!ds.skipped().empty()) {
+    std::vector<std::string> first;
+    for (std::size_t i = 0; i < ds.skipped().size() && i < 2; ++i)
+      first.push_back(fmt::format("{}: {}", ds.skipped()[i].item, ds.skipped()[i].reason));
+    skipped = fmt::format("; the loader skipped {} item(s), first: {}", ds.skipped().size(), fmt::join(first, "; "));
+  }
+  if (options.split == "all")
+    return DatasetError(fmt::format("{}: the {} folder lists no sequence{}", options.dataset_dir.string(), in.layout,
+                                    skipped.empty() ? " (it holds none of the layout's files)" : skipped));
+  return DatasetError(fmt::format(
+      "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}){}; try --split all or "
+      "--split ratio:80-10-10",
+      options.dataset_dir.string(), options.split, options.part, subjects.size(),
+      subjects.size() <= 4
+          ? fmt::format("{}", fmt::join(subjects, ", "))
+          : fmt::format("{}, ...",
+                        fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", ")),
+      skipped));
+}
+
+// The sequences of the split's part, and the loader's skipped items that the
+// part may have held. Throws no_sequence_error when it selects none.
+void select_samples(const ScoreOptions& options, const Split& split, ScoreInputs& in) {
+  const Dataset& ds = *in.dataset;
   const SplitPart part = options.split == "all" ? SplitPart::kTest : parse_split_part(options.part);
-  in->samples = select(ds, split, part);
+  in.samples = select(ds, split, part);
   for (const SkippedItem& s : ds.skipped()) {
     if (s.sequence.empty()) continue;
-    const DatasetFamily* f = family_of_layout(in->layout);
+    const DatasetFamily* f = family_of_layout(in.layout);
     const std::optional<SequenceName> name =
         f && f->name == "biwi" ? parse_biwi_id(s.sequence) : parse_vocaset_id(s.sequence);
     SampleInfo info;
@@ -165,122 +192,103 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
       info.sentence = name->sentence;
       info.sentence_number = name->number;
     }
-    if (part_may_hold(split, part, info)) in->dataset_skipped.push_back(s);
+    if (part_may_hold(split, part, info)) in.dataset_skipped.push_back(s);
   }
-  if (in->samples.empty()) {
-    std::set<std::string> subjects;
-    for (const auto& s : ds.list()) subjects.insert(s.subject);
-    std::string skipped;
-    if (!ds.skipped().empty()) {
-      std::vector<std::string> first;
-      for (std::size_t i = 0; i < ds.skipped().size() && i < 2; ++i)
-        first.push_back(fmt::format("{}: {}", ds.skipped()[i].item, ds.skipped()[i].reason));
-      skipped = fmt::format("; the loader skipped {} item(s), first: {}", ds.skipped().size(), fmt::join(first, "; "));
-    }
-    if (options.split == "all")
-      throw DatasetError(fmt::format("{}: the {} folder lists no sequence{}", options.dataset_dir.string(), in->layout,
-                                     skipped.empty() ? " (it holds none of the layout's files)" : skipped));
-    throw DatasetError(fmt::format(
-        "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}){}; try --split all or "
-        "--split ratio:80-10-10",
-        options.dataset_dir.string(), options.split, options.part, subjects.size(),
-        subjects.size() <= 4
-            ? fmt::format("{}", fmt::join(subjects, ", "))
-            : fmt::format("{}, ...",
-                          fmt::join(std::vector<std::string>(subjects.begin(), std::next(subjects.begin(), 4)), ", ")),
-        skipped));
-  }
-  in->conditions = condition_subjects(ds, split);
-  in->root = options.dataset_dir;
-  const fs::path& root = in->root;
-  in->synthetic = options.synthetic_hint || fs::exists(root / "synth.json");
+  if (in.samples.empty()) throw no_sequence_error(options, in);
+}
 
-  // Vertex sets, landmarks, mesh.
+// The lip and upper-face vertex sets, the landmark embedding (given, else
+// the dataset folder's when it has them) and the mesh's path. Throws
+// ConfigError for an empty set or fewer than 68 landmarks.
+void read_vertex_sets(const ScoreOptions& options, ScoreInputs& in) {
+  const fs::path& root = in.root;
   auto vertex_set = [&](const std::string& given, const char* file, const char* key) {
     const std::string spec = !given.empty() ? given : (root / "regions" / file).string();
     if (given.empty() && !fs::exists(spec)) return std::optional<VertexSet>();
-    in->input_files[key] = spec;
-    return std::optional<VertexSet>(vertex_set_from_spec(spec, key, &in->input_digests[key]));
+    in.input_files[key] = spec;
+    return std::optional<VertexSet>(vertex_set_from_spec(spec, key, &in.input_digests[key]));
   };
-  in->lips = vertex_set(options.lips, "lips.txt", "lips");
-  in->upper_face = vertex_set(options.upper_face, "upper_face.txt", "upper_face");
+  in.lips = vertex_set(options.lips, "lips.txt", "lips");
+  in.upper_face = vertex_set(options.upper_face, "upper_face.txt", "upper_face");
   const fs::path landmarks = !options.landmarks.empty() ? fs::path(options.landmarks) : root / "landmarks_68.txt";
   if (!options.landmarks.empty() || fs::exists(landmarks)) {
     FileDigest d;
-    in->landmarks = LandmarkEmbedding::read_text(landmarks, &d);
-    in->input_files["landmarks"] = landmarks.string();
-    in->input_digests["landmarks"] = {d};
+    in.landmarks = LandmarkEmbedding::read_text(landmarks, &d);
+    in.input_files["landmarks"] = landmarks.string();
+    in.input_digests["landmarks"] = {d};
   }
   // An empty set would make its metrics fail later with no file named.
   for (const auto& [set, key, option] :
-       {std::tuple{&in->lips, "lips", "--lips"}, std::tuple{&in->upper_face, "upper_face", "--upper-face"}}) {
+       {std::tuple{&in.lips, "lips", "--lips"}, std::tuple{&in.upper_face, "upper_face", "--upper-face"}}) {
     if (set->has_value() && (*set)->empty())
       throw ConfigError(fmt::format("{}: the {} vertex set is empty ({}): it names no vertex",
-                                    in->input_files[key].get<std::string>(), key, option));
+                                    in.input_files[key].get<std::string>(), key, option));
   }
-  if (in->landmarks && in->landmarks->size() < 68)
+  if (in.landmarks && in.landmarks->size() < 68)
     throw ConfigError(fmt::format("{}: {} landmarks, the 68 iBUG ones are needed (--landmarks)",
-                                  in->input_files["landmarks"].get<std::string>(), in->landmarks->size()));
-  in->mesh_path = options.mesh;
-  if (in->mesh_path.empty() && fs::exists(root / "head.ply")) in->mesh_path = root / "head.ply";
+                                  in.input_files["landmarks"].get<std::string>(), in.landmarks->size()));
+  in.mesh_path = options.mesh;
+  if (in.mesh_path.empty() && fs::exists(root / "head.ply")) in.mesh_path = root / "head.ply";
+}
 
-  const DatasetFamily* family = family_of_layout(in->layout);
-  MetricContext& ctx = in->context;
-  ctx.units = ds.units();
-  ctx.scale = options.scale > 0 ? options.scale : (family ? family->scale : 1.0);
-  ctx.mm_per_unit = options.mm_per_unit >= 0 ? options.mm_per_unit : (family ? family->mm_per_unit : 0.0);
-  ctx.lips = in->lips ? &*in->lips : nullptr;
-  ctx.upper_face = in->upper_face ? &*in->upper_face : nullptr;
-  ctx.landmarks = in->landmarks ? &*in->landmarks : nullptr;
-  ctx.check();
-
-  // Metrics: "all" leaves out those whose inputs are missing.
-  in->metrics = parse_metric_list(options.metrics);
-  if (options.metrics == "all") {
-    std::vector<std::string> kept;
-    std::map<std::string, std::vector<std::string>> dropped;
-    for (const auto& name : in->metrics) {
-      const MetricDecl& d = find_metric(name);
-      std::string why;
-      if ((d.needs & kNeedsLips) && !ctx.lips)
-        why = "no lip vertex set (--lips)";
-      else if ((d.needs & kNeedsUpperFace) && !ctx.upper_face)
-        why = "no upper-face vertex set (--upper-face)";
-      else if ((d.needs & kNeedsLandmarks) && !ctx.landmarks)
-        why = "no landmark embedding (--landmarks)";
-      if (why.empty())
-        kept.push_back(name);
-      else
-        dropped[why].push_back(name);
-    }
-    for (const auto& [why, names] : dropped)
-      in->notes.push_back(fmt::format("left out {}: {}", fmt::join(names, ", "), why));
-    in->metrics = kept;
-    TB_CHECK(!in->metrics.empty(), ConfigError, "score: no metric can be computed (give --lips, --landmarks)");
+// The metric names to compute: "all" leaves out (with a note) those whose
+// inputs are missing. Throws ConfigError when none is left.
+void choose_metrics(const ScoreOptions& options, ScoreInputs& in) {
+  const MetricContext& ctx = in.context;
+  in.metrics = parse_metric_list(options.metrics);
+  if (options.metrics != "all") return;
+  std::vector<std::string> kept;
+  std::map<std::string, std::vector<std::string>> dropped;
+  for (const auto& name : in.metrics) {
+    const MetricDecl& d = find_metric(name);
+    std::string why;
+    if ((d.needs & kNeedsLips) && !ctx.lips)
+      why = "no lip vertex set (--lips)";
+    else if ((d.needs & kNeedsUpperFace) && !ctx.upper_face)
+      why = "no upper-face vertex set (--upper-face)";
+    else if ((d.needs & kNeedsLandmarks) && !ctx.landmarks)
+      why = "no landmark embedding (--landmarks)";
+    if (why.empty())
+      kept.push_back(name);
+    else
+      dropped[why].push_back(name);
   }
-  const std::int64_t V = ds.vertices_per_frame();
+  for (const auto& [why, names] : dropped)
+    in.notes.push_back(fmt::format("left out {}: {}", fmt::join(names, ", "), why));
+  in.metrics = kept;
+  TB_CHECK(!in.metrics.empty(), ConfigError, "score: no metric can be computed (give --lips, --landmarks)");
+}
+
+// The vertex sets and the mesh are within the dataset's topology (when it
+// has one); the mesh the maps are drawn on is read now, so that a bad file
+// fails before any scoring.
+void check_topology(ScoreInputs& in) {
+  const MetricContext& ctx = in.context;
+  const std::int64_t V = in.dataset->vertices_per_frame();
   if (V > 0) {
     if (ctx.lips) ctx.lips->check_within(V);
     if (ctx.upper_face) ctx.upper_face->check_within(V);
     if (ctx.landmarks) ctx.landmarks->check_within(V);
   }
-  // The mesh the maps are drawn on, read now: a bad file fails before any scoring.
-  if (!in->mesh_path.empty()) {
-    in->mesh = read_mesh(in->mesh_path);
-    TB_CHECK(V <= 0 || in->mesh->num_vertices() == V, ShapeError,
+  if (!in.mesh_path.empty()) {
+    in.mesh = read_mesh(in.mesh_path);
+    TB_CHECK(V <= 0 || in.mesh->num_vertices() == V, ShapeError,
              "{}: {} vertices, the dataset's meshes have {} (--mesh must be the dataset's topology)",
-             in->mesh_path.string(), in->mesh->num_vertices(), V);
+             in.mesh_path.string(), in.mesh->num_vertices(), V);
   }
+}
 
-  // Every method's folder is opened (and so checked) before anything is scored.
+// Every method's folder opened (and so checked) before anything is scored.
+void open_adapters(const ScoreOptions& options, const DatasetFamily* family, ScoreInputs& in) {
+  const Dataset& ds = *in.dataset;
   AdapterOptions aopt;
   aopt.dataset = family ? family->name : "";
   if (aopt.dataset.empty()) {
     aopt.fps = ds.fps();
     aopt.units = ds.units();
   }
-  aopt.expected_vertices = V;
-  aopt.train_subjects = in->conditions;
+  aopt.expected_vertices = ds.vertices_per_frame();
+  aopt.train_subjects = in.conditions;
   const auto t_open = std::chrono::steady_clock::now();
   for (const auto& spec : options.preds) {
     AdapterOptions o = aopt;
@@ -291,12 +299,44 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
     }
     if (spec.adapter == "emotalk") o.blendshape_basis = options.blendshape_basis;
     if (spec.adapter == kStillAdapter) {
-      in->adapters.push_back(open_still_adapter(ds, in->samples));
+      in.adapters.push_back(open_still_adapter(ds, in.samples));
       continue;
     }
-    in->adapters.push_back(open_adapter(spec.adapter, spec.dir, o));
+    in.adapters.push_back(open_adapter(spec.adapter, spec.dir, o));
   }
-  in->open_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_open).count();
+  in.open_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_open).count();
+}
+
+}  // namespace
+
+std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
+  options.check();
+  auto in = std::make_unique<ScoreInputs>();
+
+  // The dataset, the split, the sequences.
+  open_scored_dataset(options, *in);
+  const Dataset& ds = *in->dataset;
+  const Split split = load_split(options.split);
+  select_samples(options, split, *in);
+  in->conditions = condition_subjects(ds, split);
+  in->root = options.dataset_dir;
+  in->synthetic = options.synthetic_hint || fs::exists(in->root / "synth.json");
+
+  // Vertex sets, landmarks, mesh; the metric context.
+  read_vertex_sets(options, *in);
+  const DatasetFamily* family = family_of_layout(in->layout);
+  MetricContext& ctx = in->context;
+  ctx.units = ds.units();
+  ctx.scale = options.scale > 0 ? options.scale : (family ? family->scale : 1.0);
+  ctx.mm_per_unit = options.mm_per_unit >= 0 ? options.mm_per_unit : (family ? family->mm_per_unit : 0.0);
+  ctx.lips = in->lips ? &*in->lips : nullptr;
+  ctx.upper_face = in->upper_face ? &*in->upper_face : nullptr;
+  ctx.landmarks = in->landmarks ? &*in->landmarks : nullptr;
+  ctx.check();
+
+  choose_metrics(options, *in);
+  check_topology(*in);
+  open_adapters(options, family, *in);
   return in;
 }
 
