@@ -154,6 +154,65 @@ std::vector<std::string> parse_metric_list(std::string_view list) {
   return names;
 }
 
+namespace {
+
+// What the requested metrics need the vertex pass to gather (metric.h's
+// kGather* bits of every metric, or-ed); region errors only with a region.
+struct Wanted {
+  bool region = false, sigma = false, fdd = false, lip = false, lip_centred = false, landmarks = false,
+       mouth = false;
+};
+Wanted wanted_of(const std::vector<const MetricDecl*>& metrics, const MetricContext& context) {
+  unsigned want = 0;
+  for (const MetricDecl* d : metrics) want |= d->gathers;
+  Wanted g;
+  g.region = (want & kGatherRegionErrors) && context.d_ver_region != nullptr;
+  g.sigma = (want & kGatherSigma) != 0;
+  g.fdd = (want & kGatherUpperFace) != 0;
+  g.lip = (want & kGatherLipMax) != 0;
+  g.lip_centred = (want & kGatherLipCentred) != 0;
+  g.landmarks = (want & kGatherLandmarks) != 0;
+  g.mouth = (want & kGatherMouth) != 0;
+  return g;
+}
+
+// One chunk of frames' landmark results added to the sequence's: the sums and
+// counts, the mouth distances appended.
+void add_landmark_part(Landmark68Result& total, const Landmark68Result& part) {
+  for (ItemStats* x : {&total.mouth20, &total.all68}) {
+    const ItemStats& y = x == &total.mouth20 ? part.mouth20 : part.all68;
+    x->sum += y.sum;
+    x->sum_sq += y.sum_sq;
+    x->count += y.count;
+  }
+  total.mouth_pred.insert(total.mouth_pred.end(), part.mouth_pred.begin(), part.mouth_pred.end());
+  total.mouth_gt.insert(total.mouth_gt.end(), part.mouth_gt.begin(), part.mouth_gt.end());
+}
+
+// The mouth-closure frames in [0, T) into out.events and where they came
+// from: the input's events (sorted, unique), else its alignment at `fps`,
+// else (with the mouth series) the ground truth's geometry.
+void find_closure_events(const SequenceInput& input, double fps, std::int64_t T, bool mouth,
+                         const MetricContext& context, SequenceScores& out) {
+  if (input.events != nullptr) {
+    out.events_source = EventsSource::kGiven;
+    for (std::int64_t e : *input.events) {
+      if (e >= 0 && e < T) out.events.push_back(e);
+    }
+    std::sort(out.events.begin(), out.events.end());
+    out.events.erase(std::unique(out.events.begin(), out.events.end()), out.events.end());
+  } else if (input.alignment != nullptr) {
+    out.events_source = EventsSource::kAlignment;
+    out.events = closure_events_from_alignment(*input.alignment, fps, T);
+  } else if (mouth) {
+    out.events_source = EventsSource::kGeometry;
+    out.events = closure_events_from_geometry(out.mouth_gt, context.closure_threshold_units,
+                                              context.closure_threshold_fraction);
+  }
+}
+
+}  // namespace
+
 struct MetricEvaluator::Workspace {
   VertexPassScratch vertex;
   // The landmarks' vertices (sorted, unique) and the embedding renumbered so
@@ -219,15 +278,9 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   const float* P = pred.data();
   const float* G = gt.data();
 
-  unsigned want = 0;
-  for (const MetricDecl* d : metrics_) want |= d->gathers;
-  const bool want_region = (want & kGatherRegionErrors) && context_.d_ver_region != nullptr;
-  const bool want_sigma = (want & kGatherSigma) != 0;
-  const bool want_fdd = (want & kGatherUpperFace) != 0;
-  const bool want_lip = (want & kGatherLipMax) != 0;
-  const bool want_lip_c = (want & kGatherLipCentred) != 0;
-  const bool want_lmk = (want & kGatherLandmarks) != 0;
-  const bool want_close = (want & kGatherMouth) != 0;
+  const Wanted want = wanted_of(metrics_, context_);
+  const bool want_region = want.region, want_sigma = want.sigma, want_fdd = want.fdd, want_lip = want.lip,
+             want_lip_c = want.lip_centred, want_lmk = want.landmarks, want_close = want.mouth;
   if (want_fdd) {
     TB_CHECK(input.template_v3 != nullptr, ShapeError, "fdd needs the subject's template mesh (template_v3)");
   }
@@ -251,15 +304,7 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
     vo.gather_ids = &work_->landmark_vertices;
     const auto K = static_cast<std::int64_t>(work_->landmark_vertices.size());
     vo.on_gathered = [&, K](std::int64_t f0, std::int64_t f1, const float* d) {
-      Landmark68Result part = landmark68_pass(d, d + 3, f1 - f0, 2 * K, work_->gathered_landmarks, want_lmk, mouth);
-      for (ItemStats* x : {&lr68.mouth20, &lr68.all68}) {
-        const ItemStats& y = x == &lr68.mouth20 ? part.mouth20 : part.all68;
-        x->sum += y.sum;
-        x->sum_sq += y.sum_sq;
-        x->count += y.count;
-      }
-      lr68.mouth_pred.insert(lr68.mouth_pred.end(), part.mouth_pred.begin(), part.mouth_pred.end());
-      lr68.mouth_gt.insert(lr68.mouth_gt.end(), part.mouth_gt.begin(), part.mouth_gt.end());
+      add_landmark_part(lr68, landmark68_pass(d, d + 3, f1 - f0, 2 * K, work_->gathered_landmarks, want_lmk, mouth));
     };
   }
   VertexPassResult vr;
@@ -272,23 +317,7 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
 
   out.mouth_pred = std::move(lr68.mouth_pred);
   out.mouth_gt = std::move(lr68.mouth_gt);
-  if (want_close || mouth) {
-    if (input.events != nullptr) {
-      out.events_source = EventsSource::kGiven;
-      for (std::int64_t e : *input.events) {
-        if (e >= 0 && e < T) out.events.push_back(e);
-      }
-      std::sort(out.events.begin(), out.events.end());
-      out.events.erase(std::unique(out.events.begin(), out.events.end()), out.events.end());
-    } else if (input.alignment != nullptr) {
-      out.events_source = EventsSource::kAlignment;
-      out.events = closure_events_from_alignment(*input.alignment, gt.fps(), T);
-    } else if (mouth) {
-      out.events_source = EventsSource::kGeometry;
-      out.events = closure_events_from_geometry(out.mouth_gt, context_.closure_threshold_units,
-                                                context_.closure_threshold_fraction);
-    }
-  }
+  if (want_close || mouth) find_closure_events(input, gt.fps(), T, mouth, context_, out);
 
   out.finite = std::isfinite(vr.all.sum) && (!want_region || std::isfinite(vr.region.sum));
   const PassOutputs outputs{vr, lr68, out.mouth_pred, out.events, T, V, context_.d_ver_region != nullptr};
