@@ -160,13 +160,13 @@ std::string tables_markdown_file(const json& summary, const json& paper) {
   return out;
 }
 
-std::string report_html(const json& summary, const json& paper, const std::string& gallery_fragment) {
-  check_summary_shape(summary, "summary.json");
-  const auto methods = method_order(summary);
+namespace {
+
+// The page's head, its title line and the run's facts and notes.
+std::string head_html(const json& summary, const json& prov) {
   std::string h = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
   h += "<title>talkbench report</title>\n<style>" + std::string(kCss) + "</style>\n</head>\n<body>\n";
   h += "<h1>talkbench report</h1>\n";
-  const json& prov = summary.contains("provenance") ? summary.at("provenance") : json::object();
   h += fmt::format("<p class=\"muted\">talkbench {} (git {}), started {}</p>\n", html_escape(str(prov, "talkbench")),
                    html_escape(str(prov, "git")), html_escape(str(prov, "started_utc")));
   h += "<dl class=\"facts\">\n";
@@ -174,13 +174,20 @@ std::string report_html(const json& summary, const json& paper, const std::strin
     h += fmt::format("<dt>{}</dt><dd>{}</dd>\n", html_escape(k), html_escape(v));
   h += "</dl>\n";
   for (const auto& n : run_notes(summary)) h += fmt::format("<p class=\"note\">{}</p>\n", html_escape(n));
+  return h;
+}
 
-  // Methods.
-  h += "<h2>Methods</h2>\n<table>\n<tr><th>method</th><th style=\"text-align:left\">what</th><th>sequences</th><th>skipped</th></tr>\n";
+// The methods table: label (tagged simulation, reference), what, sequences, skipped.
+std::string methods_html(const json& summary, const std::vector<std::string>& methods) {
+  std::string h =
+      "<h2>Methods</h2>\n<table>\n<tr><th>method</th><th "
+      "style=\"text-align:left\">what</th><th>sequences</th><th>skipped</th></tr>\n";
   for (const auto& label : methods) {
     const json& m = summary.at("methods").at(label);
-    const bool sim = m.contains("simulation") && m.at("simulation").is_string() && !m.at("simulation").get<std::string>().empty();
-    const bool ref = m.contains("reference") && m.at("reference").is_string() && !m.at("reference").get<std::string>().empty();
+    const bool sim =
+        m.contains("simulation") && m.at("simulation").is_string() && !m.at("simulation").get<std::string>().empty();
+    const bool ref =
+        m.contains("reference") && m.at("reference").is_string() && !m.at("reference").get<std::string>().empty();
     const std::size_t skipped = m.contains("skipped") && m.at("skipped").is_array() ? m.at("skipped").size() : 0;
     h += fmt::format("<tr><td>{}{}</td><td style=\"text-align:left\">{}</td><td>{}</td><td>{}</td></tr>\n",
                      html_escape(label),
@@ -189,96 +196,112 @@ std::string report_html(const json& summary, const json& paper, const std::strin
                      html_escape(method_desc(m)), html_escape(str(m, "n_sequences")), skipped);
   }
   h += "</table>\n";
+  return h;
+}
 
-  // Result tables.
-  h += "<h2>Results</h2>\n";
-  for (const auto& group : table_groups(summary)) {
-    h += fmt::format("<h3>{}</h3>\n<table>\n<caption>{} with its 95% bootstrap CI; the best per column in bold; "
-                     "&darr; lower is better, &rarr;0 closer to zero is better.</caption>\n<tr><th>method</th>",
-                     html_escape(group.title), html_escape(pooling_text(summary, group.metrics)));
-    std::map<std::string, std::vector<std::string>> best;
-    for (const auto& m : group.metrics) {
-      best[m] = best_methods(summary, m);
-      std::string unit;
-      for (const auto& label : methods) {
-        const json& mm = summary.at("methods").at(label).at("metrics");
-        if (mm.contains(m) && mm.at(m).contains("unit")) {
-          unit = str(mm.at(m), "unit");
-          break;
-        }
+// "<span class=ci>[lo, hi]</span>" of an entry's ci95, "" when it has none.
+std::string ci_html(const json& e) {
+  if (e.contains("ci95") && e.at("ci95").size() == 2 && e.at("ci95")[0].is_number())
+    return fmt::format("<span class=\"ci\">[{}, {}]</span>", format_value(e.at("ci95")[0].get<double>()),
+                       format_value(e.at("ci95")[1].get<double>()));
+  return "";
+}
+
+// One group's result table: a row per method, a column per metric (its
+// unit from the first method that has one), the best per column in bold.
+std::string result_table_html(const json& summary, const std::vector<std::string>& methods, const TableGroup& group) {
+  std::string h = fmt::format(
+      "<h3>{}</h3>\n<table>\n<caption>{} with its 95% bootstrap CI; the best per column in bold; "
+      "&darr; lower is better, &rarr;0 closer to zero is better.</caption>\n<tr><th>method</th>",
+      html_escape(group.title), html_escape(pooling_text(summary, group.metrics)));
+  std::map<std::string, std::vector<std::string>> best;
+  for (const auto& m : group.metrics) {
+    best[m] = best_methods(summary, m);
+    std::string unit;
+    for (const auto& label : methods) {
+      const json& mm = summary.at("methods").at(label).at("metrics");
+      if (mm.contains(m) && mm.at(m).contains("unit")) {
+        unit = str(mm.at(m), "unit");
+        break;
       }
-      h += fmt::format("<th>{} {}<span class=\"unit\">{}</span></th>", html_escape(m),
-                       metric_direction(summary, m) == "closer_to_zero" ? "&rarr;0" : "&darr;", html_escape(unit));
+    }
+    h += fmt::format("<th>{} {}<span class=\"unit\">{}</span></th>", html_escape(m),
+                     metric_direction(summary, m) == "closer_to_zero" ? "&rarr;0" : "&darr;", html_escape(unit));
+  }
+  h += "</tr>\n";
+  for (const auto& label : methods) {
+    h += fmt::format("<tr><td>{}</td>", html_escape(row_name(summary, label)));
+    const json& mm = summary.at("methods").at(label).at("metrics");
+    for (const auto& m : group.metrics) {
+      if (!mm.contains(m)) {
+        h += "<td>-</td>";
+        continue;
+      }
+      const json& e = mm.at(m);
+      const bool is_best = std::find(best[m].begin(), best[m].end(), label) != best[m].end();
+      const double mean = e.at("mean").is_number() ? e.at("mean").get<double>() : std::nan("");
+      h += fmt::format("<td{}>{}{}</td>", is_best ? " class=\"best\"" : (std::isfinite(mean) ? "" : " class=\"none\""),
+                       format_value(mean), ci_html(e));
     }
     h += "</tr>\n";
-    for (const auto& label : methods) {
-      h += fmt::format("<tr><td>{}</td>", html_escape(row_name(summary, label)));
-      const json& mm = summary.at("methods").at(label).at("metrics");
+  }
+  h += "</table>\n";
+  return h;
+}
+
+// The paired comparisons A - B, a table per group: a row per pair, grey
+// cells marked within noise; "" when the summary has none.
+std::string comparisons_html(const json& summary) {
+  if (!summary.contains("comparisons") || summary.at("comparisons").empty()) return "";
+  std::string h =
+      "<h2>Paired comparisons</h2>\n<p>Difference of means A &minus; B on the same sequences, with a paired bootstrap "
+      "95% CI. "
+      "Grey cells marked &asymp; are within noise: the CI contains 0.</p>\n";
+  std::vector<std::pair<std::string, std::string>> pairs;
+  std::map<std::pair<std::string, std::string>, std::map<std::string, const json*>> cells;
+  for (const auto& c : summary.at("comparisons")) {
+    const auto key = std::make_pair(str(c, "a"), str(c, "b"));
+    if (!cells.count(key)) pairs.push_back(key);
+    cells[key][str(c, "metric")] = &c;
+  }
+  for (const auto& group : table_groups(summary)) {
+    h += fmt::format("<h3>{}</h3>\n<table>\n<tr><th>A &minus; B</th>", html_escape(group.title));
+    for (const auto& m : group.metrics) h += fmt::format("<th>{}</th>", html_escape(m));
+    h += "</tr>\n";
+    for (const auto& key : pairs) {
+      h += fmt::format("<tr><td>{} &minus; {}</td>", html_escape(key.first), html_escape(key.second));
       for (const auto& m : group.metrics) {
-        if (!mm.contains(m)) {
+        auto it = cells[key].find(m);
+        if (it == cells[key].end()) {
           h += "<td>-</td>";
           continue;
         }
-        const json& e = mm.at(m);
-        const bool is_best = std::find(best[m].begin(), best[m].end(), label) != best[m].end();
-        std::string ci;
-        if (e.contains("ci95") && e.at("ci95").size() == 2 && e.at("ci95")[0].is_number())
-          ci = fmt::format("<span class=\"ci\">[{}, {}]</span>", format_value(e.at("ci95")[0].get<double>()),
-                           format_value(e.at("ci95")[1].get<double>()));
-        const double mean = e.at("mean").is_number() ? e.at("mean").get<double>() : std::nan("");
-        h += fmt::format("<td{}>{}{}</td>", is_best ? " class=\"best\"" : (std::isfinite(mean) ? "" : " class=\"none\""),
-                         format_value(mean), ci);
+        const json& c = *it->second;
+        const bool noise = within_noise(c);
+        const double d =
+            c.contains("diff_mean") && c.at("diff_mean").is_number() ? c.at("diff_mean").get<double>() : std::nan("");
+        if (!std::isfinite(d)) {
+          h += fmt::format("<td class=\"none\">{}</td>", kNoValue);
+          continue;
+        }
+        h += fmt::format("<td class=\"{}\">{}{}{}</td>", noise ? "noise" : "sig", noise ? "&asymp; " : "",
+                         format_value(d), ci_html(c));
       }
       h += "</tr>\n";
     }
     h += "</table>\n";
   }
+  return h;
+}
 
-  // Comparisons.
-  if (summary.contains("comparisons") && !summary.at("comparisons").empty()) {
-    h += "<h2>Paired comparisons</h2>\n<p>Difference of means A &minus; B on the same sequences, with a paired bootstrap 95% CI. "
-         "Grey cells marked &asymp; are within noise: the CI contains 0.</p>\n";
-    std::vector<std::pair<std::string, std::string>> pairs;
-    std::map<std::pair<std::string, std::string>, std::map<std::string, const json*>> cells;
-    for (const auto& c : summary.at("comparisons")) {
-      const auto key = std::make_pair(str(c, "a"), str(c, "b"));
-      if (!cells.count(key)) pairs.push_back(key);
-      cells[key][str(c, "metric")] = &c;
-    }
-    for (const auto& group : table_groups(summary)) {
-      h += fmt::format("<h3>{}</h3>\n<table>\n<tr><th>A &minus; B</th>", html_escape(group.title));
-      for (const auto& m : group.metrics) h += fmt::format("<th>{}</th>", html_escape(m));
-      h += "</tr>\n";
-      for (const auto& key : pairs) {
-        h += fmt::format("<tr><td>{} &minus; {}</td>", html_escape(key.first), html_escape(key.second));
-        for (const auto& m : group.metrics) {
-          auto it = cells[key].find(m);
-          if (it == cells[key].end()) {
-            h += "<td>-</td>";
-            continue;
-          }
-          const json& c = *it->second;
-          const bool noise = within_noise(c);
-          const double d = c.contains("diff_mean") && c.at("diff_mean").is_number() ? c.at("diff_mean").get<double>() : std::nan("");
-          std::string ci;
-          if (c.contains("ci95") && c.at("ci95").size() == 2 && c.at("ci95")[0].is_number())
-            ci = fmt::format("<span class=\"ci\">[{}, {}]</span>", format_value(c.at("ci95")[0].get<double>()),
-                             format_value(c.at("ci95")[1].get<double>()));
-          if (!std::isfinite(d)) {
-            h += fmt::format("<td class=\"none\">{}</td>", kNoValue);
-            continue;
-          }
-          h += fmt::format("<td class=\"{}\">{}{}{}</td>", noise ? "noise" : "sig", noise ? "&asymp; " : "", format_value(d), ci);
-        }
-        h += "</tr>\n";
-      }
-      h += "</table>\n";
-    }
-  }
-
-  // Skipped items.
+// The items each method skipped (or a line saying there are none), then what
+// the dataset loader skipped or noted.
+std::string skipped_html(const json& summary, const std::vector<std::string>& methods) {
+  std::string h;
   bool any_skipped = false;
-  std::string sk = "<h2>Skipped items</h2>\n<table>\n<tr><th>method</th><th>item</th><th style=\"text-align:left\">reason</th></tr>\n";
+  std::string sk =
+      "<h2>Skipped items</h2>\n<table>\n<tr><th>method</th><th>item</th><th "
+      "style=\"text-align:left\">reason</th></tr>\n";
   for (const auto& label : methods) {
     const json& m = summary.at("methods").at(label);
     if (!m.contains("skipped") || !m.at("skipped").is_array()) continue;
@@ -289,7 +312,8 @@ std::string report_html(const json& summary, const json& paper, const std::strin
     }
   }
   sk += "</table>\n";
-  h += any_skipped ? sk : "<h2>Skipped items</h2>\n<p>None: every method was scored on every sequence of the split.</p>\n";
+  h += any_skipped ? sk
+                   : "<h2>Skipped items</h2>\n<p>None: every method was scored on every sequence of the split.</p>\n";
   const json& ds_skipped = dataset_items(summary, "dataset_skipped");
   const json& ds_notes = dataset_items(summary, "dataset_notes");
   if (!ds_skipped.empty() || !ds_notes.empty()) {
@@ -301,15 +325,30 @@ std::string report_html(const json& summary, const json& paper, const std::strin
                          html_escape(str(s, "item")), html_escape(str(s, "reason")));
     h += "</table>\n";
   }
+  return h;
+}
 
+}  // namespace
+
+std::string report_html(const json& summary, const json& paper, const std::string& gallery_fragment) {
+  check_summary_shape(summary, "summary.json");
+  const auto methods = method_order(summary);
+  const json& prov = summary.contains("provenance") ? summary.at("provenance") : json::object();
+  std::string h = head_html(summary, prov);
+  h += methods_html(summary, methods);
+  h += "<h2>Results</h2>\n";
+  for (const auto& group : table_groups(summary)) h += result_table_html(summary, methods, group);
+  h += comparisons_html(summary);
+  h += skipped_html(summary, methods);
   h += paper_html(paper, summary);
   if (!gallery_fragment.empty()) {
     h += "<h2>Renders</h2>\n" + gallery_fragment;
   } else {
-    h += "<h2>Renders</h2>\n<p class=\"muted\">No renders yet: run <code>xvfb-run -a talkbench render RUN_DIR</code> (or <code>talkbench demo --render</code>) to add error heatmaps and mouth plots to this page.</p>\n";
+    h += "<h2>Renders</h2>\n<p class=\"muted\">No renders yet: run <code>xvfb-run -a talkbench render RUN_DIR</code> "
+         "(or <code>talkbench demo --render</code>) to add error heatmaps and mouth plots to this page.</p>\n";
   }
-  h += "<h2>Provenance</h2>\n<details><summary>config, versions, command</summary>\n<pre>" + html_escape(dump_json(prov, 2)) +
-       "</pre>\n</details>\n";
+  h += "<h2>Provenance</h2>\n<details><summary>config, versions, command</summary>\n<pre>" +
+       html_escape(dump_json(prov, 2)) + "</pre>\n</details>\n";
   h += "</body>\n</html>\n";
   return h;
 }
