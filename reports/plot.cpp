@@ -831,113 +831,175 @@ void LineChart::check() const {
              series[i].y.size());
 }
 
-RgbImage draw_line_chart(const LineChart& chart) {
-  chart.check();
-  const int W = chart.width_px, H = chart.height_px;
-  PlotStyle st;
-  st.scale = scale_for(W, H);
-  const int s = st.scale, pad = st.pad();
-  const LegendStyle ls{s};
+namespace {
 
-  // Which points are drawable: both coordinates usable (y > 0 on a log axis).
-  std::vector<std::vector<double>> xs, ys;  // per series; a skipped point is NaN in both (a break)
-  bool any = false;
+// A line chart's drawable points, per series (a skipped point is NaN in both
+// coordinates: a break), and the data's ranges on both axes.
+struct LinePoints {
+  std::vector<std::vector<double>> xs, ys;
+  bool any = false;                           // some point is drawable
+  double xlo = 0, xhi = 1, ylo = 0, yhi = 1;  // on a log axis: 1 .. 10 when there is no data
+};
+
+// Which points are drawable: both coordinates usable (y > 0 on a log axis).
+// x spans the data exactly, y with a 4% margin (and 0 when y_includes_zero).
+LinePoints drawable_points(const LineChart& chart) {
+  LinePoints pts;
   for (const LineSeries& ser : chart.series) {
     std::vector<double> x, y;
     for (std::size_t i = 0; i < ser.x.size(); ++i) {
       const bool ok = usable(ser.x[i], false) && usable(ser.y[i], chart.log_y);
       x.push_back(ok ? clamp_huge(ser.x[i]) : std::nan(""));
       y.push_back(ok ? (chart.log_y ? ser.y[i] : clamp_huge(ser.y[i])) : std::nan(""));
-      any = any || ok;
+      pts.any = pts.any || ok;
     }
-    xs.push_back(std::move(x));
-    ys.push_back(std::move(y));
+    pts.xs.push_back(std::move(x));
+    pts.ys.push_back(std::move(y));
   }
-  double xlo = 0, xhi = 1, ylo = 0, yhi = 1;  // on a log axis: 1 .. 10 when there is no data
-  if (any) {
+  if (pts.any) {
+    static const std::vector<double> kZero{0.0};
     std::vector<const std::vector<double>*> xv, yv;
-    for (const auto& v : xs) xv.push_back(&v);
-    for (const auto& v : ys) yv.push_back(&v);
-    data_range(xv, false, 0.0, xlo, xhi);
-    data_range(yv, chart.log_y, 0.04, ylo, yhi);
+    for (const auto& v : pts.xs) xv.push_back(&v);
+    for (const auto& v : pts.ys) yv.push_back(&v);
+    if (chart.y_includes_zero && !chart.log_y) yv.push_back(&kZero);
+    data_range(xv, false, 0.0, pts.xlo, pts.xhi);
+    data_range(yv, chart.log_y, 0.04, pts.ylo, pts.yhi);
   }
+  return pts;
+}
+
+// Series k's colour: its own, else tab10[k % 10].
+Rgb series_colour(const LineChart& chart, std::size_t k) {
+  const auto& c = chart.series[k].colour;
+  return c ? Rgb{(*c)[0], (*c)[1], (*c)[2]} : tab10(k);
+}
+
+// What a line chart's layout is wherever its legend goes: the styles, the
+// title's scale, the plot's rows and left edge, the y axis, the legend.
+struct LineLayout {
+  PlotStyle st;
+  LegendStyle ls;
+  int title_scale = 1;
+  Rect plot;  // x1 not yet known: it depends on the legend and the x labels
+  Axis ya;
   std::vector<LegendEntry> entries;
+  LegendLayout legend;
+  double line_w = 2;
+  DashStyle dash;
+};
+
+// Layout: title, plot, x labels below, y labels left.
+LineLayout line_layout(const LineChart& chart, const LinePoints& pts) {
+  LineLayout L;
+  const int W = chart.width_px, H = chart.height_px;
+  L.st.scale = scale_for(W, H);
+  const int s = L.st.scale, pad = L.st.pad();
+  L.ls = LegendStyle{s};
   for (std::size_t k = 0; k < chart.series.size(); ++k)
-    if (!chart.series[k].label.empty()) entries.push_back({chart.series[k].label, tab10(k), chart.series[k].dashed});
-  const double line_w = std::max(2.0, 1.5 * s);
-  const DashStyle dash{true, 5 * line_w, 3 * line_w};
-
-  // Layout: title, plot, x labels below, y labels left; the legend inside
-  // the plot or, when it would hide data there, right of it.
-  const int ts = title_scale(chart.title, s, W - 2 * pad);
-  const int top = pad + (chart.title.empty() ? 0 : text_height(ts) + pad) + kCapH * s / 2;
+    if (!chart.series[k].label.empty())
+      L.entries.push_back({chart.series[k].label, series_colour(chart, k), chart.series[k].dashed});
+  L.line_w = std::max(2.0, 1.5 * s);
+  L.dash = DashStyle{true, 5 * L.line_w, 3 * L.line_w};
+  L.title_scale = title_scale(chart.title, s, W - 2 * pad);
+  const int top = pad + (chart.title.empty() ? 0 : text_height(L.title_scale) + pad) + kCapH * s / 2;
   const int bottom =
-      st.tick_len() + 2 * s + text_height(s) + (chart.x_label.empty() ? 0 : 3 * s + text_height(s)) + pad;
-  const LabelRoom room_y{false, s}, room_x{true, s};
-  Rect plot{0, top, 0, H - bottom};
-  const Axis ya =
-      chart.log_y ? log_axis(ylo, yhi, plot.height(), room_y) : linear_axis(ylo, yhi, plot.height(), room_y);
-  plot.x0 = pad + (chart.y_label.empty() ? 0 : text_height(s) + 3 * s) + max_label_width(ya, s) + 2 * s +
-            st.tick_len() + 1;
-  const LegendLayout legend = measure_legend(entries, ls, plot.height(), 0);
+      L.st.tick_len() + 2 * s + text_height(s) + (chart.x_label.empty() ? 0 : 3 * s + text_height(s)) + pad;
+  const LabelRoom room_y{false, s};
+  L.plot = Rect{0, top, 0, H - bottom};
+  L.ya = chart.log_y ? log_axis(pts.ylo, pts.yhi, L.plot.height(), room_y)
+                     : linear_axis(pts.ylo, pts.yhi, L.plot.height(), room_y);
+  L.plot.x0 = pad + (chart.y_label.empty() ? 0 : text_height(s) + 3 * s) + max_label_width(L.ya, s) + 2 * s +
+              L.st.tick_len() + 1;
+  L.legend = measure_legend(L.entries, L.ls, L.plot.height(), 0);
+  return L;
+}
 
-  auto render = [&](bool outside, double* hidden, double* total, Rect* plot_out) {
-    Canvas canvas(W, H);
-    Rect p = plot;
-    int right = 3 * pad + outside_legend_room(legend, ls, outside);
-    Axis xa = linear_axis(xlo, xhi, W - right - p.x0, room_x);
-    if (!xa.ticks.empty()) {  // room for the last x label's right half
-      const Tick& last = xa.ticks.back();
-      const double frac = (last.pos - xa.lo) / (xa.hi - xa.lo);
-      const double overhang = text_width(last.label, s) / 2.0 - (1 - frac) * (W - right - p.x0) + pad;
-      if (overhang > right) {
-        right = static_cast<int>(std::ceil(overhang));
-        xa = linear_axis(xlo, xhi, W - right - p.x0, room_x);
-      }
+// The x axis, and the plot's right edge: room for an outside legend and for
+// the last x label's right half.
+Axis fit_x_axis(const LineChart& chart, const LinePoints& pts, const LineLayout& L, bool outside, Rect& p) {
+  const int W = chart.width_px, s = L.st.scale, pad = L.st.pad();
+  const LabelRoom room_x{true, s};
+  int right = 3 * pad + outside_legend_room(L.legend, L.ls, outside);
+  Axis xa = linear_axis(pts.xlo, pts.xhi, W - right - p.x0, room_x);
+  if (!xa.ticks.empty()) {
+    const Tick& last = xa.ticks.back();
+    const double frac = (last.pos - xa.lo) / (xa.hi - xa.lo);
+    const double overhang = text_width(last.label, s) / 2.0 - (1 - frac) * (W - right - p.x0) + pad;
+    if (overhang > right) {
+      right = static_cast<int>(std::ceil(overhang));
+      xa = linear_axis(pts.xlo, pts.xhi, W - right - p.x0, room_x);
     }
-    p.x1 = W - right;
-    *plot_out = p;
+  }
+  p.x1 = W - right;
+  return xa;
+}
 
-    if (!chart.title.empty()) draw_text_centred(canvas, (p.x0 + p.x1) / 2, pad, chart.title, ts, kText);
-    if (!chart.x_label.empty())
-      draw_text_centred(canvas, (p.x0 + p.x1) / 2, H - pad - text_height(s), chart.x_label, s, kText);
-    if (!chart.y_label.empty())
-      draw_text(canvas, pad, (p.y0 + p.y1) / 2 + text_width(chart.y_label, s) / 2, chart.y_label, s, kText,
-                /*vertical=*/true);
-    draw_grid(canvas, p, xa, ya);
-
-    Mask ink(p), mask(p);
-    for (std::size_t k = 0; k < xs.size(); ++k) {
-      mask.clear();
-      DashStyle d = dash;
-      d.dashed = chart.series[k].dashed;
-      std::vector<Point> run;
-      auto flush = [&] {
-        stroke_polyline(mask, run, line_w, d);
-        run.clear();
-      };
-      for (std::size_t i = 0; i < xs[k].size(); ++i) {
-        if (std::isnan(xs[k][i])) {
-          flush();
-          continue;
-        }
-        run.push_back({x_pixel(p, xa, xs[k][i]), y_pixel(p, ya, ys[k][i])});
-      }
-      flush();
-      mask.composite(canvas, tab10(k));
-      ink.max_with(mask);
-    }
-    if (!any) draw_no_data(canvas, p, s);
-    draw_frame_and_ticks(canvas, p, xa, ya, st);
-    const Rect box = legend_box(p, legend, ls, ink, outside, hidden);
-    *total = ink.sum(p);
-    paint_legend(canvas, box, legend, ls, entries, line_w, 0, dash);
-    return canvas.take();
+// One series' polyline into `mask`, broken at its skipped points.
+void stroke_series(Mask& mask, const std::vector<double>& xs, const std::vector<double>& ys, const Rect& p,
+                   const Axis& xa, const Axis& ya, double line_w, const DashStyle& d) {
+  std::vector<Point> run;
+  auto flush = [&] {
+    stroke_polyline(mask, run, line_w, d);
+    run.clear();
   };
+  for (std::size_t i = 0; i < xs.size(); ++i) {
+    if (std::isnan(xs[i])) {
+      flush();
+      continue;
+    }
+    run.push_back({x_pixel(p, xa, xs[i]), y_pixel(p, ya, ys[i])});
+  }
+  flush();
+}
+
+// The chart with its legend inside the plot (at its best corner) or outside;
+// `hidden`: the drawn data the legend covers, `total`: all drawn data,
+// `plot_out`: the plot area used.
+RgbImage render_line_chart(const LineChart& chart, const LinePoints& pts, const LineLayout& L, bool outside,
+                           double* hidden, double* total, Rect* plot_out) {
+  const int W = chart.width_px, H = chart.height_px, s = L.st.scale, pad = L.st.pad();
+  Canvas canvas(W, H);
+  Rect p = L.plot;
+  const Axis xa = fit_x_axis(chart, pts, L, outside, p);
+  *plot_out = p;
+
+  if (!chart.title.empty()) draw_text_centred(canvas, (p.x0 + p.x1) / 2, pad, chart.title, L.title_scale, kText);
+  if (!chart.x_label.empty())
+    draw_text_centred(canvas, (p.x0 + p.x1) / 2, H - pad - text_height(s), chart.x_label, s, kText);
+  if (!chart.y_label.empty())
+    draw_text(canvas, pad, (p.y0 + p.y1) / 2 + text_width(chart.y_label, s) / 2, chart.y_label, s, kText,
+              /*vertical=*/true);
+  draw_grid(canvas, p, xa, L.ya);
+
+  Mask ink(p), mask(p);
+  for (std::size_t k = 0; k < pts.xs.size(); ++k) {
+    mask.clear();
+    DashStyle d = L.dash;
+    d.dashed = chart.series[k].dashed;
+    stroke_series(mask, pts.xs[k], pts.ys[k], p, xa, L.ya, L.line_w, d);
+    mask.composite(canvas, series_colour(chart, k));
+    ink.max_with(mask);
+  }
+  if (!pts.any) draw_no_data(canvas, p, s);
+  draw_frame_and_ticks(canvas, p, xa, L.ya, L.st);
+  const Rect box = legend_box(p, L.legend, L.ls, ink, outside, hidden);
+  *total = ink.sum(p);
+  paint_legend(canvas, box, L.legend, L.ls, L.entries, L.line_w, 0, L.dash);
+  return canvas.take();
+}
+
+}  // namespace
+
+RgbImage draw_line_chart(const LineChart& chart) {
+  chart.check();
+  const LinePoints pts = drawable_points(chart);
+  const LineLayout layout = line_layout(chart, pts);
+  // The legend inside the plot or, when it would hide data there, right of it.
   double hidden = 0, total = 0;
   Rect used;
-  RgbImage image = render(false, &hidden, &total, &used);
-  if (legend_should_go_outside(hidden, total, legend, ls, used)) image = render(true, &hidden, &total, &used);
+  RgbImage image = render_line_chart(chart, pts, layout, false, &hidden, &total, &used);
+  if (legend_should_go_outside(hidden, total, layout.legend, layout.ls, used))
+    image = render_line_chart(chart, pts, layout, true, &hidden, &total, &used);
   return image;
 }
 

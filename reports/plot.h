@@ -8,12 +8,13 @@
 // Look (documented so that tests and callers may rely on it):
 //   background  white   (255, 255, 255), inside and outside the plot area
 //   plot frame  black   (0, 0, 0), 1 px just outside the plot area, with
-//               outward tick marks; nothing else is pure black
+//               outward tick marks; nothing else is pure black (but a series
+//               that names black as its colour)
 //   text        #222222 (34, 34, 34): title, tick labels, axis titles, legend,
 //               the "no data" note
 //   grid        #e6e6e6 at labelled ticks, under the data
-//   data        matplotlib's tab10 in order: series i (line chart) and
-//               category i (scatter) get tab10[i % 10]:
+//   data        matplotlib's tab10 in order: series i (line chart, unless it
+//               names its own colour) and category i (scatter) get tab10[i % 10]:
 //               (31,119,180) (255,127,14) (44,160,44) (214,39,40) (148,103,189)
 //               (140,86,75) (227,119,194) (127,127,127) (188,189,34) (23,190,207)
 // The text scale is s = clamp(min(width, height) / 270, 1, 4) (2 for the
@@ -56,8 +57,10 @@
 // A horizontal series y = 1 with another spanning y in [0, 2] is drawn
 // through the vertical middle of the plot area.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -93,6 +96,9 @@ struct LineSeries {
   std::vector<double> x;  // any units; same length as y
   std::vector<double> y;
   bool dashed = false;    // dashed instead of solid
+  // Its colour (R, G, B), in the plot and its legend entry; empty: tab10[i % 10]
+  // for series i.
+  std::optional<std::array<std::uint8_t, 3>> colour = std::nullopt;
 };
 
 // A line chart (training and validation loss against step, ...).
@@ -102,6 +108,7 @@ struct LineChart {
   std::string y_label;
   std::vector<LineSeries> series;  // drawn in order, colours tab10[i % 10]
   bool log_y = false;   // log10 y axis; points with y <= 0 are skipped
+  bool y_includes_zero = false;  // a linear y axis spans 0 too (the 4% margin then applies to [min(lo, 0), max(hi, 0)])
   int width_px = 900;   // image size, each in [200, 4000]
   int height_px = 540;
   // Throws ConfigError naming the field and its value: width_px or height_px

@@ -234,6 +234,44 @@ TEST(LineChart, HorizontalLineInTheVerticalMiddle) {
   EXPECT_GT(count_colour(im, kText), 200);
 }
 
+// The row of series 0 in the middle column, and its distance from the plot
+// area's middle row.
+double offset_from_the_middle(const RgbImage& im) {
+  const int cx = im.width / 2;
+  const double y_line = mean_row(im, cx, 0, im.height - 1, kTab10[0]);
+  if (y_line < 0) return -1;
+  const Frame f = find_frame(im, cx, static_cast<int>(y_line) - 4);
+  if (f.top < 0 || f.bottom <= f.top) return -1;
+  return std::abs(mean_row(im, cx, f.top + 1, f.bottom - 1, kTab10[0]) - (f.top + 1 + f.bottom) / 2.0);
+}
+
+TEST(LineChart, YIncludesZeroSpansZero) {
+  // y = 1 and a span to y = 2: the data's range is [1, 2], with zero [0, 2],
+  // so y = 1 is drawn through the plot's middle only with y_includes_zero.
+  LineChart c;
+  c.series.push_back({"one", {0, 1, 2}, {1, 1, 1}});
+  c.series.push_back({"span", {0, 0.5}, {1, 2}});
+  const double without = offset_from_the_middle(draw_line_chart(c));
+  c.y_includes_zero = true;
+  const double with = offset_from_the_middle(draw_line_chart(c));
+  ASSERT_GE(with, 0);
+  EXPECT_NEAR(with, 0.0, 2.0);
+  EXPECT_GT(without, 100.0);  // near the bottom of a 400-odd px tall plot
+  c.log_y = true;             // a log axis has no zero: ignored
+  EXPECT_NO_THROW(draw_line_chart(c));
+}
+
+TEST(LineChart, ASeriesNamesItsOwnColour) {
+  LineChart c;
+  c.series.push_back({"own", {0, 1, 2}, {0, 1, 2}});
+  c.series.push_back({"default", {0, 1, 2}, {2, 1, 0}});
+  c.series[0].colour = std::array<std::uint8_t, 3>{200, 0, 100};
+  const RgbImage im = draw_line_chart(c);
+  EXPECT_GT(count_colour(im, {200, 0, 100}), 500);  // the line and its legend sample
+  EXPECT_EQ(count_colour(im, kTab10[0]), 0);         // not tab10[0] ...
+  EXPECT_GT(count_colour(im, kTab10[1]), 500);       // ... and the next series keeps tab10[1]
+}
+
 // The geometric mean of a log axis's ends is drawn in its middle row.
 void expect_geometric_mean_in_the_middle(double lo, double hi) {
   LineChart c;
