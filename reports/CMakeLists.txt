@@ -13,5 +13,6 @@ tb_add_library(tb_reports
     ${TB_PAPER_TABLES_CPP}
     gallery.cpp  # renders/index.json for report.html
     plot.cpp     # headless PNG line charts and scatter panels
+    mouth_plot.cpp  # the inner-mouth distance plot, a line chart
   DEPS tb_metrics tb_evaluation
   PRIVATE_DEPS ZLIB::ZLIB)

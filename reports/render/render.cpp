@@ -18,22 +18,14 @@
 #include <nlohmann/json.hpp>
 
 #include <vtkActor.h>
-#include <vtkAxis.h>
-#include <vtkBrush.h>
 #include <vtkCamera.h>
 #include <vtkCellArray.h>
-#include <vtkChartLegend.h>
-#include <vtkChartXY.h>
-#include <vtkContextScene.h>
-#include <vtkContextView.h>
 #include <vtkFloatArray.h>
 #include <vtkIdTypeArray.h>
 #include <vtkImageData.h>
 #include <vtkLookupTable.h>
 #include <vtkNew.h>
 #include <vtkPNGWriter.h>
-#include <vtkPen.h>
-#include <vtkPlot.h>
 #include <vtkPointData.h>
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
@@ -44,7 +36,6 @@
 #include <vtkRenderer.h>
 #include <vtkScalarBarActor.h>
 #include <vtkSmartPointer.h>
-#include <vtkTable.h>
 #include <vtkTextActor.h>
 #include <vtkTextProperty.h>
 #include <vtkUnsignedCharArray.h>
@@ -428,119 +419,6 @@ void MeshRenderer::render_png(const std::vector<float>& scalars, const ScalarSty
 }
 
 // ---------------------------------------------------------------------------
-// Mouth plot
-
-void render_mouth_plot(const MouthSeries& s, int width_px, int height_px, const std::filesystem::path& png) {
-  TB_CHECK(width_px >= 64 && width_px <= 4096 && height_px >= 64 && height_px <= 4096, ConfigError,
-           "mouth plot: size {} x {} px, expected 64..4096", width_px, height_px);
-  TB_CHECK(s.fps > 0 && std::isfinite(s.fps), ConfigError, "mouth plot {}: fps is {}", s.sequence, s.fps);
-  TB_CHECK(!s.gt.empty(), ShapeError, "mouth plot {}: no ground-truth frames", s.sequence);
-  TB_CHECK_EQ(s.predicted.size(), s.methods.size(), ShapeError, "mouth plot: series per method");
-  require_display();
-
-  vtkNew<vtkContextView> view;
-  view->GetRenderWindow()->SetOffScreenRendering(1);
-  view->GetRenderWindow()->SetMultiSamples(0);
-  view->GetRenderWindow()->SetSize(width_px, height_px);
-  view->GetRenderer()->SetBackground(1, 1, 1);
-  vtkNew<vtkChartXY> chart;
-  view->GetScene()->AddItem(chart);
-  const int font = std::max(10, height_px / 40);
-  chart->SetTitle(fmt::format("Inner-mouth distance, sequence {}", s.sequence));
-  chart->GetTitleProperties()->SetFontSize(font + 4);
-  chart->GetTitleProperties()->SetBold(true);
-  chart->GetTitleProperties()->SetColor(0.05, 0.05, 0.05);
-
-  double y_max = 0;
-  std::size_t frames = s.gt.size();
-  auto finite_max = [&](const std::vector<float>& v) {
-    for (float x : v) {
-      if (std::isfinite(x)) y_max = std::max(y_max, static_cast<double>(x));
-    }
-  };
-  finite_max(s.gt);
-  for (const auto& p : s.predicted) {
-    finite_max(p);
-    frames = std::max(frames, p.size());
-  }
-  if (y_max <= 0) y_max = 1;
-  y_max *= 1.3;  // head room for the legend
-  const double t_max = std::max(1.0, static_cast<double>(frames - 1)) / s.fps;
-
-  std::vector<vtkSmartPointer<vtkTable>> tables;  // kept alive until rendered
-  auto add_line = [&](const std::vector<double>& xs, const std::vector<double>& ys, const std::string& label,
-                      const Rgb& color, float width, bool dashed, bool in_legend) {
-    auto table = vtkSmartPointer<vtkTable>::New();
-    vtkNew<vtkFloatArray> x, y;
-    x->SetName("time (s)");
-    y->SetName(label.c_str());
-    for (std::size_t i = 0; i < xs.size(); ++i) {
-      x->InsertNextValue(static_cast<float>(xs[i]));
-      y->InsertNextValue(static_cast<float>(ys[i]));
-    }
-    table->AddColumn(x);
-    table->AddColumn(y);
-    vtkPlot* line = chart->AddPlot(vtkChart::LINE);
-    line->SetInputData(table, 0, 1);
-    line->SetColor(color[0], color[1], color[2]);
-    line->SetWidth(width);
-    line->SetLabel(label);
-    line->SetLegendVisibility(in_legend);
-    if (dashed) line->GetPen()->SetLineType(vtkPen::DASH_LINE);
-    tables.push_back(table);
-  };
-  // Events first, so the curves are drawn over them.
-  bool first_event = true;
-  for (std::int64_t e : s.events) {
-    if (e < 0 || static_cast<std::size_t>(e) >= frames) continue;
-    const double t = static_cast<double>(e) / s.fps;
-    add_line({t, t}, {0.0, y_max}, fmt::format("closure events ({})", s.events_source.empty() ? "?" : s.events_source),
-             {0.6, 0.6, 0.6}, 1.0f, true, first_event);
-    first_event = false;
-  }
-  auto series = [&](const std::vector<float>& v) {
-    std::vector<double> xs, ys;
-    for (std::size_t i = 0; i < v.size(); ++i) {
-      if (!std::isfinite(v[i])) continue;
-      xs.push_back(static_cast<double>(i) / s.fps);
-      ys.push_back(v[i]);
-    }
-    return std::make_pair(xs, ys);
-  };
-  for (std::size_t i = 0; i < s.methods.size(); ++i) {
-    auto [xs, ys] = series(s.predicted[i]);
-    if (!xs.empty()) add_line(xs, ys, s.methods[i], categorical_color(static_cast<int>(i)), 2.0f, false, true);
-  }
-  {
-    auto [xs, ys] = series(s.gt);
-    add_line(xs, ys, "ground truth", {0, 0, 0}, 2.5f, false, true);
-  }
-
-  vtkAxis* bottom = chart->GetAxis(vtkAxis::BOTTOM);
-  vtkAxis* left = chart->GetAxis(vtkAxis::LEFT);
-  bottom->SetTitle("time (s)");
-  left->SetTitle(s.unit.empty() ? std::string("inner-mouth distance") : fmt::format("inner-mouth distance ({})", s.unit));
-  for (vtkAxis* a : {bottom, left}) {
-    a->GetTitleProperties()->SetFontSize(font + 2);
-    a->GetTitleProperties()->SetColor(0.05, 0.05, 0.05);
-    a->GetTitleProperties()->SetBold(false);
-    a->GetLabelProperties()->SetFontSize(font);
-    a->GetLabelProperties()->SetColor(0.1, 0.1, 0.1);
-    a->SetBehavior(vtkAxis::FIXED);
-  }
-  bottom->SetRange(0, t_max);
-  left->SetRange(0, y_max);
-  chart->SetShowLegend(true);
-  chart->GetLegend()->SetHorizontalAlignment(vtkChartLegend::RIGHT);
-  chart->GetLegend()->SetVerticalAlignment(vtkChartLegend::TOP);
-  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
-  chart->GetLegend()->GetBrush()->SetColor(255, 255, 255, 230);
-
-  view->GetRenderWindow()->Render();
-  write_png_atomic(grab_image(view->GetRenderWindow()), png);
-}
-
-// ---------------------------------------------------------------------------
 // Data files
 
 void write_vtp(const std::filesystem::path& path, const Mesh& mesh, const std::vector<PointArray>& arrays) {
@@ -777,7 +655,7 @@ void render_mouth(const RunDir& run, const RenderMeta& meta, const RenderOptions
   }
   const MouthSeries s = read_mouth_series(mouth_file, mouth_seq, meta);
   const std::string file = fmt::format("mouth_{}.png", path_component(mouth_seq));
-  render_mouth_plot(s, options.size_px * 5 / 4, options.size_px * 3 / 4, out / file);
+  write_mouth_plot(s, options.size_px * 5 / 4, options.size_px * 3 / 4, out / file);
   result.images.push_back(
       {file,
        fmt::format("inner-mouth distance over time, sequence {}: ground truth (black) and {} method(s); "

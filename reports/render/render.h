@@ -2,9 +2,10 @@
 // Offscreen VTK renders of a scored run (docs/run_dir.md): per-vertex error
 // heatmaps, differences of two methods' error maps, the ground truth's
 // temporal variation, the weighting masks derived from it, and inner-mouth
-// distance plots. PNG for people, .vtp (every per-vertex array on one mesh)
-// for ParaView, PLY with vertex colours for MeshLab, and renders/index.json
-// for report.html (reports/gallery.h reads it).
+// distance plots (drawn headless by reports/mouth_plot.h, no VTK). PNG for
+// people, .vtp (every per-vertex array on one mesh) for ParaView, PLY with
+// vertex colours for MeshLab, and renders/index.json for report.html
+// (reports/gallery.h reads it).
 //
 // talkbench reaches these through the plugin libtb_render.so (plugin.h, a C
 // ABI; reports/render/render_loader.h opens it), so that it links no VTK; the render
@@ -33,6 +34,7 @@
 
 #include "datasets/formats/mesh.h"
 #include "reports/gallery.h"
+#include "reports/mouth_plot.h"
 #include "reports/render/colormap.h"
 
 namespace tb {
@@ -80,23 +82,6 @@ class MeshRenderer {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-// Inner-mouth distance over time for one sequence.
-struct MouthSeries {
-  std::string sequence;
-  double fps = 30;
-  std::string unit;                         // of the distances, e.g. "mm"
-  std::vector<float> gt;                    // T
-  std::vector<std::string> methods;         // labels
-  std::vector<std::vector<float>> predicted;  // per method: T' values
-  std::vector<std::int64_t> events;         // closure frames
-  std::string events_source;                // "alignment" or "geometry"
-};
-// Line chart (time in s against distance), ground truth in black, each method
-// in its own colour, closure events as grey vertical lines, a legend. Opens
-// its own window (require_display() first). Writes a PNG atomically.
-void render_mouth_plot(const MouthSeries& series, int width_px, int height_px,
-                       const std::filesystem::path& png);
 
 // A named per-vertex array for the .vtp and PLY writers.
 struct PointArray {

@@ -129,7 +129,7 @@ TEST_F(RenderedRun, PngSizeAndNonBackgroundShare) {
   }
   const RgbImage mouth = read_png(renders() / "mouth_s01.png");
   EXPECT_EQ(mouth.width, 300);
-  EXPECT_EQ(mouth.height, 180);
+  EXPECT_EQ(mouth.height, 200);  // 240 x 3 / 4 = 180, raised to the line chart's least height
   EXPECT_GT(share_near(mouth, {0, 0, 0}, 30), 0.002);                      // the black ground truth, text
   EXPECT_GT(share_near(mouth, categorical_color(0), 30), 0.001);          // the first method's colour
 }
