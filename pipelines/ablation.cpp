@@ -207,23 +207,7 @@ class Ablation {
 
     // 1. The corpora.
     auto t = Clock::now();
-    std::tie(layout_, dataset_dir_) = corpus_of(config_.dataset, config_.synth, make);
-    family_ = family_of_layout(layout_);
-    TB_CHECK(family_ != nullptr, ConfigError,
-             "ablate: {} is a {} corpus; the ablations train on vertices (vocaset or biwi)", dataset_dir_.string(),
-             layout_);
-    synthetic_ = config_.dataset == "synth";
-    if (!config_.split.empty()) {
-      split_ = config_.split;
-    } else if (synthetic_) {
-      split_ = default_ablation_split(config_.synth.sentences);
-    } else {  // a VOCAset-layout folder of other subjects than VOCAset's gets a ratio split
-      split_ = default_training_split(layout_, open_dataset(layout_, dataset_dir_).get());
-    }
-    need_stage1_ = std::any_of(config_.variants.begin(), config_.variants.end(),
-                               [](const AblationVariant& v) { return v.stage1; });
-    std::pair<std::string, fs::path> s1_corpus;
-    if (need_stage1_) s1_corpus = corpus_of(config_.stage1_dataset, config_.stage1_synth, make);
+    const std::pair<std::string, fs::path> s1_corpus = open_corpora(make);
     timing["corpus_s"] = seconds_since(t);
 
     model_ = ModelConfig::from_spec(config_.model);
@@ -236,43 +220,9 @@ class Ablation {
     // 2. Stage I, shared.
     if (make) {
       t = Clock::now();
-      json stage1_summary;
-      if (need_stage1_) {
-        TrainingDataOptions d;
-        d.stage = 1;
-        d.layout = s1_corpus.first;
-        d.dataset_dir = s1_corpus.second;
-        if (config_.stage1_dataset == "synth") d.split = "esd-default";
-        const PreparedTraining data = prepare_training_data(d, model_);
-        TrainRunSpec spec;
-        spec.options = config_.stage1;
-        spec.options.seed = config_.seeds.front();
-        spec.config = model_;
-        spec.out_dir = options_.out / "stage1";
-        spec.threads = options_.threads;
-        spec.label = name_of(0);
-        spec.title = fmt::format("ablation {}: the shared Stage I", config_.name);
-        spec.provenance = provenance_;
-        const TrainRunResult r = run_training(data, spec);
-        stage1_summary = {{"status", r.summary["status"]},        {"step", r.summary["step"]},
-                          {"elapsed_s", r.summary["elapsed_s"]}, {"train_items", r.summary["train_items"]},
-                          {"final_loss", r.summary["history"]["train"].back()[1]}};
-      }
+      const json stage1_summary = need_stage1_ ? train_stage1(s1_corpus) : json();
       timing["stage1_s"] = seconds_since(t);
-      json rec = {{"format", kTaskFormat},
-                  {"task", 0},
-                  {"label", t0.label},
-                  {"config_digest", digest_},
-                  {"stage1", stage1_summary},
-                  {"timing_s", timing},
-                  {"wall_s", seconds_since(t_start)},
-                  {"threads", options_.threads},
-                  {"host", provenance_.value("host", "")},
-                  {"command", options_.command},
-                  {"finished_utc", utc_now_iso8601()}};
-      fs::create_directories(options_.out / t0.dir);
-      write_file_atomic(task_record_path(options_.out, t0), rec.dump(2) + "\n");
-      stage1_record_ = rec;
+      write_task0_record(stage1_summary, timing, seconds_since(t_start));
       add_timing(timing);
     } else if (build) {
       add_timing(timing);
@@ -396,6 +346,130 @@ class Ablation {
   json report(bool measured);
 
  private:
+  // The corpus (made when `make` and missing), its layout and family, the
+  // split, whether Stage I is needed; returns Stage I's corpus (layout,
+  // folder), empty when it is not. Throws ConfigError for a corpus without vertices.
+  std::pair<std::string, fs::path> open_corpora(bool make) {
+    std::tie(layout_, dataset_dir_) = corpus_of(config_.dataset, config_.synth, make);
+    family_ = family_of_layout(layout_);
+    TB_CHECK(family_ != nullptr, ConfigError,
+             "ablate: {} is a {} corpus; the ablations train on vertices (vocaset or biwi)", dataset_dir_.string(),
+             layout_);
+    synthetic_ = config_.dataset == "synth";
+    if (!config_.split.empty()) {
+      split_ = config_.split;
+    } else if (synthetic_) {
+      split_ = default_ablation_split(config_.synth.sentences);
+    } else {  // a VOCAset-layout folder of other subjects than VOCAset's gets a ratio split
+      split_ = default_training_split(layout_, open_dataset(layout_, dataset_dir_).get());
+    }
+    need_stage1_ = std::any_of(config_.variants.begin(), config_.variants.end(),
+                               [](const AblationVariant& v) { return v.stage1; });
+    std::pair<std::string, fs::path> s1_corpus;
+    if (need_stage1_) s1_corpus = corpus_of(config_.stage1_dataset, config_.stage1_synth, make);
+    return s1_corpus;
+  }
+
+  // Stage I on its corpus (layout, folder) into OUT/stage1; what task 0's
+  // record keeps of its summary.
+  json train_stage1(const std::pair<std::string, fs::path>& s1_corpus) {
+    TrainingDataOptions d;
+    d.stage = 1;
+    d.layout = s1_corpus.first;
+    d.dataset_dir = s1_corpus.second;
+    if (config_.stage1_dataset == "synth") d.split = "esd-default";
+    const PreparedTraining data = prepare_training_data(d, model_);
+    TrainRunSpec spec;
+    spec.options = config_.stage1;
+    spec.options.seed = config_.seeds.front();
+    spec.config = model_;
+    spec.out_dir = options_.out / "stage1";
+    spec.threads = options_.threads;
+    spec.label = name_of(0);
+    spec.title = fmt::format("ablation {}: the shared Stage I", config_.name);
+    spec.provenance = provenance_;
+    const TrainRunResult r = run_training(data, spec);
+    return {{"status", r.summary["status"]},
+            {"step", r.summary["step"]},
+            {"elapsed_s", r.summary["elapsed_s"]},
+            {"train_items", r.summary["train_items"]},
+            {"final_loss", r.summary["history"]["train"].back()[1]}};
+  }
+
+  // Task 0's record (OUT/<its dir>/task.json), kept as stage1_record_.
+  void write_task0_record(const json& stage1_summary, const json& timing, double wall_s) {
+    const AblationTask& t0 = tasks_.front();
+    json rec = {{"format", kTaskFormat},
+                {"task", 0},
+                {"label", t0.label},
+                {"config_digest", digest_},
+                {"stage1", stage1_summary},
+                {"timing_s", timing},
+                {"wall_s", wall_s},
+                {"threads", options_.threads},
+                {"host", provenance_.value("host", "")},
+                {"command", options_.command},
+                {"finished_utc", utc_now_iso8601()}};
+    fs::create_directories(options_.out / t0.dir);
+    write_file_atomic(task_record_path(options_.out, t0), rec.dump(2) + "\n");
+    stage1_record_ = rec;
+  }
+
+  // The config as the report reads it: the paper's numbers of the dataset's
+  // family (BIWI has its own loss table, tab:lossbiwi, and none for the other
+  // two ablations).
+  AblationConfig report_config() const {
+    AblationConfig config = config_;
+    if (family_->name == "biwi") {
+      for (auto& tb : config.tables) {
+        tb.paper_table = tb.paper_table == "ablation_losses_vocaset" ? "ablation_losses_biwi" : "";
+      }
+    }
+    return config;
+  }
+
+  // Scoring on the validation part into `so.out` (the tasks made the
+  // predictions: they are checked against their checkpoints and reused), the
+  // still template beside (its label into `still_label`); its reports written.
+  ScoreResult score_runs(const std::vector<AblationRun>& runs, ScoreOptions& so, std::string& still_label) {
+    so.preds.push_back(parse_pred_spec(kStillAdapter));
+    still_label = so.preds.back().label;
+    for (const auto& r : runs) {
+      ModelPredSpec m{"model", r.checkpoint, r.label};
+      so.preds.push_back(write_model_predictions(so, m, "self", options_.threads));
+    }
+    ScoreResult scored = score_run(so);
+    write_run_reports(so.out, scored.summary);
+    return scored;
+  }
+
+  // What the analysis found: the validation and training parts, the
+  // evidence per (seed, sequence) and run, the Laplacian energy maps.
+  struct Analysis {
+    std::vector<SampleInfo> val, train_part;
+    AblationEvidence evidence;
+    LaplacianEnergyMaps energy;
+  };
+
+  // Per (seed, sequence): the metrics, the Laplacian energy ratio and the
+  // outliers, from the score run's values, the predictions (in `score_out`)
+  // and the ground truth; per run the validation curve (pipelines/ablation_evidence.h).
+  Analysis analyse(const AblationConfig& config, const std::vector<AblationRun>& runs, const ScoreResult& scored,
+                   const std::string& still_label, const fs::path& score_out) const {
+    Analysis an;
+    DatasetOptions dopt;
+    dopt.fps = model_.fps;
+    dopt.load_audio = false;
+    const auto ds = open_dataset(layout_, dataset_dir_, dopt);
+    an.val = select(*ds, load_split(split_), SplitPart::kVal);
+    an.train_part = select(*ds, load_split(split_), SplitPart::kTrain);
+    an.evidence = collect_ablation_evidence(config, runs, scored.values, still_label, an.val);
+    an.energy = add_laplacian_evidence(an.evidence, *ds, an.val, runs, score_out, config.seeds, family_->scale,
+                                       dataset_dir_ / "head.ply");
+    add_outlier_evidence(an.evidence, an.val, runs, score_out, config.seeds);
+    return an;
+  }
+
   std::pair<std::string, fs::path> corpus_of(const std::string& dataset, const SynthCorpusSpec& s, bool make) {
     if (dataset != "synth") {
       const DatasetSpec spec = parse_dataset_spec(dataset);
@@ -473,68 +547,41 @@ json Ablation::report(bool measured) {
   json timing = measured ? timing_ : task_timing(records, tasks_json);
 
   // What the report needs under the names the steps below use.
-  AblationConfig config = config_;
-  // The paper's numbers of the dataset's family: BIWI has its own loss table
-  // (tab:lossbiwi) and none for the other two ablations.
-  if (family_->name == "biwi") {
-    for (auto& tb : config.tables) {
-      tb.paper_table = tb.paper_table == "ablation_losses_vocaset" ? "ablation_losses_biwi" : "";
-    }
-  }
+  const AblationConfig config = report_config();
   const AblateOptions& options = options_;
   const std::string& layout = layout_;
   const fs::path& dataset_dir = dataset_dir_;
   const DatasetFamily* family = family_;
-  const bool synthetic = synthetic_;
-  const std::string& split = split_;
   const ModelConfig& model = model_;
-  const json& provenance = provenance_;
   const json stage1_summary = stage1_record_.value("stage1", json());
   const std::vector<AblationRun> runs = finished_runs();
 
-  // 4. Scoring on the validation part (the tasks made the predictions: they
-  // are checked against their checkpoints and reused), the still template beside.
+  // 4. Scoring on the validation part, the still template beside.
   auto t = Clock::now();
   ScoreOptions so = score_options();
-  so.preds.push_back(parse_pred_spec(kStillAdapter));
-  const std::string still_label = so.preds.back().label;
-  for (const auto& r : runs) {
-    ModelPredSpec m{"model", r.checkpoint, r.label};
-    so.preds.push_back(write_model_predictions(so, m, "self", options.threads));
-  }
-  const ScoreResult scored = score_run(so);
-  write_run_reports(so.out, scored.summary);
+  std::string still_label;
+  const ScoreResult scored = score_runs(runs, so, still_label);
   timing["score_s"] = seconds_since(t);
 
-  // 5. Per (seed, sequence): the metrics, the Laplacian energy ratio and the
-  // outliers, from the score run's values, the predictions and the ground
-  // truth; per run the validation curve (pipelines/ablation_evidence.h).
+  // 5. The evidence per (seed, sequence) and run.
   t = Clock::now();
-  DatasetOptions dopt;
-  dopt.fps = model.fps;
-  dopt.load_audio = false;
-  const auto ds = open_dataset(layout, dataset_dir, dopt);
-  const std::vector<SampleInfo> val = select(*ds, load_split(split), SplitPart::kVal);
-  const std::vector<SampleInfo> train_part = select(*ds, load_split(split), SplitPart::kTrain);
-  AblationEvidence evidence = collect_ablation_evidence(config, runs, scored.values, still_label, val);
+  const Analysis an = analyse(config, runs, scored, still_label, so.out);
+  const AblationEvidence& evidence = an.evidence;
   const double scale = family->scale;
-  const LaplacianEnergyMaps energy = add_laplacian_evidence(evidence, *ds, val, runs, so.out, config.seeds, scale,
-                                                            dataset_dir / "head.ply");
-  add_outlier_evidence(evidence, val, runs, so.out, config.seeds);
   timing["analysis_s"] = seconds_since(t);
 
   // 6. Per variant: mean and cluster-bootstrap CI (sequences resampled, seeds
   // nested), whether it learned, its curves; 7. the claims
   // (pipelines/ablation_analysis.h); Stage I's Mel loss curve.
   const json variants_json = ablation_variants_json(config, evidence, runs, learning_check(evidence));
-  const json reference = ablation_reference_json(still_label, scored.values, val, evidence.aggregate);
+  const json reference = ablation_reference_json(still_label, scored.values, an.val, evidence.aggregate);
   const json claims = ablation_claims(evidence);
   const json stage1_curve = need_stage1_ ? stage1_curve_json(read_json_file(options.out / "stage1" / "train.json")) : json();
 
   // 8. Renders of the Laplacian energy (a render-ready folder) and of the errors.
   t = Clock::now();
   std::string render_note;
-  const json renders = render_ablation(options, energy, config, layout, family, model.fps, so.out, render_note);
+  const json renders = render_ablation(options, an.energy, config, layout, family, model.fps, so.out, render_note);
   timing["render_s"] = seconds_since(t);
   if (measured) {
     timing["total_s"] = seconds_since(started_);
@@ -546,7 +593,7 @@ json Ablation::report(bool measured) {
 
   json result = {{"format", "talkbench-ablation-2"},
                  {"config", config.to_json()},
-                 {"dataset", ablation_dataset_json(config, layout, dataset_dir, synthetic, split, val, train_part, scale)},
+                 {"dataset", ablation_dataset_json(config, layout, dataset_dir, synthetic_, split_, an.val, an.train_part, scale)},
                  {"model", model.to_json()},
                  {"stage1", stage1_summary},
                  {"stage1_curve", stage1_curve},
@@ -563,7 +610,7 @@ json Ablation::report(bool measured) {
                  {"render_note", render_note},
                  {"timing_s", timing},
                  {"threads", options.threads},
-                 {"provenance", provenance},
+                 {"provenance", provenance_},
                  {"score_run", so.out.string()}};
   if (!measured) result["tasks"] = tasks_json;  // where and when each task ran
   write_file_atomic(options.out / "ablation.json", result.dump(2) + "\n");
