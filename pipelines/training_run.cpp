@@ -190,14 +190,10 @@ void write_loss_curve(const json& summary, const std::string& title, const fs::p
   write_png(png, image);
 }
 
-TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& spec) {
-  spec.options.check();
-  const bool writer = spec.distributed.rank == 0;  // only rank 0 writes OUT
-  if (writer) fs::create_directories(spec.out_dir);
-  const fs::path report_path = spec.out_dir / "train.json";
-  json previous = writer ? read_json_or_empty(report_path) : json::object();
-  json runs = previous.contains("runs") && previous["runs"].is_array() ? previous["runs"] : json::array();
+namespace {
 
+// What the model plugin is asked to train (model/training.h's request).
+json train_request(const PreparedTraining& data, const TrainRunSpec& spec) {
   json request = {{"options", spec.options.to_json()},
                   {"config", spec.config.to_json()},
                   {"init", spec.init.string()},
@@ -206,10 +202,13 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                   {"provenance", checkpoint_provenance(spec.provenance)},
                   {"threads", spec.threads}};
   if (spec.distributed.enabled()) request["distributed"] = spec.distributed.to_json();
-  // A rerun of a finished run trains nothing and ends with the same bytes:
-  // the plugin writes the checkpoint with the first start's provenance (kept
-  // in the resume point, model/training.h), so `score --pred model:` (keyed on
-  // the file's digest) keeps its predictions.
+  return request;
+}
+
+// train_model with progress on stderr (steps done, the last loss and
+// validation loss; on rank 0 only); its summary, the wall time in `wall_s`.
+json train_with_progress(const json& request, const PreparedTraining& data, const TrainRunSpec& spec, bool writer,
+                         double& wall_s) {
   set_model_threads(spec.threads);
   Progress progress(spec.label, spec.options.steps, "step", writer ? Progress::default_mode() : Progress::Mode::kOff,
                     stderr);
@@ -234,13 +233,17 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
     if (std::isfinite(last_val)) note += fmt::format("  val {:.4g}", last_val);
     progress.set_note(note);
   });
-  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  // No step trained now (a rerun of a finished run): the plugin wrote
-  // nothing, and train.json, when it reports this very end, stays too.
-  const bool trained_nothing = summary.value("resumed_from", -1) == summary.value("step", -2);
+  wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (first) progress.tick(summary.value("step", 0));
   progress.finish();
+  return summary;
+}
 
+// train.json: the plugin's summary with the run's options, config, data,
+// left-out items, units and provenance, and `runs` (every start of this run
+// folder) with this one appended.
+json train_report(const json& summary, const PreparedTraining& data, const TrainRunSpec& spec, json runs,
+                  double wall_s) {
   json report = summary;
   report["format"] = "talkbench-train-1";
   report["options"] = spec.options.to_json();
@@ -263,6 +266,30 @@ TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& sp
                              {"from", spec.distributed.source}};
   }
   report["runs"] = runs;
+  return report;
+}
+
+}  // namespace
+
+TrainRunResult run_training(const PreparedTraining& data, const TrainRunSpec& spec) {
+  spec.options.check();
+  const bool writer = spec.distributed.rank == 0;  // only rank 0 writes OUT
+  if (writer) fs::create_directories(spec.out_dir);
+  const fs::path report_path = spec.out_dir / "train.json";
+  json previous = writer ? read_json_or_empty(report_path) : json::object();
+  json runs = previous.contains("runs") && previous["runs"].is_array() ? previous["runs"] : json::array();
+
+  // A rerun of a finished run trains nothing and ends with the same bytes:
+  // the plugin writes the checkpoint with the first start's provenance (kept
+  // in the resume point, model/training.h), so `score --pred model:` (keyed on
+  // the file's digest) keeps its predictions.
+  double wall_s = 0;
+  const json summary = train_with_progress(train_request(data, spec), data, spec, writer, wall_s);
+  // No step trained now (a rerun of a finished run): the plugin wrote
+  // nothing, and train.json, when it reports this very end, stays too.
+  const bool trained_nothing = summary.value("resumed_from", -1) == summary.value("step", -2);
+
+  const json report = train_report(summary, data, spec, runs, wall_s);
   const bool reported = trained_nothing && previous.value("format", "") == "talkbench-train-1" &&
                         previous.value("status", "") == summary.value("status", "") &&
                         previous.value("step", -1) == summary.value("step", -2) &&
