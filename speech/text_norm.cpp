@@ -353,18 +353,35 @@ class Normaliser {
   // letters are kept, so hostile input cannot recurse without end.
   void token(std::string t, bool top, int depth) {
     if (depth > kMaxDepth) {
-      std::string w;
-      for (char c : t + " ") {
-        if (is_alpha(c)) {
-          w += static_cast<char>(c | 0x20);
-        } else if (!w.empty()) {
-          out_.push_back({std::move(w), false});
-          w.clear();
-        }
-      }
+      letters_only(t);
       return;
     }
-    // Leading quotes and stray dashes or dots; a sign or a decimal point before a digit stays.
+    const bool had_period = trim(t);
+    if (t.empty()) return;
+    const std::string low = ascii_lower(t);
+    if (abbreviation_or_acronym(t, low, top, had_period)) return;
+    if (numeric(t, low, top, depth)) return;
+    if (pieces(t, depth)) return;
+    word(low);
+  }
+
+  // The letters of `t` as lower-case words, everything else a break.
+  void letters_only(const std::string& t) {
+    std::string w;
+    for (char c : t + " ") {
+      if (is_alpha(c)) {
+        w += static_cast<char>(c | 0x20);
+      } else if (!w.empty()) {
+        out_.push_back({std::move(w), false});
+        w.clear();
+      }
+    }
+  }
+
+  // Leading quotes and stray dashes or dots off `t` (a sign or a decimal
+  // point before a digit stays), then trailing quotes, dashes and dots;
+  // whether a trailing period was among them.
+  static bool trim(std::string& t) {
     std::size_t b = 0;
     while (b < t.size()) {
       const char c = t[b];
@@ -382,9 +399,13 @@ class Normaliser {
       had_period = had_period || t.back() == '.';
       t.pop_back();
     }
-    if (t.empty()) return;
-    const std::string low = ascii_lower(t);
+    return had_period;
+  }
 
+  // "St", "Dr" and "No." by their neighbours (whole tokens only), the
+  // abbreviations, dotted acronyms ("U.S.A", "U.S.A.'s"); false when `t` is
+  // none of them.
+  bool abbreviation_or_acronym(const std::string& t, const std::string& low, bool top, bool had_period) {
     if (top) {
       if (low == "st" || low == "dr") {
         const bool title = starts_upper(next()) || !starts_upper(prev());
@@ -392,22 +413,22 @@ class Normaliser {
           emit_words(starts_upper(next()) ? "saint" : "street");
         else
           emit_words(title ? "doctor" : "drive");
-        return;
+        return true;
       }
       if (low == "no" && had_period && next() != nullptr && !next()->empty() && is_digit((*next())[0])) {
         emit_words("number");
-        return;
+        return true;
       }
     }
     for (const auto& a : kAbbreviations) {
       if (low == a.key && (had_period || !a.needs_period)) {
         emit_words(a.expansion);
-        return;
+        return true;
       }
     }
     if (is_dotted_acronym(t)) {
       for (std::size_t k = 0; k < low.size(); k += 2) out_.push_back({std::string(1, low[k]), true});
-      return;
+      return true;
     }
     // "U.S.A.'s": the letters, the last one possessive ("a's", still a spelled letter).
     if (low.size() > 2 && low.ends_with("'s")) {
@@ -417,15 +438,21 @@ class Normaliser {
         const std::string letters = ascii_lower(stem);
         for (std::size_t k = 0; k < letters.size(); k += 2) out_.push_back({std::string(1, letters[k]), true});
         out_.back().text += "'s";
-        return;
+        return true;
       }
     }
-    if (numeric(t, low, top, depth)) return;
-    // Pieces: hyphenated words, words joined by periods, letters next to digits.
+    return false;
+  }
+
+  // Pieces: hyphenated words, words joined by periods, letters next to
+  // digits, each a token at depth + 1; a lone "%" says "percent", other
+  // symbols nothing; digits with misplaced commas each group alone. False
+  // when `t` is one run of letters and apostrophes (a word).
+  bool pieces(const std::string& t, int depth) {
     for (const char sep : {'-', '.'}) {
       if (t.find(sep) != std::string::npos) {
         for (const auto& piece : split_fields(t, sep)) token(piece, false, depth + 1);
-        return;
+        return true;
       }
     }
     std::vector<std::string> runs;
@@ -438,17 +465,21 @@ class Normaliser {
     }
     if (runs.size() > 1) {
       for (const auto& r : runs) token(r, false, depth + 1);
-      return;
+      return true;
     }
     if (kind == 2) {
       if (t == "%") emit_words("percent");  // "50 %"; a lone currency symbol says nothing
-      return;
+      return true;
     }
     if (kind == 1) {  // digits with misplaced commas: each group alone
       for (const auto& piece : split_fields(t, ',')) token(piece, false, depth + 1);
-      return;
+      return true;
     }
-    // A word: inner runs of apostrophes become one; none first or last.
+    return false;
+  }
+
+  // A word: inner runs of apostrophes become one; none first or last.
+  void word(const std::string& low) {
     std::string w;
     for (char c : low) {
       if (c == '\'' && (w.empty() || w.back() == '\'')) continue;
