@@ -310,23 +310,15 @@ class Job {
   bool synthetic_ = false;
 };
 
-}  // namespace
-
-AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
-  options.check();
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::string layout = resolved_layout({options.layout, options.root});
-  // Alignment reads audio only: vertex and audio lengths that disagree (a
-  // corpus written at another fps) are no reason to leave a sample out.
-  DatasetOptions dso;
-  dso.max_length_mismatch_s = -1.0;
-  const std::unique_ptr<Dataset> ds = open_dataset(layout, options.root, dso);
-  std::vector<SampleInfo> items = ds->list();
+// The samples to align: the dataset's, within the split when one is given
+// (every part of it), and only `ids` when given.
+std::vector<SampleInfo> items_to_align(const AlignDatasetOptions& options, const Dataset& ds) {
+  std::vector<SampleInfo> items = ds.list();
   if (!options.split.empty()) {
     const Split split = load_split(options.split);
     std::set<std::string> ids;
     for (SplitPart part : {SplitPart::kTrain, SplitPart::kVal, SplitPart::kTest}) {
-      for (const SampleInfo& s : select(*ds, split, part)) ids.insert(s.id);
+      for (const SampleInfo& s : select(ds, split, part)) ids.insert(s.id);
     }
     std::erase_if(items, [&](const SampleInfo& s) { return ids.count(s.id) == 0; });
   }
@@ -334,22 +326,18 @@ AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
     const std::set<std::string> only(options.ids.begin(), options.ids.end());
     std::erase_if(items, [&](const SampleInfo& s) { return only.count(s.id) == 0; });
   }
-  const TranscriptSource transcripts =
-      options.transcripts.empty() ? TranscriptSource() : TranscriptSource(options.transcripts);
-  AlignDatasetReport report;
-  report.layout = layout;
-  report.out_dir = options.out_dir.empty() ? options.root / "alignments" : options.out_dir;
-  report.listed = static_cast<std::int64_t>(items.size());
-  report.skipped_by_loader = static_cast<std::int64_t>(ds->skipped().size());
-  std::filesystem::create_directories(report.out_dir);
+  return items;
+}
 
-  const Aligner aligner(options.aligner);
-  const Job job(options, *ds, aligner, transcripts, report.out_dir);
+// job.run of every item on `threads` threads (an exception is the item's
+// failure), with progress; stops early on Ctrl-C (throw_if_interrupted).
+std::vector<Result> run_jobs(const Job& job, const std::vector<SampleInfo>& items, int threads, bool show_progress,
+                             const std::string& layout) {
   std::vector<Result> results(items.size());
   std::atomic<std::size_t> next{0};
   std::mutex progress_mutex;
   Progress progress("align " + layout, static_cast<std::int64_t>(items.size()), "files",
-                    options.progress ? Progress::default_mode() : Progress::Mode::kOff, stderr);
+                    show_progress ? Progress::default_mode() : Progress::Mode::kOff, stderr);
   auto worker = [&] {
     for (std::size_t i = next++; i < items.size(); i = next++) {
       if (interrupted()) return;  // Ctrl-C: what was written stays; the same command resumes
@@ -364,14 +352,18 @@ AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
     }
   };
   const int n_threads = static_cast<int>(
-      std::min<std::size_t>(static_cast<std::size_t>(options.threads), std::max<std::size_t>(items.size(), 1)));
+      std::min<std::size_t>(static_cast<std::size_t>(threads), std::max<std::size_t>(items.size(), 1)));
   std::vector<std::thread> pool;
   for (int t = 1; t < n_threads; ++t) pool.emplace_back(worker);
   worker();
   for (std::thread& t : pool) t.join();
   progress.finish();
   throw_if_interrupted("align");
+  return results;
+}
 
+// The outcomes counted into `report`, the failures named.
+void tally(const std::vector<SampleInfo>& items, const std::vector<Result>& results, AlignDatasetReport& report) {
   for (std::size_t i = 0; i < items.size(); ++i) {
     const Result& r = results[i];
     switch (r.outcome) {
@@ -391,11 +383,14 @@ AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
         break;
     }
   }
-  report.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
 
+// OUT/align_report.json: the report, what the loader skipped, the aligner's
+// settings, where the phones came from, provenance.
+void write_align_report(const AlignDatasetOptions& options, const Dataset& ds, const AlignDatasetReport& report) {
   nlohmann::json j = report.to_json();
   nlohmann::json skipped = nlohmann::json::array();
-  for (const SkippedItem& s : ds->skipped()) skipped.push_back({{"item", s.item}, {"reason", s.reason}});
+  for (const SkippedItem& s : ds.skipped()) skipped.push_back({{"item", s.item}, {"reason", s.reason}});
   j["skipped_by_loader_items"] = skipped;
   j["aligner"] = {{"engine", aligner_version()},
                   {"model_dir", options.aligner.model_dir.string()},
@@ -410,6 +405,35 @@ AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
   j["phones"] = options.phones_from.empty() ? "g2p of the transcripts" : "from " + options.phones_from.string();
   j["provenance"] = Provenance::capture(options.command, 0).to_json();
   write_file_atomic(report.out_dir / "align_report.json", dump_json(j, 2) + "\n");
+}
+
+}  // namespace
+
+AlignDatasetReport align_dataset(const AlignDatasetOptions& options) {
+  options.check();
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string layout = resolved_layout({options.layout, options.root});
+  // Alignment reads audio only: vertex and audio lengths that disagree (a
+  // corpus written at another fps) are no reason to leave a sample out.
+  DatasetOptions dso;
+  dso.max_length_mismatch_s = -1.0;
+  const std::unique_ptr<Dataset> ds = open_dataset(layout, options.root, dso);
+  const std::vector<SampleInfo> items = items_to_align(options, *ds);
+  const TranscriptSource transcripts =
+      options.transcripts.empty() ? TranscriptSource() : TranscriptSource(options.transcripts);
+  AlignDatasetReport report;
+  report.layout = layout;
+  report.out_dir = options.out_dir.empty() ? options.root / "alignments" : options.out_dir;
+  report.listed = static_cast<std::int64_t>(items.size());
+  report.skipped_by_loader = static_cast<std::int64_t>(ds->skipped().size());
+  std::filesystem::create_directories(report.out_dir);
+
+  const Aligner aligner(options.aligner);
+  const Job job(options, *ds, aligner, transcripts, report.out_dir);
+  const std::vector<Result> results = run_jobs(job, items, options.threads, options.progress, layout);
+  tally(items, results, report);
+  report.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  write_align_report(options, *ds, report);
   return report;
 }
 
