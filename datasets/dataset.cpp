@@ -33,14 +33,6 @@ std::string biwi_sequence_id(const std::string& subject, int sentence) {
   return fmt::format("{}_e{:02d}", subject, sentence);
 }
 
-std::string sequence_id(const std::string& layout, const std::string& subject, int sentence) {
-  if (layout == "vocaset" || layout == "vocaset-original") return vocaset_sequence_id(subject, sentence);
-  if (layout == "biwi" || layout == "biwi-raw") return biwi_sequence_id(subject, sentence);
-  throw ConfigError(fmt::format("sequence_id: layout '{}' has no (subject, sentence) ids; expected "
-                                "vocaset, vocaset-original, biwi or biwi-raw",
-                                layout));
-}
-
 namespace {
 std::optional<SequenceName> parse_id(const std::string& id, const std::string& marker,
                                      const std::string& prefix) {
@@ -66,29 +58,140 @@ std::optional<SequenceName> parse_vocaset_id(const std::string& id) {
 std::optional<SequenceName> parse_biwi_id(const std::string& id) { return parse_id(id, "_e", "e"); }
 
 namespace {
-// The layouts: one entry each, its name and its loader's factory, in
-// detection order. A new layout is its loader file and one line here (and its
-// signature in detect_layout).
-struct LayoutEntry {
-  const char* name;
-  std::unique_ptr<Dataset> (*make)(const fs::path& root, const DatasetOptions& options);
+bool is_esd_speaker(const std::string& name) {
+  return name.size() == 4 && std::all_of(name.begin(), name.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+}
+
+// Signatures by presence: a FIFO named data_verts.npy makes the folder
+// vocaset-original, whose loader then refuses it in one line.
+bool holds_vocaset_original(const fs::path& root) {
+  return is_present(root / "data_verts.npy") && is_present(root / "subj_seq_to_idx.pkl");
+}
+
+// vertices_npy/*.npy named as VOCAset ids and as BIWI ids: the folder is the
+// layout with more of them (VOCAset on a tie).
+struct ProcessedIds {
+  int vocaset = 0;
+  int biwi = 0;
 };
-const std::vector<LayoutEntry>& layout_table() {
-  static const std::vector<LayoutEntry> kLayouts = {
-      {"vocaset-original", make_vocaset_original}, {"vocaset", make_vocaset}, {"biwi", make_biwi},
-      {"biwi-raw", make_biwi_raw},                 {"esd", make_esd},         {"ljspeech", make_ljspeech},
+ProcessedIds processed_ids(const fs::path& root) {
+  ProcessedIds n;
+  if (!is_dir(root / "vertices_npy")) return n;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(root / "vertices_npy", ec)) {
+    const std::string stem = e.path().stem().string();
+    if (e.path().extension() != ".npy") continue;
+    if (parse_vocaset_id(stem)) ++n.vocaset;
+    else if (parse_biwi_id(stem)) ++n.biwi;
+  }
+  return n;
+}
+bool holds_vocaset(const fs::path& root) {
+  const ProcessedIds n = processed_ids(root);
+  return n.vocaset > 0 && n.vocaset >= n.biwi;
+}
+bool holds_biwi(const fs::path& root) {
+  const ProcessedIds n = processed_ids(root);
+  return n.biwi > n.vocaset;
+}
+bool holds_biwi_raw(const fs::path& root) {
+  return is_dir(root / "faces") && (is_dir(root / "rigid_scans") || is_dir(root / "audio"));
+}
+bool holds_esd(const fs::path& root) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(root, ec)) {
+    const std::string name = e.path().filename().string();
+    if (e.is_directory(ec) && is_esd_speaker(name) && is_present(e.path() / (name + ".txt"))) return true;
+  }
+  return false;
+}
+bool holds_ljspeech(const fs::path& root) { return is_present(root / "metadata.csv") && is_dir(root / "wavs"); }
+
+fs::path processed_wav(const fs::path& root, const SampleInfo& info) { return root / "wav" / (info.id + ".wav"); }
+fs::path esd_wav(const fs::path& root, const SampleInfo& info) {
+  fs::path p = root / info.subject / info.emotion;
+  if (!info.part.empty()) p /= info.part;
+  return p / (info.id + ".wav");
+}
+fs::path ljspeech_wav(const fs::path& root, const SampleInfo& info) { return root / "wavs" / (info.id + ".wav"); }
+
+// The built-in rows, in detection order: name, loader, detect, signature, ids,
+// default split, wav_path.
+std::vector<LayoutEntry> builtin_layouts() {
+  const std::string paper = "vocaset-paper-80-10-10";
+  return {
+      {"vocaset-original", make_vocaset_original, holds_vocaset_original, "data_verts.npy + subj_seq_to_idx.pkl",
+       vocaset_sequence_id, parse_vocaset_id, paper, true, nullptr},
+      {"vocaset", make_vocaset, holds_vocaset, "vertices_npy/<subject>_sentenceNN.npy", vocaset_sequence_id,
+       parse_vocaset_id, paper, true, processed_wav},
+      {"biwi", make_biwi, holds_biwi, "vertices_npy/<subj>_eNN.npy", biwi_sequence_id, parse_biwi_id, "", false,
+       processed_wav},
+      {"biwi-raw", make_biwi_raw, holds_biwi_raw, "faces/ + rigid_scans/ or audio/", biwi_sequence_id, parse_biwi_id,
+       "", false, nullptr},
+      {"esd", make_esd, holds_esd, "<spk>/<spk>.txt with a 4-digit speaker", nullptr, nullptr, "esd-default", false,
+       esd_wav},
+      {"ljspeech", make_ljspeech, holds_ljspeech, "metadata.csv + wavs/", nullptr, nullptr, "ljspeech-2k", false,
+       ljspeech_wav},
   };
-  return kLayouts;
+}
+
+std::vector<std::string> names_of(const std::vector<LayoutEntry>& table) {
+  std::vector<std::string> names;
+  for (const auto& e : table) names.push_back(e.name);
+  return names;
+}
+std::vector<LayoutEntry>& mutable_table() {
+  static std::vector<LayoutEntry> kTable = builtin_layouts();
+  return kTable;
+}
+std::vector<std::string>& mutable_names() {
+  static std::vector<std::string> kNames = names_of(mutable_table());
+  return kNames;
+}
+const LayoutEntry* row_of(const std::string& layout) {
+  for (const LayoutEntry& e : mutable_table()) {
+    if (e.name == layout) return &e;
+  }
+  return nullptr;
 }
 }  // namespace
 
-const std::vector<std::string>& layout_names() {
-  static const std::vector<std::string> kNames = [] {
-    std::vector<std::string> names;
-    for (const auto& e : layout_table()) names.push_back(e.name);
-    return names;
-  }();
-  return kNames;
+std::string sequence_id(const std::string& layout, const std::string& subject, int sentence) {
+  const LayoutEntry* row = row_of(layout);
+  if (row != nullptr && row->sequence_id) return row->sequence_id(subject, sentence);
+  std::vector<std::string> with_ids;
+  for (const LayoutEntry& e : layout_table()) {
+    if (e.sequence_id) with_ids.push_back(e.name);
+  }
+  const std::string last = with_ids.empty() ? "" : with_ids.back();
+  if (!with_ids.empty()) with_ids.pop_back();
+  throw ConfigError(fmt::format("sequence_id: layout '{}' has no (subject, sentence) ids; expected {}{}{}", layout,
+                                join(with_ids, ", "), with_ids.empty() ? "" : " or ", last));
+}
+
+const std::vector<LayoutEntry>& layout_table() { return mutable_table(); }
+
+const std::vector<std::string>& layout_names() { return mutable_names(); }
+
+const LayoutEntry& find_layout(const std::string& layout) {
+  check_layout_name(layout);
+  return *row_of(layout);
+}
+
+void register_layout(LayoutEntry entry) {
+  TB_CHECK(!entry.name.empty(), ConfigError, "register_layout: the layout needs a name");
+  TB_CHECK(row_of(entry.name) == nullptr, ConfigError, "register_layout: layout '{}' is already in the table",
+           entry.name);
+  TB_CHECK(entry.make && entry.detect, ConfigError, "register_layout: layout '{}' needs make and detect", entry.name);
+  mutable_table().push_back(std::move(entry));
+  mutable_names() = names_of(mutable_table());
+}
+
+void unregister_layout(const std::string& name) {
+  std::vector<LayoutEntry>& table = mutable_table();
+  table.erase(std::remove_if(table.begin(), table.end(), [&](const LayoutEntry& e) { return e.name == name; }),
+              table.end());
+  mutable_names() = names_of(table);
 }
 
 void check_layout_name(const std::string& layout) {
@@ -103,21 +206,13 @@ void check_layout_name(const std::string& layout) {
 std::unique_ptr<Dataset> open_dataset(const std::string& layout, const fs::path& root,
                                       const DatasetOptions& options) {
   options.check();
-  check_layout_name(layout);
-  const auto& table = layout_table();
-  const auto it = std::find_if(table.begin(), table.end(), [&](const LayoutEntry& e) { return layout == e.name; });
+  const LayoutEntry& row = find_layout(layout);
   std::error_code ec;
   if (!fs::is_directory(root, ec)) {
     throw DatasetError(fmt::format("{}: not a folder (opening it as {})", root.string(), layout));
   }
-  return it->make(root, options);
+  return row.make(root, options);
 }
-
-namespace {
-bool is_esd_speaker(const std::string& name) {
-  return name.size() == 4 && std::all_of(name.begin(), name.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
-}
-}  // namespace
 
 DatasetSpec parse_dataset_spec(const std::string& text) {
   const auto colon = text.find(':');
@@ -139,37 +234,13 @@ std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec, const DatasetOpti
 
 std::string detect_layout(const fs::path& root) {
   if (!is_dir(root)) throw DatasetError(fmt::format("{}: not a folder", root.string()));
-  // Signatures by presence: a FIFO named data_verts.npy makes the folder
-  // vocaset-original, whose loader then refuses it in one line.
-  if (is_present(root / "data_verts.npy") && is_present(root / "subj_seq_to_idx.pkl")) return "vocaset-original";
-  if (is_dir(root / "vertices_npy")) {
-    int vocaset = 0;
-    int biwi = 0;
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(root / "vertices_npy", ec)) {
-      const std::string stem = e.path().stem().string();
-      if (e.path().extension() != ".npy") continue;
-      if (parse_vocaset_id(stem)) ++vocaset;
-      else if (parse_biwi_id(stem)) ++biwi;
-    }
-    if (vocaset > 0 && vocaset >= biwi) return "vocaset";
-    if (biwi > 0) return "biwi";
+  std::vector<std::string> looked_for;
+  for (const LayoutEntry& e : layout_table()) {
+    if (e.detect(root)) return e.name;
+    looked_for.push_back(fmt::format("{} ({})", e.signature, e.name));
   }
-  if (is_dir(root / "faces") && (is_dir(root / "rigid_scans") || is_dir(root / "audio"))) return "biwi-raw";
-  if (is_present(root / "metadata.csv") && is_dir(root / "wavs")) return "ljspeech";
-  {
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(root, ec)) {
-      const std::string name = e.path().filename().string();
-      if (e.is_directory(ec) && is_esd_speaker(name) && is_present(e.path() / (name + ".txt"))) return "esd";
-    }
-  }
-  throw DatasetError(fmt::format(
-      "{}: no known dataset layout; looked for data_verts.npy + subj_seq_to_idx.pkl (vocaset-original), "
-      "vertices_npy/<subject>_sentenceNN.npy (vocaset), vertices_npy/<subj>_eNN.npy (biwi), "
-      "faces/ + rigid_scans/ or audio/ (biwi-raw), metadata.csv + wavs/ (ljspeech), "
-      "<spk>/<spk>.txt with a 4-digit speaker (esd)",
-      root.string()));
+  throw DatasetError(
+      fmt::format("{}: no known dataset layout; looked for {}", root.string(), join(looked_for, ", ")));
 }
 
 }  // namespace tb

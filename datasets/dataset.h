@@ -60,6 +60,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -146,8 +147,9 @@ class Dataset {
 // Sample ids shared by loaders, adapters and the score runner:
 //   vocaset_sequence_id("FaceTalk_170728_03272_TA", 1) == "FaceTalk_170728_03272_TA_sentence01"
 //   biwi_sequence_id("F2", 37) == "F2_e37"
-// sequence_id() dispatches on the layout ("vocaset", "vocaset-original",
-// "biwi", "biwi-raw"); throws ConfigError for other layouts or sentence < 0.
+// sequence_id() uses the layout's row (LayoutEntry::sequence_id: "vocaset",
+// "vocaset-original", "biwi", "biwi-raw"); throws ConfigError for other
+// layouts or sentence < 0.
 std::string vocaset_sequence_id(const std::string& subject, int sentence);
 std::string biwi_sequence_id(const std::string& subject, int sentence);
 std::string sequence_id(const std::string& layout, const std::string& subject, int sentence);
@@ -163,6 +165,55 @@ struct SequenceName {
 std::optional<SequenceName> parse_vocaset_id(const std::string& id);
 std::optional<SequenceName> parse_biwi_id(const std::string& id);
 
+// The layout table: one row per layout, holding every fact about it that code
+// outside its loader needs. A new layout is its loader and one row
+// (docs/extending.md); the synthetic corpus keeps its writers in a table of
+// its own, keyed by these names (datasets/synth/synth.h).
+//
+//   name              detected by                                    ids          default split    wav_path
+//   vocaset-original  data_verts.npy + subj_seq_to_idx.pkl           _sentenceNN  vocaset-paper-*  - (a pickle)
+//   vocaset           vertices_npy/, more <subject>_sentenceNN.npy   _sentenceNN  vocaset-paper-*  wav/<id>.wav
+//   biwi              vertices_npy/, more <subj>_eNN.npy             _eNN         ratio:80-10-10   wav/<id>.wav
+//   biwi-raw          faces/ + rigid_scans/ or audio/                _eNN         ratio:80-10-10   - (two places)
+//   esd               <spk>/<spk>.txt with a 4-digit speaker         -            esd-default      <spk>/<Emotion>/[<part>/]<id>.wav
+//   ljspeech          metadata.csv + wavs/                           -            ljspeech-2k      wavs/<id>.wav
+// (vocaset-paper-*: vocaset-paper-80-10-10, or ratio:80-10-10 on a corpus it
+// selects nothing of, as on the synthetic one, whose subjects are not the
+// paper's.)
+struct LayoutEntry {
+  std::string name;  // "vocaset"
+  // The loader: throws DatasetError when the folder lacks what the layout needs.
+  std::function<std::unique_ptr<Dataset>(const std::filesystem::path& root, const DatasetOptions& options)> make;
+  // Whether a folder (known to be one) holds this layout, from names and
+  // listings only; detect_layout asks the rows in table order.
+  std::function<bool(const std::filesystem::path& root)> detect;
+  std::string signature;  // what detect looks for, in detect_layout's error: "metadata.csv + wavs/"
+  // The id scheme of (subject, sentence number) layouts, and its parser;
+  // empty for layouts whose ids are their own (esd, ljspeech).
+  std::function<std::string(const std::string& subject, int sentence)> sequence_id;
+  std::function<std::optional<SequenceName>(const std::string& id)> parse_id;
+  // The split training uses when none is named; "" for ratio:80-10-10.
+  std::string default_split;
+  // Whether ratio:80-10-10 replaces default_split on a corpus it selects
+  // nothing of (default_split(), datasets/split.h).
+  bool default_split_may_miss = false;
+  // The wav of a listed sample, found without loading it; empty where a
+  // sample's audio has no single known path (a pickle, one of two places).
+  std::function<std::filesystem::path(const std::filesystem::path& root, const SampleInfo& info)> wav_path;
+};
+
+// Every row, in detection order (the order of layout_names()).
+const std::vector<LayoutEntry>& layout_table();
+// The row of a layout; throws ConfigError as check_layout_name does.
+const LayoutEntry& find_layout(const std::string& layout);
+// Adds a row at the end of the table (detected last), for a layout defined
+// outside datasets/ (the tests' toy layout); unregister_layout removes it
+// again. Not thread-safe: call before other threads read the table. Throws
+// ConfigError for an empty name, a name already in the table or a row
+// without make or detect.
+void register_layout(LayoutEntry entry);
+void unregister_layout(const std::string& name);
+
 // The known layout names, in detection order.
 const std::vector<std::string>& layout_names();
 // Throws ConfigError unless `layout` is one of layout_names(), before any
@@ -175,8 +226,8 @@ void check_layout_name(const std::string& layout);
 // when the folder is not of that layout.
 std::unique_ptr<Dataset> open_dataset(const std::string& layout, const std::filesystem::path& root,
                                       const DatasetOptions& options = {});
-// The layout a folder is in, from the files it holds; throws DatasetError
-// saying what was looked for when none matches.
+// The layout a folder is in: the first row whose detect() holds; throws
+// DatasetError saying what was looked for (every row's signature) when none does.
 std::string detect_layout(const std::filesystem::path& root);
 
 // A dataset as a command line or a config names it: "LAYOUT:DIR" (a colon

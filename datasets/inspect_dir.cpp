@@ -11,17 +11,6 @@ namespace tb {
 
 namespace fs = std::filesystem;
 
-namespace {
-// The wav of an audio-only sample, found without loading it.
-fs::path audio_path(const Dataset& ds, const SampleInfo& info) {
-  if (ds.layout() == "ljspeech") return ds.root() / "wavs" / (info.id + ".wav");
-  // ESD: <spk>/<Emotion>/<part>/<id>.wav
-  fs::path p = ds.root() / info.subject / info.emotion;
-  if (!info.part.empty()) p /= info.part;
-  return p / (info.id + ".wav");
-}
-}  // namespace
-
 nlohmann::json inspect_dataset(const fs::path& root) {
   const std::string layout = detect_layout(root);
   // Audio is required, so the report lists what a full load would skip;
@@ -34,6 +23,7 @@ nlohmann::json inspect_dataset(const fs::path& root) {
   nlohmann::json skipped = nlohmann::json::array();
   for (const SkippedItem& s : ds->skipped()) skipped.push_back({{"item", s.item}, {"reason", s.reason}});
   const bool audio_only = ds->fps() == 0.0;
+  const auto& wav_path = find_layout(layout).wav_path;  // an audio-only sample's wav, read for its duration
   for (const SampleInfo& info : ds->list()) {
     subjects.insert(info.subject);
     if (!audio_only) {
@@ -41,7 +31,8 @@ nlohmann::json inspect_dataset(const fs::path& root) {
       duration_s += info.duration_s;
       continue;
     }
-    const fs::path wav = audio_path(*ds, info);
+    if (!wav_path) continue;
+    const fs::path wav = wav_path(ds->root(), info);
     try {
       duration_s += read_wav_info(wav).duration_s();
     } catch (const Error& e) {

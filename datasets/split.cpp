@@ -357,4 +357,16 @@ std::vector<std::string> condition_subjects(const Dataset& ds, const Split& spli
   return out;
 }
 
+std::string default_split(const std::string& layout, const Dataset* dataset) {
+  const LayoutEntry& row = find_layout(layout);
+  const std::string ratio = "ratio:80-10-10";
+  if (row.default_split.empty()) return ratio;
+  if (!row.default_split_may_miss || dataset == nullptr) return row.default_split;
+  const Split split = load_split(row.default_split);
+  for (SplitPart part : {SplitPart::kTrain, SplitPart::kVal, SplitPart::kTest}) {
+    if (!select(*dataset, split, part).empty()) return row.default_split;
+  }
+  return ratio;
+}
+
 }  // namespace tb

@@ -107,6 +107,15 @@ bool part_may_hold(const Split& split, SplitPart part, const SampleInfo& info);
 // train part in list() order.
 std::vector<std::string> condition_subjects(const Dataset& ds, const Split& split);
 
+// The split training uses when none is named: the layout's row's
+// default_split (LayoutEntry, datasets/dataset.h), "ratio:80-10-10" when it
+// has none, or when it may miss and selects no sample of `dataset` in any
+// part (a synthetic VOCAset, whose subjects are not the paper's). Without a
+// dataset the row's split is returned unchecked. Throws ConfigError for an
+// unknown layout.
+//   default_split("esd") == "esd-default"; default_split("biwi") == "ratio:80-10-10"
+std::string default_split(const std::string& layout, const Dataset* dataset = nullptr);
+
 // The seeded permutation described above: shuffles `items` in place.
 void seeded_shuffle(std::vector<std::size_t>& items, std::uint64_t seed);
 

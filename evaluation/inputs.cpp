@@ -155,9 +155,8 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   in->samples = select(ds, split, part);
   for (const SkippedItem& s : ds.skipped()) {
     if (s.sequence.empty()) continue;
-    const DatasetFamily* f = family_of_layout(in->layout);
-    const std::optional<SequenceName> name =
-        f && f->name == "biwi" ? parse_biwi_id(s.sequence) : parse_vocaset_id(s.sequence);
+    const LayoutEntry& row = find_layout(in->layout);
+    const std::optional<SequenceName> name = row.parse_id ? row.parse_id(s.sequence) : std::nullopt;
     SampleInfo info;
     info.id = s.sequence;
     if (name) {

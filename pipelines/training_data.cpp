@@ -73,16 +73,7 @@ std::int64_t dataset_vertex_count(const std::string& layout, const fs::path& dir
 }
 
 std::string default_training_split(const std::string& layout, const Dataset* dataset) {
-  if (layout == "esd") return "esd-default";
-  if (layout == "ljspeech") return "ljspeech-2k";
-  if (layout.rfind("vocaset", 0) == 0) {
-    const std::string paper = "vocaset-paper-80-10-10";
-    if (dataset == nullptr) return paper;
-    const Split split = load_split(paper);
-    for (SplitPart part : {SplitPart::kTrain, SplitPart::kVal, SplitPart::kTest})
-      if (!select(*dataset, split, part).empty()) return paper;
-  }
-  return "ratio:80-10-10";
+  return default_split(layout, dataset);
 }
 
 namespace {

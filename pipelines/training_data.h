@@ -85,6 +85,7 @@ class Dataset;
 // dataset open, a VOCAset-layout corpus that holds none of VOCAset's 12
 // subjects (the synthetic corpus, another speaker's data) gets
 // ratio:80-10-10, as BIWI does: the paper's split would select nothing.
+// The layout table's default_split (datasets/split.h) decides.
 std::string default_training_split(const std::string& layout, const Dataset* dataset = nullptr);
 
 }  // namespace tb

@@ -222,12 +222,14 @@ struct Result {
   double audio_s = 0.0;
 };
 
-// The wav of a sample when the layout keeps it at a known path, so that it is
-// read without load() (which reads the vertices too); "" otherwise.
+// The wav of a sample of a mesh layout that keeps it at a known path (the
+// layout's row), so that it is read without load(), which reads the vertices
+// too; "" otherwise: an audio-only layout's load() reads the wav and the
+// transcript.
 std::filesystem::path direct_wav(const Dataset& ds, const SampleInfo& info) {
-  const std::string layout = ds.layout();
-  if (layout == "vocaset" || layout == "biwi") return ds.root() / "wav" / (info.id + ".wav");
-  return {};
+  const LayoutEntry& row = find_layout(ds.layout());
+  if (ds.fps() == 0.0 || !row.wav_path) return {};
+  return row.wav_path(ds.root(), info);
 }
 
 class Job {

@@ -6,5 +6,6 @@ tb_add_test(datasets_tests
     biwi_test.cpp
     esd_ljspeech_test.cpp
     split_test.cpp
+    toy_layout_test.cpp  # a layout added by one row (register_layout)
     input_files_test.cpp  # FIFOs inside dataset folders
   DEPS tb_datasets)
