@@ -75,6 +75,11 @@ struct SynthOptions {
 };
 
 // The layouts synth writes: vocaset, vocaset-original, biwi, esd, ljspeech.
+// Each is a row of synth's own table (synth.cpp's synth_table(): head preset,
+// subject names, voices, limits, item names and the files beyond what every
+// layout gets), keyed by the name of its row in datasets' layout table
+// (LayoutEntry, datasets/dataset.h), whose id scheme and wav path synth
+// writes by. A layout synth should write is one more row there.
 const std::vector<std::string>& synth_layout_names();
 
 struct SynthSummary {
@@ -94,6 +99,8 @@ struct SynthSummary {
 // `out` cannot be written, DatasetError when flite fails.
 SynthSummary write_synthetic_corpus(const SynthOptions& options, const std::filesystem::path& out);
 
+// Per-layout facts from synth's table; each throws ConfigError for a layout
+// synth does not write (synth_preset: one without a head mesh).
 // The subject (speaker, chapter) names of a layout, in order.
 std::vector<std::string> synth_subject_names(const std::string& layout, int count);
 // kVoca for the VOCAset layouts, kBiwi for biwi; throws ConfigError otherwise.

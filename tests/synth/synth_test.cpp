@@ -64,6 +64,43 @@ TEST(SynthCorpus, OptionsAreChecked) {
   EXPECT_EQ(v.substr(v.size() - 3), "_TA");
 }
 
+// Synth's rows are keyed by the layout table's names, and the per-layout
+// limits and facts come from them.
+TEST(SynthCorpus, EachSynthLayoutIsARowOfTheLayoutTable) {
+  EXPECT_EQ(synth_layout_names(), (std::vector<std::string>{"vocaset", "vocaset-original", "biwi", "esd", "ljspeech"}));
+  for (const std::string& name : synth_layout_names()) EXPECT_NO_THROW(check_layout_name(name)) << name;
+  const auto message = [](const SynthOptions& o) {
+    try {
+      o.check();
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message(small("esd", 11)), "SynthOptions.subjects 11 is more than ESD's 10 English speakers (0011-0020)");
+  EXPECT_EQ(message(small("biwi", 1, 100)), "SynthOptions.sentences 100 is more than BIWI's eNN allows (99)");
+  EXPECT_EQ(message(small("vocaset-original", 1, 100)),
+            "SynthOptions.sentences 100 is more than VOCAset's sentenceNN allows (99)");
+  EXPECT_EQ(message(small("ljspeech", 1000, 100)), "no error");
+  SynthOptions typo = small("vocaset");
+  typo.layout = "biwii";
+  EXPECT_EQ(
+      message(typo),
+      "SynthOptions.layout 'biwii' is not one of vocaset, vocaset-original, biwi, esd, ljspeech (did you mean biwi?)");
+  EXPECT_EQ(synth_default_fps("biwi"), 25.0);
+  EXPECT_EQ(synth_default_fps("vocaset-original"), 60.0);
+  EXPECT_EQ(synth_default_fps("esd"), 0.0);
+  EXPECT_EQ(synth_preset("biwi"), HeadPreset::kBiwi);
+  EXPECT_THROW(synth_preset("ljspeech"), ConfigError);
+  EXPECT_THROW(synth_subject_names("biwi-raw", 1), ConfigError);  // read, never written
+  // Voices: subject i has voice i mod 3; BIWI's M subjects take rms and awb in turn; LJSpeech one voice.
+  EXPECT_EQ(synth_voice("vocaset", 4), 1);
+  EXPECT_EQ(synth_voice("biwi", 1), 1);
+  EXPECT_EQ(synth_voice("biwi", 3), 2);
+  EXPECT_EQ(synth_voice("biwi", 2), 0);
+  EXPECT_EQ(synth_voice("ljspeech", 4), 0);
+}
+
 TEST(SynthCorpus, SameSeedGivesByteIdenticalFilesWhateverTheThreads) {
   for (const std::string layout : {"vocaset", "vocaset-original", "esd"}) {
     TempDir a, b;
