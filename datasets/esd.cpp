@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cctype>
 #include <map>
+#include <optional>
 #include <system_error>
 #include <unordered_map>
 
@@ -99,13 +100,32 @@ class Esd final : public DatasetBase {
     const fs::path txt = dir / (spk + ".txt");
     std::error_code ec;
     if (!fs::exists(txt, ec)) return skip(dir.string(), fmt::format("missing {}", txt.string()));
+    std::optional<std::map<std::string, Line>> lines = read_lines(spk, txt);
+    if (!lines) return;
+    // The wavs, by emotion folder.
+    std::vector<fs::path> emotions;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      if (e.is_directory(ec)) emotions.push_back(e.path());
+    }
+    std::sort(emotions.begin(), emotions.end());
+    for (const fs::path& edir : emotions) {
+      for (const auto& [wav, part] : emotion_wavs(edir)) add_wav(spk, txt, edir.filename().string(), wav, part, *lines);
+    }
+    for (const auto& [id, line] : *lines) {
+      if (!line.used) skip(id, fmt::format("listed in {} but no wav under {}/<Emotion>/", txt.string(), dir.string()));
+    }
+  }
+
+  // The speaker's txt, by id; nullopt (the skip recorded) when it cannot be decoded.
+  std::optional<std::map<std::string, Line>> read_lines(const std::string& spk, const fs::path& txt) {
     std::string text;
     try {
       std::string encoding;
       text = decode_text(read_input_text(txt), txt.string(), &encoding);
       encodings_[spk] = encoding;
     } catch (const Error& e) {
-      return skip(txt.string(), e.what());
+      skip(txt.string(), e.what());
+      return std::nullopt;
     }
     std::map<std::string, Line> lines;
     const std::vector<std::string> text_lines = split_fields(text, '\n');
@@ -130,60 +150,50 @@ class Esd final : public DatasetBase {
       }
       lines[id] = Line{trim(fields[1]), trim(fields[2]), false};
     }
-    // The wavs, by emotion folder.
-    std::vector<fs::path> emotions;
-    for (const auto& e : fs::directory_iterator(dir, ec)) {
-      if (e.is_directory(ec)) emotions.push_back(e.path());
-    }
-    std::sort(emotions.begin(), emotions.end());
-    for (const fs::path& edir : emotions) {
-      const std::string emotion = edir.filename().string();
-      std::vector<std::pair<fs::path, std::string>> wavs;  // path, part
-      for (const auto& e : fs::directory_iterator(edir, ec)) {
-        if (e.is_directory(ec)) {
-          const std::string part = e.path().filename().string();
-          for (const auto& w : fs::directory_iterator(e.path(), ec)) {
-            if (w.path().extension() == ".wav") wavs.emplace_back(w.path(), part);
-          }
-        } else if (e.path().extension() == ".wav") {
-          wavs.emplace_back(e.path(), "");
+    return lines;
+  }
+
+  // The wavs of an emotion folder, sorted, with their part folder ("" for a
+  // wav directly under it).
+  static std::vector<std::pair<fs::path, std::string>> emotion_wavs(const fs::path& edir) {
+    std::vector<std::pair<fs::path, std::string>> wavs;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(edir, ec)) {
+      if (e.is_directory(ec)) {
+        const std::string part = e.path().filename().string();
+        for (const auto& w : fs::directory_iterator(e.path(), ec)) {
+          if (w.path().extension() == ".wav") wavs.emplace_back(w.path(), part);
         }
-      }
-      std::sort(wavs.begin(), wavs.end());
-      for (const auto& [wav, part] : wavs) {
-        const std::string id = wav.stem().string();
-        auto it = lines.find(id);
-        if (it == lines.end()) {
-          skip(wav.string(), fmt::format("no line for {} in {}", id, txt.string()));
-          continue;
-        }
-        if (it->second.used) {
-          skip(wav.string(), fmt::format("{} has another wav already", id));
-          continue;
-        }
-        it->second.used = true;
-        if (const std::string problem = regular_file_problem(wav); !problem.empty()) {
-          skip(wav.string(), problem);
-          continue;
-        }
-        if (emotion_key(it->second.emotion) != emotion_key(emotion)) {
-          note(id, fmt::format("{} says emotion '{}', the folder says '{}' (the folder is used)", txt.string(),
-                               it->second.emotion, emotion));
-        }
-        SampleInfo info;
-        info.id = id;
-        info.subject = spk;
-        info.sentence = id;
-        info.sentence_number = trailing_number(id).value_or(0);
-        info.emotion = emotion;
-        info.part = part;
-        list_.push_back(std::move(info));
-        entries_[id] = Entry{wav, it->second.text};
+      } else if (e.path().extension() == ".wav") {
+        wavs.emplace_back(e.path(), "");
       }
     }
-    for (const auto& [id, line] : lines) {
-      if (!line.used) skip(id, fmt::format("listed in {} but no wav under {}/<Emotion>/", txt.string(), dir.string()));
+    std::sort(wavs.begin(), wavs.end());
+    return wavs;
+  }
+
+  // One wav: listed when its txt line is there, unused, and the file regular.
+  void add_wav(const std::string& spk, const fs::path& txt, const std::string& emotion, const fs::path& wav,
+               const std::string& part, std::map<std::string, Line>& lines) {
+    const std::string id = wav.stem().string();
+    auto it = lines.find(id);
+    if (it == lines.end()) return skip(wav.string(), fmt::format("no line for {} in {}", id, txt.string()));
+    if (it->second.used) return skip(wav.string(), fmt::format("{} has another wav already", id));
+    it->second.used = true;
+    if (const std::string problem = regular_file_problem(wav); !problem.empty()) return skip(wav.string(), problem);
+    if (emotion_key(it->second.emotion) != emotion_key(emotion)) {
+      note(id, fmt::format("{} says emotion '{}', the folder says '{}' (the folder is used)", txt.string(),
+                           it->second.emotion, emotion));
     }
+    SampleInfo info;
+    info.id = id;
+    info.subject = spk;
+    info.sentence = id;
+    info.sentence_number = trailing_number(id).value_or(0);
+    info.emotion = emotion;
+    info.part = part;
+    list_.push_back(std::move(info));
+    entries_[id] = Entry{wav, it->second.text};
   }
 
   std::unordered_map<std::string, Entry> entries_;

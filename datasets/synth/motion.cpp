@@ -119,24 +119,16 @@ std::int64_t frames_for(double duration_s, double fps) {
   return std::max<std::int64_t>(1, std::llround(duration_s * fps));
 }
 
-MotionCurves motion_curves(const Alignment& alignment, const SubjectStyle& style, double fps, std::int64_t frames) {
-  TB_CHECK(fps > 0, ShapeError, "motion_curves: fps {} must be positive", fps);
-  TB_CHECK(frames >= 1, ShapeError, "motion_curves: {} frames, expected at least 1", frames);
-  MotionCurves c;
-  c.fps = fps;
-  const auto T = static_cast<std::size_t>(frames);
-  c.jaw.assign(T, 0.0f);
-  c.open.assign(T, 0.0f);
-  c.round.assign(T, 0.0f);
-  c.spread.assign(T, 0.0f);
-  c.seal.assign(T, 0.0f);
-  c.brow.assign(T, 0.0f);
-  const auto& ph = alignment.phones;
-  struct Target {
-    double centre, width, dominance;
-    Viseme v;
-    bool speech;
-  };
+namespace {
+
+// A phone's viseme as a Gaussian target in time (width from the phone's
+// duration and the subject's coarticulation).
+struct Target {
+  double centre, width, dominance;
+  Viseme v;
+  bool speech;
+};
+std::vector<Target> viseme_targets(const std::vector<Interval>& ph, const SubjectStyle& style) {
   std::vector<Target> targets;
   targets.reserve(ph.size());
   for (const auto& p : ph) {
@@ -144,10 +136,15 @@ MotionCurves motion_curves(const Alignment& alignment, const SubjectStyle& style
     const Viseme v = viseme_of(p.label);
     targets.push_back({p.centre_s(), style.coarticulation * (0.5 * dur + 0.04), v.dominance, v, !is_silence(p.label)});
   }
-  // Seal plateaus around every bilabial centre.
-  struct Seal {
-    double centre, left, right, ramp_left, ramp_right;
-  };
+  return targets;
+}
+
+// A closed-lips plateau around a bilabial's centre: fully closed over
+// [centre - left, centre + right], raised-cosine ramps outside it.
+struct Seal {
+  double centre, left, right, ramp_left, ramp_right;
+};
+std::vector<Seal> seal_plateaus(const std::vector<Interval>& ph, double fps) {
   std::vector<Seal> seals;
   for (std::size_t k = 0; k < ph.size(); ++k) {
     if (!is_bilabial(ph[k].label)) continue;
@@ -176,63 +173,104 @@ MotionCurves motion_curves(const Alignment& alignment, const SubjectStyle& style
     }
     seals.push_back(s);
   }
+  return seals;
+}
+
+// The targets' dominance-weighted blend at motion time tm; the nearest
+// target alone where no weight reaches it.
+struct Blend {
+  double jaw = 0, open = 0, round = 0, spread = 0, envelope = 0;
+};
+Blend blend_targets(const std::vector<Target>& targets, double tm) {
+  double sw = 0, jaw = 0, open = 0, rnd = 0, spr = 0, env = 0, swr = 0;
+  double best_d = 1e300;
+  const Target* nearest = nullptr;
+  for (const auto& g : targets) {
+    const double d = (tm - g.centre) / g.width;
+    if (std::abs(tm - g.centre) < best_d) {
+      best_d = std::abs(tm - g.centre);
+      nearest = &g;
+    }
+    if (d * d > 40.0) continue;
+    const double w = g.dominance * std::exp(-d * d);
+    // Rounding is anticipated more by rounded phones (their dominance grows with the target).
+    const double wr = w * (1.0 + g.v.round);
+    sw += w;
+    swr += wr;
+    jaw += w * g.v.jaw;
+    open += w * g.v.open;
+    spr += w * g.v.spread;
+    rnd += wr * g.v.round;
+    env += w * (g.speech ? 1.0 : 0.0);
+  }
+  if (sw < 1e-12) {
+    if (nearest != nullptr) {
+      jaw = nearest->v.jaw, open = nearest->v.open, rnd = nearest->v.round, spr = nearest->v.spread;
+      env = nearest->speech ? 1.0 : 0.0;
+    }
+    sw = swr = 1.0;
+  }
+  Blend b;
+  b.jaw = jaw / sw, b.open = open / sw, b.spread = spr / sw, b.envelope = env / sw, b.round = rnd / swr;
+  return b;
+}
+
+// How closed the lips are at time t: the highest of the plateaus there.
+double seal_at(const std::vector<Seal>& seals, double t) {
+  double seal = 0.0;
+  for (const auto& s : seals) {
+    const double d = t - s.centre;
+    double v = 0.0;
+    if (d >= -s.left && d <= s.right) {
+      v = 1.0;
+    } else if (d < -s.left && s.ramp_left > 0 && d > -s.left - s.ramp_left) {
+      v = 0.5 * (1.0 - std::cos(kPi * (d + s.left + s.ramp_left) / s.ramp_left));
+    } else if (d > s.right && s.ramp_right > 0 && d < s.right + s.ramp_right) {
+      v = 0.5 * (1.0 + std::cos(kPi * (d - s.right) / s.ramp_right));
+    }
+    seal = std::max(seal, v);
+  }
+  return seal;
+}
+
+// Brow raise at motion time tm: a Gaussian bump on every primary-stressed vowel.
+double brow_at(const std::vector<Interval>& ph, double tm) {
+  double brow = 0.0;
+  for (const auto& p : ph) {
+    if (p.label.empty() || p.label.back() != '1') continue;
+    const double d = (tm - p.centre_s()) / 0.12;
+    if (d * d < 40.0) brow += std::exp(-d * d);
+  }
+  return brow;
+}
+
+}  // namespace
+
+MotionCurves motion_curves(const Alignment& alignment, const SubjectStyle& style, double fps, std::int64_t frames) {
+  TB_CHECK(fps > 0, ShapeError, "motion_curves: fps {} must be positive", fps);
+  TB_CHECK(frames >= 1, ShapeError, "motion_curves: {} frames, expected at least 1", frames);
+  MotionCurves c;
+  c.fps = fps;
+  const auto T = static_cast<std::size_t>(frames);
+  c.jaw.assign(T, 0.0f);
+  c.open.assign(T, 0.0f);
+  c.round.assign(T, 0.0f);
+  c.spread.assign(T, 0.0f);
+  c.seal.assign(T, 0.0f);
+  c.brow.assign(T, 0.0f);
+  const auto& ph = alignment.phones;
+  const std::vector<Target> targets = viseme_targets(ph, style);
+  const std::vector<Seal> seals = seal_plateaus(ph, fps);
   for (std::size_t f = 0; f < T; ++f) {
     const double t = static_cast<double>(f) / fps;
     const double tm = t - style.lag_s;  // the motion's clock
-    double sw = 0, jaw = 0, open = 0, rnd = 0, spr = 0, env = 0, swr = 0;
-    double best_d = 1e300;
-    const Target* nearest = nullptr;
-    for (const auto& g : targets) {
-      const double d = (tm - g.centre) / g.width;
-      if (std::abs(tm - g.centre) < best_d) {
-        best_d = std::abs(tm - g.centre);
-        nearest = &g;
-      }
-      if (d * d > 40.0) continue;
-      const double w = g.dominance * std::exp(-d * d);
-      // Rounding is anticipated more by rounded phones (their dominance grows with the target).
-      const double wr = w * (1.0 + g.v.round);
-      sw += w;
-      swr += wr;
-      jaw += w * g.v.jaw;
-      open += w * g.v.open;
-      spr += w * g.v.spread;
-      rnd += wr * g.v.round;
-      env += w * (g.speech ? 1.0 : 0.0);
-    }
-    if (sw < 1e-12) {
-      if (nearest != nullptr) {
-        jaw = nearest->v.jaw, open = nearest->v.open, rnd = nearest->v.round, spr = nearest->v.spread;
-        env = nearest->speech ? 1.0 : 0.0;
-      }
-      sw = swr = 1.0;
-    }
-    jaw /= sw, open /= sw, spr /= sw, env /= sw, rnd /= swr;
-    c.jaw[f] = static_cast<float>(std::clamp(style.jaw_gain * jaw + style.jaw_bias * env, 0.0, 1.5));
-    c.open[f] = static_cast<float>(std::clamp(style.lip_gain * open, 0.0, 1.5));
-    c.round[f] = static_cast<float>(std::clamp(style.round_gain * rnd, 0.0, 1.5));
-    c.spread[f] = static_cast<float>(std::clamp(style.spread_gain * spr, 0.0, 1.5));
-    double seal = 0.0;
-    for (const auto& s : seals) {
-      const double d = t - s.centre;
-      double v = 0.0;
-      if (d >= -s.left && d <= s.right) {
-        v = 1.0;
-      } else if (d < -s.left && s.ramp_left > 0 && d > -s.left - s.ramp_left) {
-        v = 0.5 * (1.0 - std::cos(kPi * (d + s.left + s.ramp_left) / s.ramp_left));
-      } else if (d > s.right && s.ramp_right > 0 && d < s.right + s.ramp_right) {
-        v = 0.5 * (1.0 + std::cos(kPi * (d - s.right) / s.ramp_right));
-      }
-      seal = std::max(seal, v);
-    }
-    c.seal[f] = static_cast<float>(seal);
-    double brow = 0.0;
-    for (const auto& p : ph) {
-      if (p.label.empty() || p.label.back() != '1') continue;
-      const double d = (tm - p.centre_s()) / 0.12;
-      if (d * d < 40.0) brow += std::exp(-d * d);
-    }
-    c.brow[f] = static_cast<float>(std::min(1.0, style.brow_gain * brow));
+    const Blend b = blend_targets(targets, tm);
+    c.jaw[f] = static_cast<float>(std::clamp(style.jaw_gain * b.jaw + style.jaw_bias * b.envelope, 0.0, 1.5));
+    c.open[f] = static_cast<float>(std::clamp(style.lip_gain * b.open, 0.0, 1.5));
+    c.round[f] = static_cast<float>(std::clamp(style.round_gain * b.round, 0.0, 1.5));
+    c.spread[f] = static_cast<float>(std::clamp(style.spread_gain * b.spread, 0.0, 1.5));
+    c.seal[f] = static_cast<float>(seal_at(seals, t));
+    c.brow[f] = static_cast<float>(std::min(1.0, style.brow_gain * brow_at(ph, tm)));
   }
   return c;
 }

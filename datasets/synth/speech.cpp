@@ -69,66 +69,71 @@ Audio Speech::audio() const {
 
 TextGrid Speech::textgrid() const { return from_alignment(alignment, duration_s()); }
 
-Speech synthesize_speech(const std::string& text, int voice, double f0_shift, double duration_stretch) {
-  voice_name(voice);
-  TB_CHECK(f0_shift > 0.25 && f0_shift < 4.0, ConfigError, "f0_shift {} is outside (0.25, 4)", f0_shift);
-  TB_CHECK(duration_stretch > 0.25 && duration_stretch < 4.0, ConfigError, "duration_stretch {} is outside (0.25, 4)",
-           duration_stretch);
-  Speech out;
-  struct Seg {
-    std::string label;
-    double end_s;
-    int word;  // index into word_names, -1 for silence
-  };
-  std::vector<Seg> segs;
+namespace {
+
+// What flite gives for one utterance: its samples and its segments.
+struct FliteSegment {
+  std::string label;  // ARPABET, "" for silence
+  double end_s;
+  int word;  // index into FliteUtterance::word_names, -1 for silence
+};
+struct FliteUtterance {
+  std::vector<FliteSegment> segments;
   std::vector<std::string> word_names;
-  const cst_item* last_word = nullptr;
-  int rate = 0;
+  int sample_rate_hz = 0;
   std::vector<std::int16_t> samples;
-  {
-    std::lock_guard<std::mutex> lock(flite_mutex());
-    cst_voice* v = voice_of(voice);
-    // flite's excitation noise draws from rand(): reseed it so the same text
-    // and voice give the same samples.
-    std::srand(1);
-    cst_utterance* utt = new_utterance();
-    utt_set_input_text(utt, text.c_str());
-    utt_init(utt, v);
-    feat_set_float(utt->features, "f0_shift", static_cast<float>(f0_shift));
-    feat_set_float(utt->features, "duration_stretch", static_cast<float>(duration_stretch));
-    utt_synth(utt);
-    const cst_wave* w = utt_wave(utt);
-    if (w == nullptr || w->num_samples <= 0) {
-      delete_utterance(utt);
-      throw DatasetError(fmt::format("flite returned no audio for \"{}\"", text));
-    }
-    rate = w->sample_rate;
-    samples.assign(w->samples, w->samples + w->num_samples * std::max(1, w->num_channels));
-    for (const cst_item* s = relation_head(utt_relation(utt, "Segment")); s != nullptr; s = item_next(s)) {
-      const bool vowel = std::strcmp(ffeature_string(s, "ph_vc"), "+") == 0;
-      const cst_item* syl = item_parent(item_as(s, "SylStructure"));
-      const cst_item* word = syl != nullptr ? item_parent(syl) : nullptr;
-      const char* stress = syl != nullptr ? ffeature_string(syl, "stress") : "0";
-      if (word != nullptr && word != last_word) word_names.emplace_back(item_name(word));
-      last_word = word;
-      segs.push_back({arpabet(item_name(s), vowel, stress), ffeature_float(s, "end"),
-                      word != nullptr ? static_cast<int>(word_names.size()) - 1 : -1});
-    }
+};
+
+FliteUtterance run_flite(const std::string& text, int voice, double f0_shift, double duration_stretch) {
+  FliteUtterance out;
+  const cst_item* last_word = nullptr;
+  std::lock_guard<std::mutex> lock(flite_mutex());
+  cst_voice* v = voice_of(voice);
+  // flite's excitation noise draws from rand(): reseed it so the same text
+  // and voice give the same samples.
+  std::srand(1);
+  cst_utterance* utt = new_utterance();
+  utt_set_input_text(utt, text.c_str());
+  utt_init(utt, v);
+  feat_set_float(utt->features, "f0_shift", static_cast<float>(f0_shift));
+  feat_set_float(utt->features, "duration_stretch", static_cast<float>(duration_stretch));
+  utt_synth(utt);
+  const cst_wave* w = utt_wave(utt);
+  if (w == nullptr || w->num_samples <= 0) {
     delete_utterance(utt);
+    throw DatasetError(fmt::format("flite returned no audio for \"{}\"", text));
   }
-  out.pcm16 = std::move(samples);
-  out.sample_rate_hz = rate;
-  if (rate != kSynthSampleRateHz) {
-    Audio a = out.audio();
-    a = resample(a, kSynthSampleRateHz);
-    out.pcm16.resize(a.samples.size());
-    for (std::size_t i = 0; i < a.samples.size(); ++i) {
-      out.pcm16[i] = static_cast<std::int16_t>(std::clamp(std::lround(a.samples[i] * 32768.0f), -32768L, 32767L));
-    }
-    out.sample_rate_hz = kSynthSampleRateHz;
+  out.sample_rate_hz = w->sample_rate;
+  out.samples.assign(w->samples, w->samples + w->num_samples * std::max(1, w->num_channels));
+  for (const cst_item* s = relation_head(utt_relation(utt, "Segment")); s != nullptr; s = item_next(s)) {
+    const bool vowel = std::strcmp(ffeature_string(s, "ph_vc"), "+") == 0;
+    const cst_item* syl = item_parent(item_as(s, "SylStructure"));
+    const cst_item* word = syl != nullptr ? item_parent(syl) : nullptr;
+    const char* stress = syl != nullptr ? ffeature_string(syl, "stress") : "0";
+    if (word != nullptr && word != last_word) out.word_names.emplace_back(item_name(word));
+    last_word = word;
+    out.segments.push_back({arpabet(item_name(s), vowel, stress), ffeature_float(s, "end"),
+                            word != nullptr ? static_cast<int>(out.word_names.size()) - 1 : -1});
   }
+  delete_utterance(utt);
+  return out;
+}
+
+// Audio not at kSynthSampleRateHz resampled to it, back in PCM16.
+void to_synth_rate(Speech& out) {
+  if (out.sample_rate_hz == kSynthSampleRateHz) return;
+  Audio a = out.audio();
+  a = resample(a, kSynthSampleRateHz);
+  out.pcm16.resize(a.samples.size());
+  for (std::size_t i = 0; i < a.samples.size(); ++i) {
+    out.pcm16[i] = static_cast<std::int16_t>(std::clamp(std::lround(a.samples[i] * 32768.0f), -32768L, 32767L));
+  }
+  out.sample_rate_hz = kSynthSampleRateHz;
+}
+
+// Phones from the segments (clipped to the audio), each with its word index.
+std::vector<std::pair<int, Interval>> add_phones(const std::vector<FliteSegment>& segs, Speech& out) {
   const double duration = out.duration_s();
-  // Phones.
   double start = 0.0;
   std::vector<std::pair<int, Interval>> phone_words;
   for (std::size_t i = 0; i < segs.size(); ++i) {
@@ -140,7 +145,12 @@ Speech synthesize_speech(const std::string& text, int voice, double f0_shift, do
     phone_words.emplace_back(segs[i].word, iv);
     start = end;
   }
-  // Words: consecutive phones of one word item; clitics join the word before.
+  return phone_words;
+}
+
+// Words: consecutive phones of one word item; clitics join the word before.
+void add_words(const std::vector<std::pair<int, Interval>>& phone_words, const std::vector<std::string>& word_names,
+               Speech& out) {
   for (std::size_t i = 0; i < phone_words.size();) {
     const int w = phone_words[i].first;
     if (w < 0) {
@@ -160,6 +170,21 @@ Speech synthesize_speech(const std::string& text, int voice, double f0_shift, do
     }
     i = j;
   }
+}
+
+}  // namespace
+
+Speech synthesize_speech(const std::string& text, int voice, double f0_shift, double duration_stretch) {
+  voice_name(voice);
+  TB_CHECK(f0_shift > 0.25 && f0_shift < 4.0, ConfigError, "f0_shift {} is outside (0.25, 4)", f0_shift);
+  TB_CHECK(duration_stretch > 0.25 && duration_stretch < 4.0, ConfigError, "duration_stretch {} is outside (0.25, 4)",
+           duration_stretch);
+  FliteUtterance utt = run_flite(text, voice, f0_shift, duration_stretch);
+  Speech out;
+  out.pcm16 = std::move(utt.samples);
+  out.sample_rate_hz = utt.sample_rate_hz;
+  to_synth_rate(out);
+  add_words(add_phones(utt.segments, out), utt.word_names, out);
   return out;
 }
 
