@@ -3,16 +3,17 @@
 // the context it is evaluated in (vertex sets, landmarks, scales), and the
 // value it gives one sequence.
 //
-// Units. Every number carries its unit (unit_label()):
-//   - kScaled (d_ver, d_lmk, d_lmk_all68, d_sigma, d_close_k): dataset units
-//     times MetricContext::scale (VOCAset is in metres, the paper's tables use
-//     scale 100, so the label is "cm (m x 100)").
-//   - kMillimetres (lip_max_mm, lip_max_centred_mm): dataset units times
-//     mm_per_unit (VOCAset 1000); when mm_per_unit is 0 (unknown, as for
-//     normalised BIWI) the value stays in dataset units and the label says
-//     "units (mm per unit unknown)".
-//   - kRaw (mve), kRawSquared (lve_sq, fdd, fdd_abs): raw dataset units, as
-//     the peers print them ("m", "m^2").
+// Units. Every number carries its unit (unit_label()); each metric's kind is
+// in its declaration (registry.cpp's make_metrics()):
+//   - kScaled (d_ver, say): dataset units times MetricContext::scale
+//     (VOCAset is in metres, the paper's tables use scale 100, so the label
+//     is "cm (m x 100)").
+//   - kMillimetres (lip_max_mm, say): dataset units times mm_per_unit
+//     (VOCAset 1000); when mm_per_unit is 0 (unknown, as for normalised
+//     BIWI) the value stays in dataset units and the label says "units (mm
+//     per unit unknown)".
+//   - kRaw (mve), kRawSquared (lve_sq, say): raw dataset units, as the peers
+//     print them ("m", "m^2").
 //
 // Pooling. Most metrics average per-frame (or per-event) items; a sequence
 // then reports the items' sum, sum of squares and count, so pooling frames
@@ -100,6 +101,7 @@ struct MetricDecl {
   Finalise finalise = nullptr;        // its value from what was gathered
   int parameter = 0;                  // d_close_k: k
   MetricGroup group = MetricGroup::kPeer;
+  std::string latex;  // its column head in LaTeX tables ("$d_{\mathrm{ver}}$"); "": the name, escaped
 };
 
 // Everything constant over a split. Pointers are borrowed: they must outlive

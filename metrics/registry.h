@@ -2,10 +2,10 @@
 // The metric registry (an explicit list) and the evaluator that scores one
 // (prediction, ground truth) pair on any list of metrics in one pass.
 //
-// Registered metrics (DESIGN.md section 5), in this order:
-//   d_ver, mve, d_lmk (mouth landmarks 48-67), d_lmk_all68, lip_max_mm,
-//   lip_max_centred_mm, lve_sq, d_sigma, fdd, fdd_abs,
-//   d_close_0, d_close_1, d_close_2, d_close_3.
+// The registered metrics (DESIGN.md section 5) and their order are the list
+// in registry.cpp's make_metrics(), their one home: every other list (the
+// tables, --metrics all, summary.json) is taken from all_metrics(), and an
+// unknown name in --metrics prints them all.
 // Each declaration says whose convention it follows (MetricDecl::convention):
 // the paper's metrics average per-sequence values; the peers' keep their
 // scripts' pooling: mve (FaceDiffuser) and lve_sq (CodeTalker) pool the
@@ -35,7 +35,7 @@
 
 namespace tb {
 
-// Every registered metric, in the order above.
+// Every registered metric, in make_metrics() order.
 const std::vector<MetricDecl>& all_metrics();
 std::vector<std::string> metric_names();
 // Throws ConfigError: "unknown metric 'd_vr'; closest: d_ver, mve; known: d_ver, mve, ...".

@@ -207,24 +207,10 @@ std::string latex_escape(const std::string& raw) {
 }
 
 std::string latex_metric_name(const std::string& metric) {
-  static const std::map<std::string, std::string> k = {
-      {"d_ver", "$d_{\\mathrm{ver}}$"},
-      {"d_lmk", "$d_{\\mathrm{lmk}}$"},
-      {"d_lmk_all68", "$d_{\\mathrm{lmk}}^{68}$"},
-      {"d_sigma", "$d_{\\sigma}$"},
-      {"d_close_0", "$d_{\\mathrm{close}}^{0}$"},
-      {"d_close_1", "$d_{\\mathrm{close}}^{1}$"},
-      {"d_close_2", "$d_{\\mathrm{close}}^{2}$"},
-      {"d_close_3", "$d_{\\mathrm{close}}^{3}$"},
-      {"lip_max_mm", "Lip max"},
-      {"lip_max_centred_mm", "Lip max (centred)"},
-      {"lve_sq", "LVE"},
-      {"mve", "MVE"},
-      {"fdd", "FDD"},
-      {"fdd_abs", "$|$FDD$|$"},
-  };
-  auto it = k.find(metric);
-  return it != k.end() ? it->second : latex_escape(metric);
+  for (const MetricDecl& d : all_metrics()) {
+    if (d.name == metric && !d.latex.empty()) return d.latex;
+  }
+  return latex_escape(metric);
 }
 
 std::string pooling_text(const json& summary, const std::vector<std::string>& metrics) {

@@ -17,10 +17,9 @@
 // "direction" field, else from the metric registry, else "lower". Values are
 // compared as printed (4 significant digits), so ties are all bold.
 //
-// Columns are grouped into two tables: the paper's metrics (d_ver, d_lmk,
-// d_sigma, lip_max_mm, d_close_0..3) and the peers' conventions (mve,
-// d_lmk_all68, lip_max_centred_mm, lve_sq, fdd, fdd_abs); a metric of
-// neither group joins the second. A group with no metric in the summary is
+// Columns are grouped into two tables: the paper's metrics and the peers'
+// conventions, by each metric's MetricDecl::group (registry.cpp's
+// make_metrics()); a metric the registry does not know joins the second. A group with no metric in the summary is
 // left out.
 //
 // Example: methods A {d_ver mean 1.5} and B {d_ver mean 1.2}: markdown_tables
