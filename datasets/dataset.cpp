@@ -59,7 +59,8 @@ std::optional<SequenceName> parse_biwi_id(const std::string& id) { return parse_
 
 namespace {
 bool is_esd_speaker(const std::string& name) {
-  return name.size() == 4 && std::all_of(name.begin(), name.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+  return name.size() == 4 &&
+         std::all_of(name.begin(), name.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
 }
 
 // Signatures by presence: a FIFO named data_verts.npy makes the folder
@@ -81,8 +82,10 @@ ProcessedIds processed_ids(const fs::path& root) {
   for (const auto& e : fs::directory_iterator(root / "vertices_npy", ec)) {
     const std::string stem = e.path().stem().string();
     if (e.path().extension() != ".npy") continue;
-    if (parse_vocaset_id(stem)) ++n.vocaset;
-    else if (parse_biwi_id(stem)) ++n.biwi;
+    if (parse_vocaset_id(stem))
+      ++n.vocaset;
+    else if (parse_biwi_id(stem))
+      ++n.biwi;
   }
   return n;
 }
@@ -239,8 +242,7 @@ std::string detect_layout(const fs::path& root) {
     if (e.detect(root)) return e.name;
     looked_for.push_back(fmt::format("{} ({})", e.signature, e.name));
   }
-  throw DatasetError(
-      fmt::format("{}: no known dataset layout; looked for {}", root.string(), join(looked_for, ", ")));
+  throw DatasetError(fmt::format("{}: no known dataset layout; looked for {}", root.string(), join(looked_for, ", ")));
 }
 
 }  // namespace tb

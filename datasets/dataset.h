@@ -166,20 +166,14 @@ std::optional<SequenceName> parse_vocaset_id(const std::string& id);
 std::optional<SequenceName> parse_biwi_id(const std::string& id);
 
 // The layout table: one row per layout, holding every fact about it that code
-// outside its loader needs. A new layout is its loader and one row
-// (docs/extending.md); the synthetic corpus keeps its writers in a table of
-// its own, keyed by these names (datasets/synth/synth.h).
-//
-//   name              detected by                                    ids          default split    wav_path
-//   vocaset-original  data_verts.npy + subj_seq_to_idx.pkl           _sentenceNN  vocaset-paper-*  - (a pickle)
-//   vocaset           vertices_npy/, more <subject>_sentenceNN.npy   _sentenceNN  vocaset-paper-*  wav/<id>.wav
-//   biwi              vertices_npy/, more <subj>_eNN.npy             _eNN         ratio:80-10-10   wav/<id>.wav
-//   biwi-raw          faces/ + rigid_scans/ or audio/                _eNN         ratio:80-10-10   - (two places)
-//   esd               <spk>/<spk>.txt with a 4-digit speaker         -            esd-default      <spk>/<Emotion>/[<part>/]<id>.wav
-//   ljspeech          metadata.csv + wavs/                           -            ljspeech-2k      wavs/<id>.wav
-// (vocaset-paper-*: vocaset-paper-80-10-10, or ratio:80-10-10 on a corpus it
-// selects nothing of, as on the synthetic one, whose subjects are not the
-// paper's.)
+// outside its loader needs; the rows are builtin_layouts() in dataset.cpp,
+// in detection order (the files each layout reads are listed above). A new
+// layout is its loader and one row (docs/extending.md); the synthetic corpus
+// keeps its writers in a table of its own, keyed by these names
+// (datasets/synth/synth.h).
+// Example: find_layout("esd").default_split == "esd-default";
+// find_layout("biwi").sequence_id("F2", 37) == "F2_e37";
+// find_layout("ljspeech").wav_path("/d", info) == "/d/wavs/<info.id>.wav".
 struct LayoutEntry {
   std::string name;  // "vocaset"
   // The loader: throws DatasetError when the folder lacks what the layout needs.

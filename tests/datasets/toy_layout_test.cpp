@@ -181,6 +181,11 @@ TEST(ToyLayoutGone, UnregisteredTheTableIsTheBuiltInOne) {
   EXPECT_EQ(default_split("esd"), "esd-default");
   EXPECT_EQ(default_split("biwi"), "ratio:80-10-10");
   EXPECT_EQ(default_split("vocaset"), "vocaset-paper-80-10-10");
+  EXPECT_EQ(find_layout("biwi-raw").sequence_id("F2", 37), "F2_e37");
+  SampleInfo clip;
+  clip.id = "LJ001-0001";
+  EXPECT_EQ(find_layout("ljspeech").wav_path("/d", clip), fs::path("/d/wavs/LJ001-0001.wav"));
+  EXPECT_FALSE(find_layout("vocaset-original").wav_path);  // its audio is in a pickle
 }
 
 }  // namespace

@@ -16,6 +16,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "core/strings.h"
+#include "datasets/dataset.h"
 #include "datasets/formats/safetensors.h"
 #include "datasets/formats/wav.h"
 #include "datasets/synth/synth.h"
@@ -160,9 +162,9 @@ TEST_F(Inputs, InspectOfAWavWithRateZeroNamesTheByte) {
 }
 
 TEST_F(Inputs, ALayoutTypoIsNamedWithTheClosestLayout) {
+  // The layout table's own test spells the list out (tests/datasets/dataset_test.cpp).
   const std::string want =
-      "unknown layout 'vocasett' (did you mean vocaset?); known layouts: vocaset-original, vocaset, biwi, biwi-raw, "
-      "esd, ljspeech";
+      "unknown layout 'vocasett' (did you mean vocaset?); known layouts: " + join(layout_names(), ", ");
   const std::string spec = "vocasett:" + corpus().string();
   expect_one_line(run("train --dataset " + q(spec) + " --out " + q(root() / "tr")), 1, want);
   testing::write_bytes(root() / "ck.safetensors", "not opened: the layout is checked first");
