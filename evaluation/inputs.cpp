@@ -182,9 +182,8 @@ void select_samples(const ScoreOptions& options, const Split& split, ScoreInputs
   in.samples = select(ds, split, part);
   for (const SkippedItem& s : ds.skipped()) {
     if (s.sequence.empty()) continue;
-    const DatasetFamily* f = family_of_layout(in.layout);
-    const std::optional<SequenceName> name =
-        f && f->name == "biwi" ? parse_biwi_id(s.sequence) : parse_vocaset_id(s.sequence);
+    const LayoutEntry& row = find_layout(in.layout);
+    const std::optional<SequenceName> name = row.parse_id ? row.parse_id(s.sequence) : std::nullopt;
     SampleInfo info;
     info.id = s.sequence;
     if (name) {
