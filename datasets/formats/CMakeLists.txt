@@ -13,7 +13,8 @@ tb_add_library(tb_formats
     index_list.cpp
     safetensors.cpp   # checkpoints (Hugging Face's format)
     torch_bin.cpp     # checkpoints (torch.save's zip format, pytorch_model.bin)
-    # UTF-8, UTF-16 and latin-1 for the readers above
+    # UTF-8, UTF-16 and latin-1, and tokens, for the readers above
     text_encoding.cpp
+    text_tokens.cpp
   DEPS tb_core
   PRIVATE_DEPS PkgConfig::SNDFILE PkgConfig::SAMPLERATE)

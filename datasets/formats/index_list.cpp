@@ -12,33 +12,18 @@
 #include "core/error.h"
 #include "core/input_file.h"
 #include "datasets/formats/pickle.h"
+#include "datasets/formats/text_tokens.h"
 
 namespace tb {
 
 namespace {
 
-// Calls fn(token, line) for each token split on commas and whitespace; an
-// optional pair of square brackets around the whole list is allowed.
+// Calls fn(token, line) for each token: commas, square brackets and
+// whitespace separate them (so a pair of [ ] around the list is allowed).
 template <typename Fn>
-void for_each_token(std::string_view text, Fn&& fn) {
-  std::size_t line = 1;
-  std::size_t i = 0;
-  while (i < text.size()) {
-    const char c = text[i];
-    if (c == '\n') {
-      ++line;
-      ++i;
-      continue;
-    }
-    if (c == ',' || c == '[' || c == ']' || std::isspace(static_cast<unsigned char>(c))) {
-      ++i;
-      continue;
-    }
-    std::size_t j = i;
-    while (j < text.size() && text[j] != ',' && text[j] != ']' && text[j] != '[' && !std::isspace(static_cast<unsigned char>(text[j]))) ++j;
-    fn(text.substr(i, j - i), line);
-    i = j;
-  }
+void for_each_token(std::string_view text, const std::string& name, Fn&& fn) {
+  TextTokens tokens(text, name, ",[]");
+  while (const auto t = tokens.next()) fn(t->text, t->line);
 }
 
 std::string shown(std::string_view token) {
@@ -90,7 +75,7 @@ std::vector<std::int64_t> ids_from(const PyValue& v, const std::string& name) {
 
 std::vector<std::int64_t> parse_index_list(std::string_view text, const std::string& name) {
   std::vector<std::int64_t> ids;
-  for_each_token(text, [&](std::string_view token, std::size_t line) {
+  for_each_token(text, name, [&](std::string_view token, std::size_t line) {
     std::int64_t v = 0;
     auto r = std::from_chars(token.data(), token.data() + token.size(), v);
     if (r.ec == std::errc::result_out_of_range && r.ptr == token.data() + token.size()) {
@@ -112,7 +97,7 @@ std::vector<std::int64_t> parse_index_list(std::string_view text, const std::str
 
 std::vector<float> parse_float_mask(std::string_view text, const std::string& name) {
   std::vector<float> mask;
-  for_each_token(text, [&](std::string_view token, std::size_t line) {
+  for_each_token(text, name, [&](std::string_view token, std::size_t line) {
     double v = 0;
     auto r = std::from_chars(token.data(), token.data() + token.size(), v);
     if (r.ec != std::errc() || r.ptr != token.data() + token.size() || !std::isfinite(v)) {

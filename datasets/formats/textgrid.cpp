@@ -1,7 +1,6 @@
 #include "datasets/formats/textgrid.h"
 
 #include <algorithm>
-#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
@@ -14,6 +13,7 @@
 #include "core/strings.h"
 #include "datasets/formats/inspect.h"
 #include "datasets/formats/text_encoding.h"
+#include "datasets/formats/text_tokens.h"
 
 namespace tb {
 
@@ -52,48 +52,14 @@ struct Token {
 
 std::vector<Token> tokenize(std::string_view text, const std::string& name) {
   std::vector<Token> out;
-  std::size_t i = 0;
-  std::size_t line = 1;
-  while (i < text.size()) {
-    const char c = text[i];
-    if (c == '\n') {
-      ++line;
-      ++i;
-      continue;
-    }
-    if (c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v') {
-      ++i;
-      continue;
-    }
-    if (c == '"') {
-      Token t{Token::kString, {}, 0.0, line};
-      ++i;
-      bool closed = false;
-      while (i < text.size()) {
-        if (text[i] == '"') {
-          if (i + 1 < text.size() && text[i + 1] == '"') {
-            t.text.push_back('"');
-            i += 2;
-            continue;
-          }
-          ++i;
-          closed = true;
-          break;
-        }
-        if (text[i] == '\n') ++line;
-        t.text.push_back(text[i]);
-        ++i;
-      }
-      if (!closed) throw format_error(name, fmt::format("line {}", t.line), "a string that is never closed");
-      out.push_back(std::move(t));
-      continue;
-    }
-    std::size_t j = i;
-    while (j < text.size() && !std::isspace(static_cast<unsigned char>(text[j])) && text[j] != '"') ++j;
-    const std::string_view word = text.substr(i, j - i);
-    if (word.size() >= 2 && word.front() == '<' && word.back() == '>') {
-      out.push_back(Token{Token::kFlag, std::string(word), 0.0, line});
-    } else if (!word.empty()) {
+  TextTokens tokens(text, name, "", '"');
+  while (const auto t = tokens.next()) {
+    const std::string_view word = t->text;
+    if (t->quoted) {
+      out.push_back(Token{Token::kString, std::string(word), 0.0, t->line});
+    } else if (word.size() >= 2 && word.front() == '<' && word.back() == '>') {
+      out.push_back(Token{Token::kFlag, std::string(word), 0.0, t->line});
+    } else {
       // A number, or a word that reads as one but is not finite (nan, inf,
       // -inf, 1e999): kept as a number token so that the reader of the field
       // names it. Other words are keys and are skipped.
@@ -103,10 +69,9 @@ std::vector<Token> tokenize(std::string_view text, const std::string& name) {
       if (r.ptr == word.data() + word.size() && (r.ec == std::errc() || r.ec == std::errc::result_out_of_range)) {
         // Out of range: strtod rounds it (to +-inf, or to 0 for 1e-400).
         if (r.ec != std::errc()) v = std::strtod(std::string(word).c_str(), nullptr);
-        out.push_back(Token{Token::kNumber, std::string(word), v, line});
+        out.push_back(Token{Token::kNumber, std::string(word), v, t->line});
       }
     }
-    i = j;
   }
   return out;
 }

@@ -12,8 +12,9 @@ tb_add_test(formats_tests
     index_list_test.cpp
     safetensors_test.cpp  # checkpoints
     torch_bin_test.cpp    # checkpoints (torch.save)
-    # UTF-8, UTF-16 and latin-1
+    # UTF-8, UTF-16 and latin-1, and tokens
     text_encoding_test.cpp
+    text_tokens_test.cpp
     # FIFOs, devices and text beyond its cap, given to every reader
     input_files_test.cpp
   DEPS tb_formats OpenMeshCore)
