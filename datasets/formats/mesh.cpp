@@ -195,19 +195,41 @@ void add_polygon(const std::vector<std::int64_t>& corners, const std::vector<std
   }
 }
 
-}  // namespace
+// The header: the lines up to "end_header".
+struct PlyHeader {
+  PlyFormat format = PlyFormat::kAscii;
+  std::vector<PlyElement> elements;
+  std::size_t body_at = 0;  // the first byte after end_header's line
+};
 
-Mesh parse_ply(std::string_view bytes, const std::string& name) {
-  // Header: lines up to "end_header".
-  std::size_t pos = 0;
+// A "property <type> <name>" or "property list <count type> <type> <name>" line's words.
+PlyProperty ply_property(const std::vector<std::string_view>& words, const std::string& name, const std::string& where) {
+  PlyProperty p;
+  if (words.size() == 5 && words[1] == "list") {
+    p.is_list = true;
+    if (!ply_type_from(words[2], p.count_type) || !ply_is_integer(p.count_type) || !ply_type_from(words[3], p.type)) {
+      throw format_error(name, where, "expected 'property list <integer type> <type> <name>'");
+    }
+    p.name = std::string(words[4]);
+  } else if (words.size() == 3) {
+    if (!ply_type_from(words[1], p.type)) throw format_error(name, where, fmt::format("unknown property type '{}'", std::string(words[1])));
+    p.name = std::string(words[2]);
+  } else {
+    throw format_error(name, where, "expected 'property <type> <name>'");
+  }
+  return p;
+}
+
+PlyHeader parse_ply_header(std::string_view bytes, const std::string& name) {
+  PlyHeader h;
   std::size_t line_no = 0;
   auto next_line = [&](std::string_view& line) {
-    if (pos >= bytes.size()) return false;
-    std::size_t end = bytes.find('\n', pos);
+    if (h.body_at >= bytes.size()) return false;
+    std::size_t end = bytes.find('\n', h.body_at);
     if (end == std::string_view::npos) end = bytes.size();
-    line = bytes.substr(pos, end - pos);
+    line = bytes.substr(h.body_at, end - h.body_at);
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    pos = std::min(bytes.size(), end + 1);
+    h.body_at = std::min(bytes.size(), end + 1);
     ++line_no;
     return true;
   };
@@ -217,152 +239,173 @@ Mesh parse_ply(std::string_view bytes, const std::string& name) {
   if (!next_line(line) || line != "ply") throw format_error(name, "byte 0", "expected the magic 'ply'");
   bool have_format = false;
   bool ended = false;
-  PlyFormat format = PlyFormat::kAscii;
-  std::vector<PlyElement> elements;
-  while (next_line(line)) {
+  while (!ended && next_line(line)) {
     const auto words = split_words(line);
     if (words.empty()) continue;
     const std::string_view key = words[0];
     if (key == "end_header") {
       ended = true;
-      break;
-    }
-    if (key == "comment" || key == "obj_info") continue;
-    if (key == "format") {
+    } else if (key == "comment" || key == "obj_info") {
+      continue;
+    } else if (key == "format") {
       if (words.size() != 3) throw format_error(name, where(), "expected 'format <kind> 1.0'");
-      if (words[1] == "ascii") format = PlyFormat::kAscii;
-      else if (words[1] == "binary_little_endian") format = PlyFormat::kBinaryLe;
-      else if (words[1] == "binary_big_endian") format = PlyFormat::kBinaryBe;
+      if (words[1] == "ascii") h.format = PlyFormat::kAscii;
+      else if (words[1] == "binary_little_endian") h.format = PlyFormat::kBinaryLe;
+      else if (words[1] == "binary_big_endian") h.format = PlyFormat::kBinaryBe;
       else throw format_error(name, where(), fmt::format("unknown format '{}'", std::string(words[1])));
       have_format = true;
     } else if (key == "element") {
       std::uint64_t count = 0;
       if (words.size() != 3 || !parse_u64(words[2], count)) throw format_error(name, where(), "expected 'element <name> <count>'");
-      elements.push_back(PlyElement{std::string(words[1]), count, {}, line_no});
+      h.elements.push_back(PlyElement{std::string(words[1]), count, {}, line_no});
     } else if (key == "property") {
-      if (elements.empty()) throw format_error(name, where(), "a property before any element");
-      PlyProperty p;
-      if (words.size() == 5 && words[1] == "list") {
-        p.is_list = true;
-        if (!ply_type_from(words[2], p.count_type) || !ply_is_integer(p.count_type) || !ply_type_from(words[3], p.type)) {
-          throw format_error(name, where(), "expected 'property list <integer type> <type> <name>'");
-        }
-        p.name = std::string(words[4]);
-      } else if (words.size() == 3) {
-        if (!ply_type_from(words[1], p.type)) throw format_error(name, where(), fmt::format("unknown property type '{}'", std::string(words[1])));
-        p.name = std::string(words[2]);
-      } else {
-        throw format_error(name, where(), "expected 'property <type> <name>'");
-      }
-      elements.back().properties.push_back(std::move(p));
+      if (h.elements.empty()) throw format_error(name, where(), "a property before any element");
+      h.elements.back().properties.push_back(ply_property(words, name, where()));
     } else {
       throw format_error(name, where(), fmt::format("unknown header keyword '{}'", std::string(key.substr(0, 32))));
     }
   }
   if (!ended) throw format_error(name, where(), "the header has no end_header");
   if (!have_format) throw format_error(name, "header", "no format line");
+  return h;
+}
 
-  // Every element must fit in what is left of the file before anything is
-  // allocated: a binary element takes at least the sum of its scalar sizes
-  // and list-count sizes; an ascii value at least two bytes ("0 ").
-  {
-    const std::size_t left = bytes.size() - pos;
-    long double needed = 0;
-    for (const auto& e : elements) {
-      std::size_t min_bytes = 0;
-      for (const auto& p : e.properties) {
-        if (format == PlyFormat::kAscii) min_bytes += 2;
-        else min_bytes += p.is_list ? ply_size(p.count_type) : ply_size(p.type);
-      }
-      needed += static_cast<long double>(e.count) * static_cast<long double>(min_bytes);
+// Every element must fit in what is left of the file before anything is
+// allocated: a binary element takes at least the sum of its scalar sizes and
+// list-count sizes; an ascii value at least two bytes ("0 ").
+void check_ply_body_size(const PlyHeader& h, std::size_t file_bytes, const std::string& name) {
+  const std::size_t left = file_bytes - h.body_at;
+  long double needed = 0;
+  for (const auto& e : h.elements) {
+    std::size_t min_bytes = 0;
+    for (const auto& p : e.properties) {
+      if (h.format == PlyFormat::kAscii) min_bytes += 2;
+      else min_bytes += p.is_list ? ply_size(p.count_type) : ply_size(p.type);
     }
-    // The very last ascii value needs no separator.
-    if (needed > static_cast<long double>(left) + (format == PlyFormat::kAscii ? 1 : 0)) {
-      throw format_error(name, fmt::format("byte {}", pos),
-                         fmt::format("the header's element counts need at least {:.0f} bytes of data, the file has {}",
-                                     static_cast<double>(needed), left));
-    }
+    needed += static_cast<long double>(e.count) * static_cast<long double>(min_bytes);
   }
+  // The very last ascii value needs no separator.
+  if (needed > static_cast<long double>(left) + (h.format == PlyFormat::kAscii ? 1 : 0)) {
+    throw format_error(name, fmt::format("byte {}", h.body_at),
+                       fmt::format("the header's element counts need at least {:.0f} bytes of data, the file has {}",
+                                   static_cast<double>(needed), left));
+  }
+}
 
+// The mesh being read from a PLY body, element by element.
+struct PlyMesh {
   Mesh mesh;
   std::vector<Topology::Face> faces;
-  std::int64_t num_vertices = -1;
-  PlyBody body(bytes, pos, format, name);
+  std::int64_t num_vertices = -1;  // -1 until the vertex element
+};
+
+// Which properties of an element the mesh takes: x, y, z of "vertex", the
+// vertex_indices list of "face"; none of any other element.
+struct PlyLayout {
+  bool is_vertex = false;
+  bool is_face = false;
+  int xyz[3] = {-1, -1, -1};
+  int face_list = -1;
+};
+
+// The layout of element `e`, checked against what came before it; sizes the
+// vertex positions (counted against the file's size already).
+PlyLayout ply_layout(const PlyElement& e, PlyMesh& m, const std::string& name) {
+  PlyLayout l;
+  l.is_vertex = e.name == "vertex";
+  l.is_face = e.name == "face";
+  const std::string where = fmt::format("line {}", e.header_line);
+  if (l.is_vertex) {
+    if (m.num_vertices >= 0) throw format_error(name, where, "a second vertex element");
+    for (std::size_t i = 0; i < e.properties.size(); ++i) {
+      const auto& p = e.properties[i];
+      if (p.is_list) continue;
+      if (p.name == "x") l.xyz[0] = static_cast<int>(i);
+      if (p.name == "y") l.xyz[1] = static_cast<int>(i);
+      if (p.name == "z") l.xyz[2] = static_cast<int>(i);
+    }
+    if (l.xyz[0] < 0 || l.xyz[1] < 0 || l.xyz[2] < 0) throw format_error(name, where, "the vertex element lacks x, y or z");
+    if (e.count > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max())) {
+      throw format_error(name, where, fmt::format("{} vertices (at most 2^31 - 1)", e.count));
+    }
+    m.mesh.positions.resize(static_cast<std::size_t>(e.count) * 3);
+    m.num_vertices = static_cast<std::int64_t>(e.count);
+  }
+  if (l.is_face) {
+    if (m.num_vertices < 0) throw format_error(name, where, "the face element comes before the vertex element");
+    for (std::size_t i = 0; i < e.properties.size(); ++i) {
+      const auto& p = e.properties[i];
+      if (p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index") && l.face_list < 0) l.face_list = static_cast<int>(i);
+    }
+    if (l.face_list < 0) throw format_error(name, where, "the face element has no vertex_indices list");
+    if (!ply_is_integer(e.properties[l.face_list].type)) throw format_error(name, where, "vertex_indices must be an integer list");
+    m.faces.reserve(static_cast<std::size_t>(e.count));
+  }
+  return l;
+}
+
+// One list property of row `r`: its items read; a face's corners checked and triangulated.
+void read_ply_list(PlyBody& body, const PlyProperty& p, bool is_faces, std::uint64_t r, PlyFormat format, PlyMesh& m,
+                   std::vector<std::int64_t>& corners, const std::string& name) {
+  const double n_d = body.read(p.count_type);
+  if (n_d < 0) body.fail(fmt::format("negative list length {}", n_d));
+  const auto n = static_cast<std::uint64_t>(n_d);
+  // Each item needs at least its size (binary) or one byte (ascii).
+  const std::size_t item_min = format == PlyFormat::kAscii ? 1 : ply_size(p.type);
+  if (n > body.remaining() / item_min) body.fail(fmt::format("a list of {} items runs past the end of the file", n));
+  if (is_faces) corners.clear();
+  for (std::uint64_t k = 0; k < n; ++k) {
+    const double v = body.read(p.type);
+    if (is_faces) corners.push_back(static_cast<std::int64_t>(v));
+  }
+  if (!is_faces) return;
+  const std::string where = fmt::format("face {} (byte {})", r, body.pos());
+  for (const std::int64_t c : corners) {
+    if (c < 0 || c >= m.num_vertices) {
+      throw format_error(name, where, fmt::format("face names vertex {}, outside [0, {}) (PLY indices are 0-based)", c, m.num_vertices));
+    }
+  }
+  add_polygon(corners, corners, m.faces, name, where);
+}
+
+// The rows of element `e`, ascii or binary (PlyBody reads either).
+void read_ply_rows(PlyBody& body, const PlyElement& e, const PlyLayout& l, PlyFormat format, PlyMesh& m,
+                   const std::string& name) {
+  if (e.properties.empty()) return;  // nothing stored per element
   std::vector<std::int64_t> corners;
-  for (const auto& e : elements) {
-    const bool is_vertex = e.name == "vertex";
-    const bool is_face = e.name == "face";
-    int xyz[3] = {-1, -1, -1};
-    int face_list = -1;
-    if (is_vertex) {
-      if (num_vertices >= 0) throw format_error(name, fmt::format("line {}", e.header_line), "a second vertex element");
-      for (std::size_t i = 0; i < e.properties.size(); ++i) {
-        const auto& p = e.properties[i];
-        if (p.is_list) continue;
-        if (p.name == "x") xyz[0] = static_cast<int>(i);
-        if (p.name == "y") xyz[1] = static_cast<int>(i);
-        if (p.name == "z") xyz[2] = static_cast<int>(i);
+  for (std::uint64_t r = 0; r < e.count; ++r) {
+    for (std::size_t i = 0; i < e.properties.size(); ++i) {
+      const auto& p = e.properties[i];
+      if (p.is_list) {
+        read_ply_list(body, p, l.is_face && static_cast<int>(i) == l.face_list, r, format, m, corners, name);
+        continue;
       }
-      if (xyz[0] < 0 || xyz[1] < 0 || xyz[2] < 0) throw format_error(name, fmt::format("line {}", e.header_line), "the vertex element lacks x, y or z");
-      if (e.count > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max())) {
-        throw format_error(name, fmt::format("line {}", e.header_line), fmt::format("{} vertices (at most 2^31 - 1)", e.count));
+      const double v = body.read(p.type);
+      if (!l.is_vertex) continue;
+      if (!(std::fabs(v) <= std::numeric_limits<float>::max())) {
+        body.fail(fmt::format("vertex {} has a coordinate {} that is not a finite float", r, v));
       }
-      mesh.positions.resize(static_cast<std::size_t>(e.count) * 3);
-      num_vertices = static_cast<std::int64_t>(e.count);
-    }
-    if (is_face) {
-      if (num_vertices < 0) throw format_error(name, fmt::format("line {}", e.header_line), "the face element comes before the vertex element");
-      for (std::size_t i = 0; i < e.properties.size(); ++i) {
-        const auto& p = e.properties[i];
-        if (p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index") && face_list < 0) face_list = static_cast<int>(i);
-      }
-      if (face_list < 0) throw format_error(name, fmt::format("line {}", e.header_line), "the face element has no vertex_indices list");
-      if (!ply_is_integer(e.properties[face_list].type)) throw format_error(name, fmt::format("line {}", e.header_line), "vertex_indices must be an integer list");
-      faces.reserve(static_cast<std::size_t>(e.count));
-    }
-    for (std::uint64_t r = 0; r < e.count; ++r) {
-      if (e.properties.empty()) break;  // nothing stored per element
-      for (std::size_t i = 0; i < e.properties.size(); ++i) {
-        const auto& p = e.properties[i];
-        if (p.is_list) {
-          const double n_d = body.read(p.count_type);
-          if (n_d < 0) body.fail(fmt::format("negative list length {}", n_d));
-          const auto n = static_cast<std::uint64_t>(n_d);
-          const bool wanted = is_face && static_cast<int>(i) == face_list;
-          // Each item needs at least its size (binary) or one byte (ascii).
-          const std::size_t item_min = format == PlyFormat::kAscii ? 1 : ply_size(p.type);
-          if (n > body.remaining() / item_min) body.fail(fmt::format("a list of {} items runs past the end of the file", n));
-          if (wanted) corners.clear();
-          for (std::uint64_t k = 0; k < n; ++k) {
-            const double v = body.read(p.type);
-            if (wanted) corners.push_back(static_cast<std::int64_t>(v));
-          }
-          if (wanted) {
-            const std::string where = fmt::format("face {} (byte {})", r, body.pos());
-            for (const std::int64_t c : corners) {
-              if (c < 0 || c >= num_vertices) {
-                throw format_error(name, where, fmt::format("face names vertex {}, outside [0, {}) (PLY indices are 0-based)", c, num_vertices));
-              }
-            }
-            add_polygon(corners, corners, faces, name, where);
-          }
-        } else {
-          const double v = body.read(p.type);
-          if (is_vertex && !(std::fabs(v) <= std::numeric_limits<float>::max())) {
-            body.fail(fmt::format("vertex {} has a coordinate {} that is not a finite float", r, v));
-          }
-          if (is_vertex) {
-            for (int a = 0; a < 3; ++a) {
-              if (xyz[a] == static_cast<int>(i)) mesh.positions[r * 3 + a] = static_cast<float>(v);
-            }
-          }
-        }
+      for (int a = 0; a < 3; ++a) {
+        if (l.xyz[a] == static_cast<int>(i)) m.mesh.positions[r * 3 + a] = static_cast<float>(v);
       }
     }
   }
-  if (num_vertices < 0) throw format_error(name, "header", "no vertex element");
-  mesh.topology = Topology(num_vertices, std::move(faces));
-  return mesh;
+}
+
+}  // namespace
+
+Mesh parse_ply(std::string_view bytes, const std::string& name) {
+  const PlyHeader header = parse_ply_header(bytes, name);
+  check_ply_body_size(header, bytes.size(), name);
+  PlyMesh m;
+  PlyBody body(bytes, header.body_at, header.format, name);
+  for (const auto& e : header.elements) {
+    const PlyLayout layout = ply_layout(e, m, name);
+    read_ply_rows(body, e, layout, header.format, m, name);
+  }
+  if (m.num_vertices < 0) throw format_error(name, "header", "no vertex element");
+  m.mesh.topology = Topology(m.num_vertices, std::move(m.faces));
+  return std::move(m.mesh);
 }
 
 Mesh parse_obj(std::string_view bytes, const std::string& name) {
