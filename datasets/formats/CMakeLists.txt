@@ -13,6 +13,7 @@ tb_add_library(tb_formats
     index_list.cpp
     safetensors.cpp   # checkpoints (Hugging Face's format)
     torch_bin.cpp     # checkpoints (torch.save's zip format, pytorch_model.bin)
+    zip.cpp           # the zip archives torch_bin.cpp reads
     # UTF-8, UTF-16 and latin-1, and tokens, for the readers above
     text_encoding.cpp
     text_tokens.cpp

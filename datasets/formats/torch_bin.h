@@ -11,9 +11,8 @@
 //   <prefix>/data/<key>      each storage's raw little-endian bytes
 //   <prefix>/version         a decimal number ("3\n"; ".data/version" in newer files)
 //   <prefix>/byteorder       "little" (newer torch; torch 1.13 writes none)
-// ZIP64 records are read (torch writes the ZIP64 end records for every file,
-// and ZIP64 extra fields once an entry or offset passes 4 GiB). Entries
-// outside <prefix> (the first entry's top folder) are ignored, as torch does.
+// The zip archive is read by zip.h (ZIP64 records included). Entries outside
+// <prefix> (the first entry's top folder) are ignored, as torch does.
 //
 // The pickle is interpreted, never executed, with exactly the opcodes of torch
 // 1.13's torch/_weights_only_unpickler.py, and the globals of its allow list
@@ -47,16 +46,12 @@
 // and then the entry, byte or tensor:
 //   the legacy format (torch < 1.6, or _use_new_zipfile_serialization=False),
 //     which starts with a pickle, is refused saying how to convert it;
-//   the zip: an end-of-central-directory record in the last 64 KiB + 22 bytes,
-//     one disk, the ZIP64 records where they are needed and consistent, every
-//     offset and size within the file, the central directory exactly its
-//     stated size, each local header's signature, name and method equal to
-//     the central directory's, data ending before the central directory, no
-//     encryption, no name twice; an entry read that is not STORED (DEFLATE
-//     and others) is refused naming the entry and the method; each entry
-//     read must match its CRC-32 (a CRC-32 of 0 on a non-empty entry means
-//     "not computed", as torch.save with compute_crc32 off writes, and is
-//     not checked; torch.load checks none);
+//   the zip, as zip.h checks it: the end records, the central directory and
+//     every local header; an entry read that is not STORED (DEFLATE and
+//     others) is refused naming the entry and the method; each entry read
+//     must match its CRC-32 (a CRC-32 of 0 on a non-empty entry means "not
+//     computed", as torch.save with compute_crc32 off writes, and is not
+//     checked; torch.load checks none);
 //   the archive: a top folder, a data.pkl and a version under it, a byteorder
 //     of "little" ("big" is refused: the storages would be big-endian);
 //   the pickle: opcodes, globals, argument counts and types, memo keys, the

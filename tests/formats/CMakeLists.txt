@@ -12,6 +12,7 @@ tb_add_test(formats_tests
     index_list_test.cpp
     safetensors_test.cpp  # checkpoints
     torch_bin_test.cpp    # checkpoints (torch.save)
+    zip_test.cpp          # the zip archives of torch.save
     # UTF-8, UTF-16 and latin-1, and tokens
     text_encoding_test.cpp
     text_tokens_test.cpp
