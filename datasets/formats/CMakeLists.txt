@@ -4,6 +4,7 @@ tb_add_library(tb_formats
     ndarray.cpp
     npy.cpp
     pickle.cpp
+    pickle_machine.cpp  # the opcode interpreter of pickle.cpp and torch_bin.cpp
     inspect.cpp
     # meshes, TextGrid, audio, BIWI .vl, index lists
     mesh.cpp

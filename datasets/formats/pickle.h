@@ -2,7 +2,8 @@
 // A safe reader for Python pickles, protocols 0 to 5, and a writer for dicts
 // of numpy arrays at protocol 2.
 //
-// The reader is an interpreter of the pickle opcodes that builds values; it
+// The reader is the pickle interpreter of pickle_machine.h (shared with
+// torch_bin.h's reader) with this reader's allow-list; it builds values and
 // never executes anything. It accepts dict, list, tuple, set/frozenset (as
 // lists), str, bytes, bytearray, int (up to 64 bits), float, bool, None, and
 // numpy arrays built by exactly these globals, which numpy and Python emit:
@@ -21,7 +22,8 @@
 // `torch._utils._rebuild_tensor_v2`). Python-2 byte strings (protocol 0-2
 // STRING/BINSTRING) are decoded as latin-1 text, as numpy's
 // `encoding='latin1'` loading does, so FLAME_masks.pkl and VOCAset's pickles
-// load. Nesting deeper than 1000 and memo or stack misuse are FormatErrors.
+// load. Nesting deeper than 1000 and memo or stack misuse (a STOP with no
+// value above its latest MARK too, as Python's unpickler) are FormatErrors.
 
 #include <cstdint>
 #include <filesystem>

@@ -1,6 +1,6 @@
 #pragma once
 // PickleStack: the value stack, the MARKs and the memo of a pickle
-// interpreter (internal to datasets/formats: pickle.cpp and torch_bin.cpp).
+// interpreter (internal to datasets/formats: pickle_machine.h's).
 //
 // A MARK records the stack's height; values below the latest MARK are out of
 // reach of pop() and top() until pop_mark() takes the values above it. The

@@ -1,9 +1,8 @@
 #include "datasets/formats/torch_bin.h"
 
-#include <algorithm>
+#include <any>
 #include <cstdint>
 #include <cstring>
-#include <deque>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -18,21 +17,12 @@
 #include "core/error.h"
 #include "core/strings.h"
 #include "datasets/formats/ndarray.h"
-#include "datasets/formats/pickle_stack.h"
+#include "datasets/formats/pickle_machine.h"
 #include "datasets/formats/zip.h"
 
 namespace tb {
 
 namespace {
-
-// ---------------------------------------------------------------------------
-// Bytes
-
-std::uint64_t le(std::string_view b, std::size_t at, std::size_t n) {
-  std::uint64_t v = 0;
-  for (std::size_t k = n; k-- > 0;) v = (v << 8) | static_cast<unsigned char>(b[at + k]);
-  return v;
-}
 
 // Printable form of untrusted text (names from the file) for messages.
 std::string shown(std::string_view s) {
@@ -70,40 +60,7 @@ struct TensorInfo {
 };
 
 // ---------------------------------------------------------------------------
-// The pickle, as torch 1.13's weights-only unpickler reads it
-
-enum class Kind { kNone, kBool, kInt, kStr, kTuple, kList, kDict, kSet, kGlobal, kStorage, kTensor };
-
-// The kind with its article, for messages: "an int", "a dict", "None".
-const char* kind_name(Kind k) {
-  switch (k) {
-    case Kind::kNone: return "None";
-    case Kind::kBool: return "a bool";
-    case Kind::kInt: return "an int";
-    case Kind::kStr: return "a str";
-    case Kind::kTuple: return "a tuple";
-    case Kind::kList: return "a list";
-    case Kind::kDict: return "a dict";
-    case Kind::kSet: return "a set";
-    case Kind::kGlobal: return "a class or function";
-    case Kind::kStorage: return "a storage";
-    case Kind::kTensor: return "a tensor";
-  }
-  return "?";
-}
-
-enum class Global { kOrderedDict, kRebuildTensorV2, kRebuildTensor, kRebuildParameter, kParameter, kSize, kStorage };
-
-struct Node {
-  Kind kind = Kind::kNone;
-  bool flag = false;                  // kBool
-  std::int64_t i = 0;                 // kInt; kGlobal: Global; kStorage: index into the archive's storages
-  std::string s;                      // kStr; kGlobal: "module.name"
-  const StorageType* type = nullptr;  // kGlobal of a storage class: its type
-  std::vector<Node*> items;           // kTuple kList kSet; kDict: k0 v0 k1 v1 ...
-  std::unique_ptr<std::unordered_map<std::string, std::size_t>> index;  // kDict: key text -> pair
-  std::unique_ptr<TensorInfo> tensor;                                   // kTensor
-};
+// The pickle: the pickle machine with torch 1.13's weights-only allow-list
 
 // The globals of torch 1.13's weights-only allow list that this reader does
 // not take (named as such when refused); a dense state dict uses none.
@@ -132,431 +89,222 @@ bool on_torch_allow_list(const std::string& g) {
 
 constexpr std::size_t kMaxValues = std::size_t{1} << 23;
 
-class WeightsUnpickler {
+// The globals allowed (a storage class's value: its StorageType), and the objects made.
+enum Global { kOrderedDict, kRebuildTensorV2, kRebuildTensor, kRebuildParameter, kParameter, kSize, kStorageClass };
+enum Object {
+  kStorageObject,  // i: the index into the archive's storages
+  kTensorObject,   // value: its TensorInfo
+};
+
+class TorchWeightsPolicy : public PicklePolicy {
  public:
-  // Finds (and checks) the storage of a persistent id (key, type, numel,
-  // the place for messages); returns its index.
+  // Finds (and checks) the storage of a persistent id (key, type, numel, the
+  // place for messages); returns its index.
   using StorageLookup =
       std::function<std::size_t(const std::string&, const StorageType*, std::uint64_t, const std::string&)>;
 
-  WeightsUnpickler(std::string_view data, const std::string& file, const std::string& entry, StorageLookup lookup)
-      : d_(data), file_(file), entry_(entry), lookup_(std::move(lookup)) {}
-  WeightsUnpickler(const WeightsUnpickler&) = delete;  // stack_'s callback holds `this`
-  WeightsUnpickler& operator=(const WeightsUnpickler&) = delete;
+  explicit TorchWeightsPolicy(StorageLookup lookup) : lookup_(std::move(lookup)) {}
 
-  // The value STOP returns.
-  Node* run() {
-    while (true) {
-      if (pos_ >= d_.size()) fail(pos_, "cut short: no STOP opcode");
-      at_ = pos_;
-      const auto op = static_cast<unsigned char>(d_[pos_++]);
-      if (op == '.') return stack_.pop();
-      step(op);
-    }
-  }
-
-  [[noreturn]] void fail(std::size_t at, const std::string& what) const {
-    throw format_error(file_, fmt::format("{} byte {}", entry_, at), what);
-  }
-  [[noreturn]] void fail_end(const std::string& what) const { fail(d_.size(), what); }
-
- private:
-  // -- input
-  std::string_view take(std::size_t n) {
-    if (n > d_.size() - pos_)
-      fail(at_, fmt::format("cut short: opcode 0x{:02x} needs {} more bytes, {} are left",
-                            static_cast<unsigned char>(d_[at_]), n, d_.size() - pos_));
-    const std::string_view out = d_.substr(pos_, n);
-    pos_ += n;
-    return out;
-  }
-  std::uint64_t uint(std::size_t n) { return le(take(n), 0, n); }
-  std::string_view line() {
-    const std::size_t end = d_.find('\n', pos_);
-    if (end == std::string_view::npos) fail(at_, "cut short: GLOBAL's text has no newline");
-    const std::string_view out = d_.substr(pos_, end - pos_);
-    pos_ = end + 1;
-    return out;
-  }
-  std::string utf8(std::string_view bytes) {
-    const std::size_t bad = invalid_utf8_at(bytes);
-    if (bad != std::string_view::npos) fail(at_, fmt::format("invalid UTF-8 at byte {} of a str", bad));
-    return std::string(bytes);
+  // Exactly the opcodes of torch 1.13's torch/_weights_only_unpickler.py.
+  const PickleRules& rules() const override {
+    static const PickleRules kRules = [] {
+      PickleRules r;
+      r.opcodes = std::string_view(
+          "\x80"                            // PROTO (its number is not checked, as torch)
+          "c\x81" "Rb"                      // GLOBAL NEWOBJ REDUCE BUILD
+          "aesu"                            // APPEND APPENDS SETITEM SETITEMS
+          "(t\x85\x86\x87"                  // MARK TUPLE TUPLE1 TUPLE2 TUPLE3
+          "N\x88\x89" ")]}\x8f"             // NONE NEWTRUE NEWFALSE EMPTY_TUPLE EMPTY_LIST EMPTY_DICT EMPTY_SET
+          "JKM" "XU"                        // BININT BININT1 BININT2 BINUNICODE SHORT_BINSTRING
+          "Q" "hjqr" "\x8a");               // BINPERSID BINGET LONG_BINGET BINPUT LONG_BINPUT LONG1
+      r.max_protocol = 255;
+      r.py2_strings_latin1 = false;  // torch.load's encoding: UTF-8
+      r.max_marks = kMaxValues;
+      r.max_values = kMaxValues;
+      r.values_note = " (a state dict makes about 25 per tensor)";
+      r.truncated = "cut short";
+      return r;
+    }();
+    return kRules;
   }
 
-  // -- values and the stack
-  Node* make(Kind k) {
-    nodes_.emplace_back();
-    nodes_.back().kind = k;
-    return &nodes_.back();
-  }
-  // Every value pushed counts (a memo reference too), which bounds the memory.
-  void push(Node* n) {
-    if (++pushed_ > kMaxValues)
-      fail(at_, fmt::format("the pickle makes more than {} values (a state dict makes about 25 per tensor)",
-                            kMaxValues));
-    stack_.push(n);
-  }
-  Node* int_node(std::int64_t v) {
-    Node* n = make(Kind::kInt);
-    n->i = v;
-    return n;
-  }
-  Node* str_node(std::string s) {
-    Node* n = make(Kind::kStr);
-    n->s = std::move(s);
-    return n;
-  }
-  Node* tuple_node(std::vector<Node*> items) {
-    Node* n = make(Kind::kTuple);
-    n->items = std::move(items);
-    return n;
-  }
-  Node* dict_node() {
-    Node* n = make(Kind::kDict);
-    n->index = std::make_unique<std::unordered_map<std::string, std::size_t>>();
-    return n;
+  std::string opcode_refusal(unsigned char op) const override {
+    return fmt::format("opcode 0x{:02x} is not one torch.load(weights_only=True) reads", op);
   }
 
-  // Python's d[k] = v: a key seen before keeps its place and takes the new value.
-  void set_item(Node* dict, Node* key, Node* value) {
-    if (dict->kind != Kind::kDict) fail(at_, fmt::format("SETITEM on {}, not a dict", kind_name(dict->kind)));
-    std::string text;
-    switch (key->kind) {
-      case Kind::kStr: text = "s" + key->s; break;
-      case Kind::kInt: text = "i" + std::to_string(key->i); break;
-      case Kind::kBool: text = key->flag ? "i1" : "i0"; break;
-      case Kind::kNone: text = "n"; break;
-      case Kind::kTuple: break;  // hashable; not indexed (no state dict has such keys)
-      default: fail(at_, fmt::format("{} is not hashable as a dict key", kind_name(key->kind)));
-    }
-    if (!text.empty()) {
-      const auto [it, added] = dict->index->emplace(text, dict->items.size() / 2);
-      if (!added) {
-        dict->items[2 * it->second + 1] = value;
-        return;
-      }
-    }
-    dict->items.push_back(key);
-    dict->items.push_back(value);
+  std::string object_name(const PickleNode& n) const override {
+    return n.tag == kTensorObject ? "a tensor" : "a storage";
   }
 
-  // -- globals
-  Node* global(std::string_view module, std::string_view name) {
-    const std::string full = utf8(module) + "." + utf8(name);
-    Node* n = make(Kind::kGlobal);
-    n->s = full;
+  PickleNode* global(PickleMachine& m, std::string_view module, std::string_view name) override {
+    std::string full = m.utf8(module) + "." + m.utf8(name);
     static const std::unordered_map<std::string, Global> kAllowed = {
-        {"collections.OrderedDict", Global::kOrderedDict},
-        {"torch._utils._rebuild_tensor_v2", Global::kRebuildTensorV2},
-        {"torch._utils._rebuild_tensor", Global::kRebuildTensor},
-        {"torch._utils._rebuild_parameter", Global::kRebuildParameter},
-        {"torch.nn.parameter.Parameter", Global::kParameter},
-        {"torch.Size", Global::kSize},
+        {"collections.OrderedDict", kOrderedDict},
+        {"torch._utils._rebuild_tensor_v2", kRebuildTensorV2},
+        {"torch._utils._rebuild_tensor", kRebuildTensor},
+        {"torch._utils._rebuild_parameter", kRebuildParameter},
+        {"torch.nn.parameter.Parameter", kParameter},
+        {"torch.Size", kSize},
     };
-    if (const auto it = kAllowed.find(full); it != kAllowed.end()) {
-      n->i = static_cast<std::int64_t>(it->second);
-      return n;
-    }
+    if (const auto it = kAllowed.find(full); it != kAllowed.end()) return m.global_node(std::move(full), it->second);
     for (const StorageType& t : kStorageTypes) {
       if (full == fmt::format("torch.{}Storage", t.name) || full == fmt::format("torch.cuda.{}Storage", t.name)) {
-        n->i = static_cast<std::int64_t>(Global::kStorage);
-        n->type = &t;
+        PickleNode* n = m.global_node(std::move(full), kStorageClass);
+        n->value = &t;
         return n;
       }
     }
     if (on_torch_allow_list(full))
-      fail(at_, fmt::format("global '{}' is on torch.load(weights_only=True)'s list but not read here: this reader "
-                            "takes dense tensors of float, int and bool storages only",
-                            shown(full)));
-    fail(at_, fmt::format("refused global '{}': torch.load(weights_only=True) does not allow it, and a state dict of "
-                          "tensors never needs it",
-                          shown(full)));
+      m.fail(fmt::format("global '{}' is on torch.load(weights_only=True)'s list but not read here: this reader "
+                         "takes dense tensors of float, int and bool storages only",
+                         shown(full)));
+    m.fail(fmt::format("refused global '{}': torch.load(weights_only=True) does not allow it, and a state dict of "
+                       "tensors never needs it",
+                       shown(full)));
   }
 
-  // -- argument checks
-  std::int64_t int_arg(Node* n, const char* fn, const char* what) {
-    if (n->kind == Kind::kBool) return n->flag ? 1 : 0;
-    if (n->kind != Kind::kInt) fail(at_, fmt::format("{}: {} is {}, not an int", fn, what, kind_name(n->kind)));
+  PickleNode* call(PickleMachine& m, PickleNode* f, const std::vector<PickleNode*>& a, const char* op) override {
+    switch (static_cast<Global>(f->tag)) {
+      case kOrderedDict:
+        m.arity(f, a, 0, 0);
+        return m.make(PickleType::kDict);
+      case kRebuildTensorV2: return rebuild_tensor_v2(m, f, a);
+      case kRebuildTensor:
+        m.arity(f, a, 4, 4);
+        return rebuild_tensor(m, a, "_rebuild_tensor");
+      case kRebuildParameter:
+        m.arity(f, a, 3, 3);
+        if (a[1]->type != PickleType::kBool)
+          m.fail(fmt::format("_rebuild_parameter: requires_grad is {}, not a bool", m.a_type(a[1])));
+        if (a[2]->type != PickleType::kDict)
+          m.fail(fmt::format("_rebuild_parameter: backward_hooks is {}, not a dict", m.a_type(a[2])));
+        return tensor_arg(m, a[0], "_rebuild_parameter");
+      case kParameter:
+        m.arity(f, a, 1, 2);
+        if (a.size() == 2 && a[1]->type != PickleType::kBool)
+          m.fail(fmt::format("Parameter: requires_grad is {}, not a bool", m.a_type(a[1])));
+        return tensor_arg(m, a[0], "Parameter");
+      case kSize:
+        m.arity(f, a, 1, 1);
+        ints_arg(m, a[0], "torch.Size", "its argument");
+        return m.make_tuple(a[0]->items);
+      case kStorageClass:
+        m.fail(fmt::format("{} of {}: a storage is read from a persistent id, never called", op, f->s));
+    }
+    m.fail("unknown global");
+  }
+
+  // NEWOBJ: torch.nn.Parameter(*args) only.
+  PickleNode* new_object(PickleMachine& m, PickleNode* cls, PickleNode* args, const char* op) override {
+    if (cls->type != PickleType::kGlobal || cls->tag != kParameter)
+      m.fail(fmt::format("{} of {}: only torch.nn.Parameter is instantiated",
+                         op, cls->type == PickleType::kGlobal ? cls->s : m.a_type(cls)));
+    return m.call(cls, args, op);
+  }
+
+  // torch: inst.__dict__.update(state) for an OrderedDict (the _metadata of
+  // nn.Module.state_dict()); the attributes are not part of the tensors.
+  void build(PickleMachine& m, PickleNode* inst, PickleNode* state) override {
+    if (inst->type == PickleType::kDict) {
+      if (state->type != PickleType::kDict)
+        m.fail(fmt::format("BUILD of a dict with a state that is {}, not a dict of attributes", m.a_type(state)));
+      return;
+    }
+    m.fail(fmt::format("BUILD of {}: only a dict's attributes are set (a tensor subclass or a tensor with Python "
+                       "attributes is not read)",
+                       m.a_type(inst)));
+  }
+
+  // ('storage', storage type, key, location, numel): the storage, found by the archive.
+  PickleNode* persistent_load(PickleMachine& m, PickleNode* pid) override {
+    const char* form = "expected the persistent id ('storage', storage type, key, location, numel)";
+    if (pid->type != PickleType::kTuple) m.fail(fmt::format("{}, got {}", form, m.a_type(pid)));
+    const auto& t = pid->items;
+    if (t.empty() || t[0]->type != PickleType::kStr || t[0]->s != "storage")
+      m.fail(fmt::format("only persistent ids of storages are read: {}", form));
+    if (t.size() != 5) m.fail(fmt::format("{}, got a tuple of {}", form, t.size()));
+    if (t[1]->type != PickleType::kGlobal || t[1]->tag != kStorageClass)
+      m.fail(fmt::format("{}: the storage type is {}", form,
+                         t[1]->type == PickleType::kGlobal ? t[1]->s : m.a_type(t[1])));
+    if (t[2]->type != PickleType::kStr) m.fail(fmt::format("{}: the key is {}", form, m.a_type(t[2])));
+    if (t[3]->type != PickleType::kStr) m.fail(fmt::format("{}: the location is {}", form, m.a_type(t[3])));
+    if (t[4]->type != PickleType::kInt || t[4]->i < 0)
+      m.fail(fmt::format("{}: numel is {}", form,
+                         t[4]->type == PickleType::kInt ? std::to_string(t[4]->i) : m.a_type(t[4])));
+    PickleNode* n = m.object_node(kStorageObject);
+    n->i = static_cast<std::int64_t>(lookup_(t[2]->s, std::any_cast<const StorageType*>(t[1]->value),
+                                             static_cast<std::uint64_t>(t[4]->i), m.where()));
+    return n;
+  }
+
+ private:
+  // _rebuild_tensor_v2(storage, storage_offset, size, stride, requires_grad,
+  // backward_hooks[, metadata]): metadata None or empty.
+  PickleNode* rebuild_tensor_v2(PickleMachine& m, PickleNode* f, const std::vector<PickleNode*>& a) {
+    m.arity(f, a, 6, 7);
+    const char* fn = "_rebuild_tensor_v2";
+    if (a[4]->type != PickleType::kBool) m.fail(fmt::format("{}: requires_grad is {}, not a bool", fn, m.a_type(a[4])));
+    if (a[5]->type != PickleType::kDict) m.fail(fmt::format("{}: backward_hooks is {}, not a dict", fn, m.a_type(a[5])));
+    if (a.size() == 7 && a[6]->type != PickleType::kNone && !(a[6]->type == PickleType::kDict && a[6]->items.empty())) {
+      if (a[6]->type != PickleType::kDict) m.fail(fmt::format("{}: the metadata is {}, not a dict", fn, m.a_type(a[6])));
+      std::vector<std::string> keys;
+      for (std::size_t k = 0; k < a[6]->items.size(); k += 2) {
+        const PickleNode* key = a[6]->items[k];
+        keys.push_back(key->type == PickleType::kStr ? shown(key->s) : m.a_type(key));
+      }
+      m.fail(fmt::format("{}: tensor metadata (keys {}) is not read", fn, fmt::join(keys, ", ")));
+    }
+    return rebuild_tensor(m, a, fn);
+  }
+
+  PickleNode* rebuild_tensor(PickleMachine& m, const std::vector<PickleNode*>& a, const char* fn) {
+    if (a[0]->type != PickleType::kObject || a[0]->tag != kStorageObject)
+      m.fail(fmt::format("{}: the first argument is {}, not a storage", fn, m.a_type(a[0])));
+    const std::int64_t offset = int_arg(m, a[1], fn, "storage_offset");
+    if (offset < 0) m.fail(fmt::format("{}: storage_offset {} is negative", fn, offset));
+    TensorInfo t;
+    t.storage = static_cast<std::size_t>(a[0]->i);
+    t.offset = static_cast<std::uint64_t>(offset);
+    t.shape = ints_arg(m, a[2], fn, "size");
+    t.stride = ints_arg(m, a[3], fn, "stride");
+    if (t.shape.size() != t.stride.size())
+      m.fail(fmt::format("{}: size ({}) and stride ({}) differ in length", fn, fmt::join(t.shape, ", "),
+                         fmt::join(t.stride, ", ")));
+    PickleNode* n = m.object_node(kTensorObject);
+    n->value = std::move(t);
+    return n;
+  }
+
+  static std::int64_t int_arg(PickleMachine& m, const PickleNode* n, const char* fn, const char* what) {
+    if (n->type == PickleType::kBool) return n->b ? 1 : 0;
+    if (n->type != PickleType::kInt) m.fail(fmt::format("{}: {} is {}, not an int", fn, what, m.a_type(n)));
     return n->i;
   }
-  std::vector<std::int64_t> ints_arg(Node* n, const char* fn, const char* what) {
-    if (n->kind != Kind::kTuple && n->kind != Kind::kList)
-      fail(at_, fmt::format("{}: {} is {}, not a tuple", fn, what, kind_name(n->kind)));
-    if (n->items.size() > 64)
-      fail(at_, fmt::format("{}: {} has {} dimensions (torch allows 64)", fn, what, n->items.size()));
+
+  static std::vector<std::int64_t> ints_arg(PickleMachine& m, const PickleNode* n, const char* fn, const char* what) {
+    if (n->type != PickleType::kTuple && n->type != PickleType::kList)
+      m.fail(fmt::format("{}: {} is {}, not a tuple", fn, what, m.a_type(n)));
+    if (n->items.size() > 64) m.fail(fmt::format("{}: {} has {} dimensions (torch allows 64)", fn, what, n->items.size()));
     std::vector<std::int64_t> out;
-    for (Node* x : n->items) {
-      const std::int64_t v = int_arg(x, fn, what);
-      if (v < 0) fail(at_, fmt::format("{}: {} ({}) holds a negative number", fn, what, fmt::join(ints_of(n), ", ")));
+    for (const PickleNode* x : n->items) {
+      const std::int64_t v = int_arg(m, x, fn, what);
+      if (v < 0) {
+        std::vector<std::int64_t> shown_ints;
+        for (const PickleNode* y : n->items) shown_ints.push_back(y->type == PickleType::kInt ? y->i : 0);
+        m.fail(fmt::format("{}: {} ({}) holds a negative number", fn, what, fmt::join(shown_ints, ", ")));
+      }
       out.push_back(v);
     }
     return out;
   }
-  std::vector<std::int64_t> ints_of(Node* n) {
-    std::vector<std::int64_t> out;
-    for (Node* x : n->items) out.push_back(x->kind == Kind::kInt ? x->i : 0);
-    return out;
-  }
-  void count(const std::vector<Node*>& a, std::size_t lo, std::size_t hi, const std::string& fn) {
-    if (a.size() < lo || a.size() > hi)
-      fail(at_, lo == hi ? fmt::format("{}() called with {} arguments, expected {}", fn, a.size(), lo)
-                         : fmt::format("{}() called with {} arguments, expected {} to {}", fn, a.size(), lo, hi));
-  }
-  Node* tensor_arg(Node* n, const char* fn) {
-    if (n->kind != Kind::kTensor) fail(at_, fmt::format("{}: the data is {}, not a tensor", fn, kind_name(n->kind)));
+
+  static PickleNode* tensor_arg(PickleMachine& m, PickleNode* n, const char* fn) {
+    if (n->type != PickleType::kObject || n->tag != kTensorObject)
+      m.fail(fmt::format("{}: the data is {}, not a tensor", fn, m.a_type(n)));
     return n;
   }
 
-  Node* rebuild_tensor(const std::vector<Node*>& a, const char* fn) {
-    if (a[0]->kind != Kind::kStorage)
-      fail(at_, fmt::format("{}: the first argument is {}, not a storage", fn, kind_name(a[0]->kind)));
-    const std::int64_t offset = int_arg(a[1], fn, "storage_offset");
-    if (offset < 0) fail(at_, fmt::format("{}: storage_offset {} is negative", fn, offset));
-    Node* n = make(Kind::kTensor);
-    n->tensor = std::make_unique<TensorInfo>();
-    n->tensor->storage = static_cast<std::size_t>(a[0]->i);
-    n->tensor->offset = static_cast<std::uint64_t>(offset);
-    n->tensor->shape = ints_arg(a[2], fn, "size");
-    n->tensor->stride = ints_arg(a[3], fn, "stride");
-    if (n->tensor->shape.size() != n->tensor->stride.size())
-      fail(at_, fmt::format("{}: size ({}) and stride ({}) differ in length", fn, fmt::join(n->tensor->shape, ", "),
-                            fmt::join(n->tensor->stride, ", ")));
-    return n;
-  }
-
-  Node* call(Node* f, Node* args, const char* op) {
-    if (f->kind != Kind::kGlobal) fail(at_, fmt::format("{} of {}, which is not callable", op, kind_name(f->kind)));
-    if (args->kind != Kind::kTuple)
-      fail(at_, fmt::format("{} of {}: the arguments are {}, not a tuple", op, f->s, kind_name(args->kind)));
-    const std::vector<Node*>& a = args->items;
-    switch (static_cast<Global>(f->i)) {
-      case Global::kOrderedDict:
-        count(a, 0, 0, f->s);
-        return dict_node();
-      case Global::kRebuildTensorV2: {
-        count(a, 6, 7, f->s);
-        const char* fn = "_rebuild_tensor_v2";
-        if (a[4]->kind != Kind::kBool)
-          fail(at_, fmt::format("{}: requires_grad is {}, not a bool", fn, kind_name(a[4]->kind)));
-        if (a[5]->kind != Kind::kDict)
-          fail(at_, fmt::format("{}: backward_hooks is {}, not a dict", fn, kind_name(a[5]->kind)));
-        if (a.size() == 7 && a[6]->kind != Kind::kNone && !(a[6]->kind == Kind::kDict && a[6]->items.empty())) {
-          std::vector<std::string> keys;
-          for (std::size_t k = 0; k < a[6]->items.size(); k += 2)
-            keys.push_back(a[6]->items[k]->kind == Kind::kStr ? shown(a[6]->items[k]->s)
-                                                              : kind_name(a[6]->items[k]->kind));
-          fail(at_, a[6]->kind == Kind::kDict
-                        ? fmt::format("{}: tensor metadata (keys {}) is not read", fn, fmt::join(keys, ", "))
-                        : fmt::format("{}: the metadata is {}, not a dict", fn, kind_name(a[6]->kind)));
-        }
-        return rebuild_tensor(a, fn);
-      }
-      case Global::kRebuildTensor:
-        count(a, 4, 4, f->s);
-        return rebuild_tensor(a, "_rebuild_tensor");
-      case Global::kRebuildParameter:
-        count(a, 3, 3, f->s);
-        if (a[1]->kind != Kind::kBool)
-          fail(at_, fmt::format("_rebuild_parameter: requires_grad is {}, not a bool", kind_name(a[1]->kind)));
-        if (a[2]->kind != Kind::kDict)
-          fail(at_, fmt::format("_rebuild_parameter: backward_hooks is {}, not a dict", kind_name(a[2]->kind)));
-        return tensor_arg(a[0], "_rebuild_parameter");
-      case Global::kParameter:
-        count(a, 1, 2, f->s);
-        if (a.size() == 2 && a[1]->kind != Kind::kBool)
-          fail(at_, fmt::format("Parameter: requires_grad is {}, not a bool", kind_name(a[1]->kind)));
-        return tensor_arg(a[0], "Parameter");
-      case Global::kSize: {
-        count(a, 1, 1, f->s);
-        ints_arg(a[0], "torch.Size", "its argument");
-        return tuple_node(a[0]->items);
-      }
-      case Global::kStorage:
-        fail(at_, fmt::format("{} of {}: a storage is read from a persistent id, never called", op, f->s));
-    }
-    fail(at_, "unknown global");
-  }
-
-  Node* persistent_load(Node* pid) {
-    const char* form = "expected the persistent id ('storage', storage type, key, location, numel)";
-    if (pid->kind != Kind::kTuple) fail(at_, fmt::format("{}, got {}", form, kind_name(pid->kind)));
-    const auto& t = pid->items;
-    if (t.empty() || t[0]->kind != Kind::kStr || t[0]->s != "storage")
-      fail(at_, fmt::format("only persistent ids of storages are read: {}", form));
-    if (t.size() != 5) fail(at_, fmt::format("{}, got a tuple of {}", form, t.size()));
-    if (t[1]->kind != Kind::kGlobal || static_cast<Global>(t[1]->i) != Global::kStorage)
-      fail(at_, fmt::format("{}: the storage type is {}", form,
-                            t[1]->kind == Kind::kGlobal ? t[1]->s : kind_name(t[1]->kind)));
-    if (t[2]->kind != Kind::kStr) fail(at_, fmt::format("{}: the key is {}", form, kind_name(t[2]->kind)));
-    if (t[3]->kind != Kind::kStr) fail(at_, fmt::format("{}: the location is {}", form, kind_name(t[3]->kind)));
-    if (t[4]->kind != Kind::kInt || t[4]->i < 0)
-      fail(at_, fmt::format("{}: numel is {}", form,
-                            t[4]->kind == Kind::kInt ? std::to_string(t[4]->i) : kind_name(t[4]->kind)));
-    Node* n = make(Kind::kStorage);
-    n->i = static_cast<std::int64_t>(
-        lookup_(t[2]->s, t[1]->type, static_cast<std::uint64_t>(t[4]->i), fmt::format("{} byte {}", entry_, at_)));
-    return n;
-  }
-
-  void build(Node* inst, Node* state) {
-    // torch: inst.__dict__.update(state) for an OrderedDict (the _metadata of
-    // nn.Module.state_dict()); the attributes are not part of the tensors.
-    if (inst->kind == Kind::kDict) {
-      if (state->kind != Kind::kDict)
-        fail(at_,
-             fmt::format("BUILD of a dict with a state that is {}, not a dict of attributes", kind_name(state->kind)));
-      return;
-    }
-    fail(at_, fmt::format("BUILD of {}: only a dict's attributes are set (a tensor subclass or a tensor with Python "
-                          "attributes is not read)",
-                          kind_name(inst->kind)));
-  }
-
-  void step(unsigned char op) {
-    switch (op) {
-      case 0x80: uint(1); return;  // PROTO: its number is not checked (as torch)
-      case 'c': {
-        const std::string_view module = line();
-        const std::string_view name = line();
-        push(global(module, name));
-        return;
-      }
-      case 0x81: {  // NEWOBJ: torch.nn.Parameter(*args) only
-        Node* args = stack_.pop();
-        Node* cls = stack_.pop();
-        if (cls->kind != Kind::kGlobal || static_cast<Global>(cls->i) != Global::kParameter)
-          fail(at_, fmt::format("NEWOBJ of {}: only torch.nn.Parameter is instantiated",
-                                cls->kind == Kind::kGlobal ? cls->s : kind_name(cls->kind)));
-        push(call(cls, args, "NEWOBJ"));
-        return;
-      }
-      case 'R': {
-        Node* args = stack_.pop();
-        Node* f = stack_.pop();
-        push(call(f, args, "REDUCE"));
-        return;
-      }
-      case 'b': {
-        Node* state = stack_.pop();
-        build(stack_.top(), state);
-        return;
-      }
-      case 'a': {
-        Node* item = stack_.pop();
-        Node* list = stack_.top();
-        if (list->kind != Kind::kList) fail(at_, fmt::format("APPEND to {}, not a list", kind_name(list->kind)));
-        list->items.push_back(item);
-        return;
-      }
-      case 'e': {
-        std::vector<Node*> items = stack_.pop_mark();
-        Node* list = stack_.top();
-        if (list->kind != Kind::kList) fail(at_, fmt::format("APPENDS to {}, not a list", kind_name(list->kind)));
-        list->items.insert(list->items.end(), items.begin(), items.end());
-        return;
-      }
-      case 's': {
-        Node* v = stack_.pop();
-        Node* k = stack_.pop();
-        set_item(stack_.top(), k, v);
-        return;
-      }
-      case 'u': {
-        std::vector<Node*> items = stack_.pop_mark();
-        if (items.size() % 2) fail(at_, "SETITEMS with an odd number of items");
-        Node* d = stack_.top();
-        for (std::size_t k = 0; k < items.size(); k += 2) set_item(d, items[k], items[k + 1]);
-        return;
-      }
-      case '(':
-        if (stack_.mark_count() >= kMaxValues) fail(at_, fmt::format("more than {} MARKs open", kMaxValues));
-        stack_.mark();
-        return;
-      case 't': push(tuple_node(stack_.pop_mark())); return;
-      case 0x85: {
-        Node* a = stack_.pop();
-        push(tuple_node({a}));
-        return;
-      }
-      case 0x86: {
-        Node* b = stack_.pop();
-        Node* a = stack_.pop();
-        push(tuple_node({a, b}));
-        return;
-      }
-      case 0x87: {
-        Node* c = stack_.pop();
-        Node* b = stack_.pop();
-        Node* a = stack_.pop();
-        push(tuple_node({a, b, c}));
-        return;
-      }
-      case 'N': push(make(Kind::kNone)); return;
-      case 0x88:
-      case 0x89: {
-        Node* n = make(Kind::kBool);
-        n->flag = op == 0x88;
-        push(n);
-        return;
-      }
-      case ')': push(tuple_node({})); return;
-      case ']': push(make(Kind::kList)); return;
-      case '}': push(dict_node()); return;
-      case 0x8f: push(make(Kind::kSet)); return;
-      case 'J': push(int_node(static_cast<std::int32_t>(static_cast<std::uint32_t>(uint(4))))); return;
-      case 'K': push(int_node(static_cast<std::int64_t>(uint(1)))); return;
-      case 'M': push(int_node(static_cast<std::int64_t>(uint(2)))); return;
-      case 'X': {
-        const std::size_t n = static_cast<std::size_t>(uint(4));
-        push(str_node(utf8(take(n))));
-        return;
-      }
-      case 'U': {  // SHORT_BINSTRING, decoded as UTF-8 (torch.load's encoding)
-        const std::size_t n = static_cast<std::size_t>(uint(1));
-        push(str_node(utf8(take(n))));
-        return;
-      }
-      case 'Q': push(persistent_load(stack_.pop())); return;
-      case 'h': push(stack_.memo_get(uint(1))); return;
-      case 'j': push(stack_.memo_get(uint(4))); return;
-      case 'q':
-      case 'r': {  // the top value first: an empty stack is named before a cut-short key
-        Node* n = stack_.top();
-        stack_.memo_put(uint(op == 'q' ? 1 : 4), n);
-        return;
-      }
-      case 0x8a: {  // LONG1
-        const std::size_t n = static_cast<std::size_t>(uint(1));
-        push(int_node(long_bytes(take(n))));
-        return;
-      }
-      default:
-        fail(at_, fmt::format("opcode 0x{:02x} is not one torch.load(weights_only=True) reads", op));
-    }
-  }
-
-  // Two's complement little-endian, at most 64 bits.
-  std::int64_t long_bytes(std::string_view b) {
-    if (b.empty()) return 0;
-    const bool negative = static_cast<unsigned char>(b.back()) & 0x80;
-    for (std::size_t k = 8; k < b.size(); ++k)
-      if (static_cast<unsigned char>(b[k]) != (negative ? 0xFF : 0x00)) fail(at_, "an integer wider than 64 bits");
-    const std::size_t n = std::min<std::size_t>(b.size(), 8);
-    std::uint64_t v = le(b, 0, n);
-    if (n < 8 && negative) v |= ~std::uint64_t{0} << (8 * n);
-    const auto out = static_cast<std::int64_t>(v);
-    if (b.size() > 8 && (out < 0) != negative) fail(at_, "an integer wider than 64 bits");
-    return out;
-  }
-
-  std::string_view d_;
-  const std::string& file_;
-  const std::string& entry_;
   StorageLookup lookup_;
-  std::size_t pos_ = 0, at_ = 0, pushed_ = 0;
-  std::deque<Node> nodes_;
-  PickleStack<Node*> stack_{[this](const std::string& what) { fail(at_, what); }};
 };
 
 // ---------------------------------------------------------------------------
@@ -595,30 +343,7 @@ class Archive {
       throw format_error(file_, "", fmt::format("no {}data.pkl entry: not a torch.save archive of tensors (a "
                                                 "TorchScript archive holds code/ and constants.pkl instead)",
                                                 shown(prefix_)));
-    const std::string pkl_where = fmt::format("entry {}", shown(pkl->name));
-    WeightsUnpickler u(contents(*pkl), file_, pkl_where,
-                       [this](const std::string& key, const StorageType* type, std::uint64_t numel,
-                              const std::string& where) { return storage(key, type, numel, where); });
-    Node* root = u.run();
-    if (root->kind != Kind::kDict)
-      u.fail_end(
-          fmt::format("the pickle holds {}, not a state dict (a dict of name -> tensor)", kind_name(root->kind)));
-    std::vector<std::pair<std::string, NdArray>> out;
-    out.reserve(root->items.size() / 2);
-    budget_ = 4 * static_cast<std::uint64_t>(b_.size()) + (std::uint64_t{64} << 20);
-    for (std::size_t k = 0; k + 1 < root->items.size(); k += 2) {
-      Node* key = root->items[k];
-      Node* value = root->items[k + 1];
-      if (key->kind != Kind::kStr)
-        u.fail_end(fmt::format("state dict key {} is {}, not a str", k / 2, kind_name(key->kind)));
-      if (value->kind != Kind::kTensor)
-        throw format_error(file_, fmt::format("key \"{}\"", shown(key->s)),
-                           fmt::format("the value is {}, not a tensor: this reader takes a flat state dict of name "
-                                       "-> tensor (a training checkpoint's nested dicts are not read)",
-                                       kind_name(value->kind)));
-      out.emplace_back(key->s, materialise(key->s, *value->tensor));
-    }
-    return out;
+    return state_dict(*pkl);
   }
 
  private:
@@ -639,11 +364,34 @@ class Archive {
 
   const ZipEntry* find(const std::string& name) const { return zip_->find(prefix_ + name); }
 
-  // The bytes of an entry, STORED and matching its CRC-32.
-  std::string_view contents(const ZipEntry& e) const { return zip_->contents(e); }
+  // data.pkl's flat dict of name -> tensor, each tensor's elements.
+  std::vector<std::pair<std::string, NdArray>> state_dict(const ZipEntry& pkl) {
+    TorchWeightsPolicy policy([this](const std::string& key, const StorageType* type, std::uint64_t numel,
+                                     const std::string& where) { return storage(key, type, numel, where); });
+    PickleMachine m(zip_->contents(pkl), file_, fmt::format("entry {} ", shown(pkl.name)), policy);
+    const PickleNode* root = m.run();
+    if (root->type != PickleType::kDict)
+      m.fail_end(fmt::format("the pickle holds {}, not a state dict (a dict of name -> tensor)", m.a_type(root)));
+    std::vector<std::pair<std::string, NdArray>> out;
+    out.reserve(root->items.size() / 2);
+    budget_ = 4 * static_cast<std::uint64_t>(b_.size()) + (std::uint64_t{64} << 20);
+    for (std::size_t k = 0; k + 1 < root->items.size(); k += 2) {
+      const PickleNode* key = root->items[k];
+      const PickleNode* value = root->items[k + 1];
+      if (key->type != PickleType::kStr)
+        m.fail_end(fmt::format("state dict key {} is {}, not a str", k / 2, m.a_type(key)));
+      if (value->type != PickleType::kObject || value->tag != kTensorObject)
+        throw format_error(file_, fmt::format("key \"{}\"", shown(key->s)),
+                           fmt::format("the value is {}, not a tensor: this reader takes a flat state dict of name "
+                                       "-> tensor (a training checkpoint's nested dicts are not read)",
+                                       m.a_type(value)));
+      out.emplace_back(key->s, materialise(key->s, std::any_cast<const TensorInfo&>(value->value)));
+    }
+    return out;
+  }
 
   void check_version(const ZipEntry& e) const {
-    std::string_view v = contents(e);
+    std::string_view v = zip_->contents(e);
     const std::string where = fmt::format("entry {}", shown(e.name));
     if (!v.empty() && v.back() == '\n') v.remove_suffix(1);
     const std::string text = shown(v);
@@ -658,7 +406,7 @@ class Archive {
   }
 
   void check_byteorder(const ZipEntry& e) const {
-    const std::string_view v = contents(e);
+    const std::string_view v = zip_->contents(e);
     if (v == "little") return;
     const std::string where = fmt::format("entry {}", shown(e.name));
     if (v == "big")
@@ -689,49 +437,27 @@ class Archive {
                                          ? std::string("more than 2^64")
                                          : std::to_string(numel * type->size),
                                      e->size));
-    contents(*e);  // method and CRC-32
+    zip_->contents(*e);  // method and CRC-32
     storages_.push_back({key, type, numel, e});
     storage_index_.emplace(key, storages_.size() - 1);
     return storages_.size() - 1;
   }
 
+  // The tensor's elements in C order: a view into the file when contiguous
+  // and not widened, else a copy (charged to budget_).
   NdArray materialise(const std::string& name, const TensorInfo& t) {
     const Storage& s = storages_[t.storage];
     const StorageType& type = *s.type;
-    auto bad = [&](const std::string& what) {
-      return format_error(file_, fmt::format("tensor \"{}\"", shown(name)), what);
-    };
-    std::uint64_t count = 1;
-    for (const std::int64_t d : t.shape) {
-      if (__builtin_mul_overflow(count, static_cast<std::uint64_t>(d), &count))
-        throw bad(fmt::format("size ({}) overflows 2^64 elements", fmt::join(t.shape, ", ")));
-    }
+    const std::uint64_t count = element_count(name, t, s);
     NdArray a;
     a.dtype = type.dtype;
     a.shape = t.shape;
-    const std::size_t out_item = type.widen ? 4 : type.size;
     if (count == 0) {
       a.owner = owner_;
       a.data = reinterpret_cast<const std::byte*>(b_.data());
       a.nbytes = 0;
       return a;
     }
-    // The last element's index: storage_offset + sum (size_i - 1) stride_i.
-    std::uint64_t last = t.offset;
-    bool in_bounds = last < s.numel;
-    for (std::size_t d = 0; d < t.shape.size() && in_bounds; ++d) {
-      std::uint64_t step = 0;
-      if (__builtin_mul_overflow(static_cast<std::uint64_t>(t.shape[d] - 1), static_cast<std::uint64_t>(t.stride[d]),
-                                 &step) ||
-          step >= s.numel - last)
-        in_bounds = false;
-      else
-        last += step;
-    }
-    if (!in_bounds)
-      throw bad(fmt::format("size ({}) with stride ({}) from storage_offset {} reaches past the {} elements of storage "
-                            "'{}'",
-                            fmt::join(t.shape, ", "), fmt::join(t.stride, ", "), t.offset, s.numel, shown(s.key)));
     const std::byte* base = reinterpret_cast<const std::byte*>(b_.data()) + s.entry->data_at;
     // C-contiguous (sizes of 1 may have any stride, as torch's is_contiguous).
     bool contiguous = true;
@@ -747,13 +473,55 @@ class Archive {
       a.nbytes = static_cast<std::size_t>(count * type.size);
       return a;
     }
+    const std::size_t out_item = type.widen ? 4 : type.size;
     if (count > budget_ / out_item)
-      throw bad(fmt::format("copying out its {} elements ({}) would take more than the {} bytes left for copies (4 x "
-                            "the file's size + 64 MiB in all)",
-                            count, contiguous ? "widened" : "strided", budget_));
+      throw format_error(file_, fmt::format("tensor \"{}\"", shown(name)),
+                         fmt::format("copying out its {} elements ({}) would take more than the {} bytes left for "
+                                     "copies (4 x the file's size + 64 MiB in all)",
+                                     count, contiguous ? "widened" : "strided", budget_));
     budget_ -= count * out_item;
     auto buffer = std::make_shared<std::vector<std::byte>>(static_cast<std::size_t>(count * out_item));
-    std::byte* out = buffer->data();
+    copy_out(t, type, base, count, buffer->data());
+    a.data = buffer->data();
+    a.nbytes = buffer->size();
+    a.owner = std::move(buffer);
+    return a;
+  }
+
+  // The number of elements; checks that the last one, storage_offset + sum
+  // (size_i - 1) stride_i, lies within the storage (for a non-empty tensor).
+  std::uint64_t element_count(const std::string& name, const TensorInfo& t, const Storage& s) const {
+    const std::string where = fmt::format("tensor \"{}\"", shown(name));
+    std::uint64_t count = 1;
+    for (const std::int64_t d : t.shape) {
+      if (__builtin_mul_overflow(count, static_cast<std::uint64_t>(d), &count))
+        throw format_error(file_, where, fmt::format("size ({}) overflows 2^64 elements", fmt::join(t.shape, ", ")));
+    }
+    if (count == 0) return 0;
+    std::uint64_t last = t.offset;
+    bool in_bounds = last < s.numel;
+    for (std::size_t d = 0; d < t.shape.size() && in_bounds; ++d) {
+      std::uint64_t step = 0;
+      if (__builtin_mul_overflow(static_cast<std::uint64_t>(t.shape[d] - 1), static_cast<std::uint64_t>(t.stride[d]),
+                                 &step) ||
+          step >= s.numel - last)
+        in_bounds = false;
+      else
+        last += step;
+    }
+    if (!in_bounds)
+      throw format_error(file_, where,
+                         fmt::format("size ({}) with stride ({}) from storage_offset {} reaches past the {} elements "
+                                     "of storage '{}'",
+                                     fmt::join(t.shape, ", "), fmt::join(t.stride, ", "), t.offset, s.numel,
+                                     shown(s.key)));
+    return count;
+  }
+
+  // The `count` elements of `t` from the storage at `base` into `out` in C
+  // order, float16 and bfloat16 widened to float32.
+  static void copy_out(const TensorInfo& t, const StorageType& type, const std::byte* base, std::uint64_t count,
+                       std::byte* out) {
     const std::size_t rank = t.shape.size();
     std::vector<std::int64_t> idx(rank, 0);
     std::uint64_t src = t.offset;  // element index in the storage
@@ -776,10 +544,6 @@ class Archive {
         idx[d] = 0;
       }
     }
-    a.data = buffer->data();
-    a.nbytes = buffer->size();
-    a.owner = std::move(buffer);
-    return a;
   }
 
   std::shared_ptr<const std::string> owner_;

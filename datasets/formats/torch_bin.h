@@ -14,9 +14,10 @@
 // The zip archive is read by zip.h (ZIP64 records included). Entries outside
 // <prefix> (the first entry's top folder) are ignored, as torch does.
 //
-// The pickle is interpreted, never executed, with exactly the opcodes of torch
-// 1.13's torch/_weights_only_unpickler.py, and the globals of its allow list
-// that a dense state dict uses:
+// The pickle is interpreted, never executed, by pickle_machine.h (the safe
+// pickle reader's interpreter) held to exactly the opcodes of torch 1.13's
+// torch/_weights_only_unpickler.py, and to the globals of its allow list that
+// a dense state dict uses:
 //   collections.OrderedDict, torch._utils._rebuild_tensor_v2 (6 arguments, or
 //   7 with None or an empty metadata dict), torch._utils._rebuild_tensor,
 //   torch._utils._rebuild_parameter, torch.nn.parameter.Parameter, torch.Size,

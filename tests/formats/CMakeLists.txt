@@ -3,6 +3,7 @@ tb_add_test(formats_tests
     # npy, pickle, inspect
     npy_test.cpp
     pickle_test.cpp
+    pickle_machine_test.cpp
     inspect_test.cpp
     # meshes, TextGrid, audio, BIWI .vl, index lists
     mesh_test.cpp
