@@ -567,166 +567,190 @@ double allreduce_step(ProcessGroup& group, std::vector<torch::Tensor>& params,
   return loss_value;
 }
 
-}  // namespace
+// One training run: the state its phases share, each phase a method.
+// Data-parallel runs (group_ set) call every method on every rank in the
+// same order; only rank 0 (writer_) reads and writes out_dir.
+class Trainer {
+ public:
+  Trainer(const TrainRequest& request, const TrainData& data, const TrainEvents& events)
+      : request_(request), data_(data), events_(events), o_(request.options), stage_(o_.stage) {}
 
-json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events) {
-  const TrainOptions& o = request.options;
-  o.check();
-  const int stage = o.stage;
-  std::vector<std::int32_t> train_index, val_index;
-  std::vector<std::int64_t> train_lengths;
-  for (std::size_t i = 0; i < data.items.size(); ++i) {
-    const TrainItem& it = data.items[i];
-    (it.validation ? val_index : train_index).push_back(static_cast<std::int32_t>(i));
-    if (!it.validation) train_lengths.push_back(it.target_frames);
+  json run() {
+    o_.check();
+    split_items();
+    dim_ = stage_ == 1 ? request_.config.mel_bins : 3 * data_.vertices;
+    check_training_data(request_, data_, dim_);
+    // Data-parallel training: join the other ranks (a ModelError naming the
+    // rendezvous and the rank when they do not come).
+    if (request_.distributed.enabled()) group_ = ProcessGroup::join(request_.distributed);
+    rank_ = group_ ? group_->rank() : 0;
+    world_ = group_ ? group_->world_size() : 1;
+    writer_ = rank_ == 0;
+    build_network();
+    lc_ = loss_context(o_, data_);
+    record_request();
+    resume();
+    if (group_) share_rank_zero();
+    plan_epochs();
+    train_steps();
+    return finish();
   }
-  TB_CHECK(!train_index.empty(), ConfigError, "training: the split has no training item");
-  const std::int64_t dim = stage == 1 ? request.config.mel_bins : 3 * data.vertices;
-  check_training_data(request, data, dim);
 
-  // Data-parallel training: join the other ranks (a ModelError naming the
-  // rendezvous and the rank when they do not come).
-  std::unique_ptr<ProcessGroup> group;
-  if (request.distributed.enabled()) group = ProcessGroup::join(request.distributed);
-  const int rank = group ? group->rank() : 0, world = group ? group->world_size() : 1;
-  const bool writer = rank == 0;  // only rank 0 reads and writes out_dir
+ private:
+  // Training and validation items, in the data's order.
+  void split_items() {
+    for (std::size_t i = 0; i < data_.items.size(); ++i) {
+      const TrainItem& it = data_.items[i];
+      (it.validation ? val_index_ : train_index_).push_back(static_cast<std::int32_t>(i));
+      if (!it.validation) train_lengths_.push_back(it.target_frames);
+    }
+    TB_CHECK(!train_index_.empty(), ConfigError, "training: the split has no training item");
+  }
 
-  // The network: parameters from the seed, then (Stage II) the Stage I tensors.
-  torch::manual_seed(o.seed);
-  nn::Network net(request.config);
-  const json init_info = initialise_network(net, request, data, train_index, dim);
-  std::vector<std::string> names;
-  std::vector<torch::Tensor> params;
-  std::int64_t total_params = 0, trained_params = 0;
-  for (auto& p : net->named_parameters()) {
-    total_params += p.value().numel();
-    if (trained_in(stage, request.init.empty(), p.key())) {
-      names.push_back(p.key());
-      params.push_back(p.value());
-      trained_params += p.value().numel();
-    } else {
-      p.value().set_requires_grad(false);
+  // The network: parameters from the seed, then (Stage II) the Stage I
+  // tensors; the trained ones and their optimiser.
+  void build_network() {
+    torch::manual_seed(o_.seed);
+    net_ = nn::Network(request_.config);
+    init_info_ = initialise_network(net_, request_, data_, train_index_, dim_);
+    for (auto& p : net_->named_parameters()) {
+      total_params_ += p.value().numel();
+      if (trained_in(stage_, request_.init.empty(), p.key())) {
+        names_.push_back(p.key());
+        params_.push_back(p.value());
+        trained_params_ += p.value().numel();
+      } else {
+        p.value().set_requires_grad(false);
+      }
+    }
+    adam_ = std::make_unique<Adam>(params_, o_.beta1, o_.beta2, o_.eps);
+  }
+
+  // What determines the run (its digest names the resume point's run), and
+  // the dropout generator of this rank.
+  void record_request() {
+    if (writer_) fs::create_directories(request_.out_dir);
+    request_json_ = {{"options", o_.to_json()},
+                     {"config", request_.config.to_json()},
+                     {"init", init_info_.empty() ? json() : json(digest_file(request_.init).hex())},
+                     {"data", data_.digest},
+                     {"target_scale", request_.target_scale}};
+    if (group_) request_json_["distributed"] = {{"world_size", world_}};
+    const std::string text = request_json_.dump();
+    request_digest_ = fmt::format("{:016x}", xxh3_64(text.data(), text.size()));
+    provenance_ = request_.provenance;  // a resumed run keeps its first start's
+    if (rank_ > 0) {
+      // Rank r's dropout masks are its own (rank 0's are one process's).
+      std::lock_guard<std::mutex> lock(gen_.mutex());
+      gen_.set_current_seed(o_.seed ^ (0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(rank_)));
     }
   }
-  Adam adam(params, o.beta1, o.beta2, o.eps);
-  std::vector<torch::Tensor>& adam_m = adam.first_moments();
-  std::vector<torch::Tensor>& adam_v = adam.second_moments();
 
-  const LossContext lc = loss_context(o, data);
+  fs::path state_path() const { return request_.out_dir / "state.safetensors"; }
 
-  // The resume point, when there is one of this request.
-  if (writer) fs::create_directories(request.out_dir);
-  const fs::path state_path = request.out_dir / "state.safetensors";
-  const fs::path ckpt_path = request.out_dir / "checkpoint.safetensors";
-  const fs::path last_path = request.out_dir / "last.safetensors";
-  const fs::path best_path = request.out_dir / "best.safetensors";  // during the run: the best weights so far
-  json request_json = {{"options", o.to_json()},
-                       {"config", request.config.to_json()},
-                       {"init", init_info.empty() ? json() : json(digest_file(request.init).hex())},
-                       {"data", data.digest},
-                       {"target_scale", request.target_scale}};
-  if (group) request_json["distributed"] = {{"world_size", world}};
-  const std::string request_text = request_json.dump();
-  const std::string request_digest = fmt::format("{:016x}", xxh3_64(request_text.data(), request_text.size()));
-  std::int64_t step = 0;
-  double elapsed_s = 0;
-  json history = {{"train", json::array()}, {"val", json::array()}, {"terms", json::array()}};
-  std::int64_t resumed_from = -1;
-  json best;  // {"step", "score", "by"} of the weights checkpoint.safetensors holds; null before any validation
-  json provenance = request.provenance;  // a resumed run keeps its first start's
-  auto gen = at::detail::getDefaultCPUGenerator();
-  if (rank > 0) {
-    // Rank r's dropout masks are its own (rank 0's are one process's).
-    std::lock_guard<std::mutex> lock(gen.mutex());
-    gen.set_current_seed(o.seed ^ (0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(rank)));
+  // The counters and records a resume point carries (rank 0's, for every rank).
+  void adopt_state(const json& s) {
+    step_ = s.at("step").get<std::int64_t>();
+    elapsed_s_ = s.value("elapsed_s", 0.0);
+    history_ = s.at("history");
+    provenance_ = s.value("provenance", provenance_);
+    best_ = s.value("best", json());
+    resumed_from_ = step_;
   }
-  json resumed_state;              // the state's metadata (rank 0 hands it to the others)
-  std::exception_ptr resume_error;  // data-parallel: rank 0's, thrown once the others know
-  if (writer && fs::exists(state_path)) {
+
+  // Rank 0: the resume point, when there is one of this request. A rank 0
+  // that cannot resume a data-parallel run tells the others first.
+  void resume() {
+    if (!writer_ || !fs::exists(state_path())) return;
     try {
-      const TrainStateFile file = read_train_state(state_path);
+      const TrainStateFile file = read_train_state(state_path());
       const json& s = file.state;
-      if (s.value("request_digest", "") != request_digest) {
-        const std::string d = json_difference(s.value("request", json()), request_json).path;
-        throw ConfigError(fmt::format(
-            "{} holds the training state of another run ({} differs); give another --out, or remove the folder to "
-            "start again",
-            request.out_dir.string(), d.empty() ? "the request" : d));
-      }
-      // The thread count: libtorch's CPU kernels split their sums by it, so a
-      // run continued with another one would match no uninterrupted run.
-      const std::int64_t at_step = s.value("step", std::int64_t{0});
-      const bool steps_left =
-          at_step < o.steps && !(o.budget_minutes > 0 && s.value("elapsed_s", 0.0) >= o.budget_minutes * 60.0);
-      if (steps_left && request.threads > 0 && s.contains("threads") && s["threads"] != request.threads) {
-        throw ConfigError(fmt::format(
-            "{}: the run was trained to step {} with --threads {}; continued with --threads {} it would match no "
-            "uninterrupted run (libtorch's sums depend on the thread count); give --threads {}, or another --out",
-            request.out_dir.string(), at_step, s["threads"].dump(), request.threads, s["threads"].dump()));
-      }
-      restore_train_state(file, net, names, adam);
-      step = s.at("step").get<std::int64_t>();
-      elapsed_s = s.value("elapsed_s", 0.0);
-      history = s.at("history");
-      provenance = s.value("provenance", provenance);
-      best = s.value("best", json());
-      std::lock_guard<std::mutex> lock(gen.mutex());
-      gen.set_state(bytes_of_hex(s.at("generator").get<std::string>(), state_path.string()));
-      resumed_from = step;
-      resumed_state = s;
+      check_resumable(s);
+      restore_train_state(file, net_, names_, *adam_);
+      adopt_state(s);
+      std::lock_guard<std::mutex> lock(gen_.mutex());
+      gen_.set_state(bytes_of_hex(s.at("generator").get<std::string>(), state_path().string()));
+      resumed_state_ = s;
     } catch (const Error& e) {
-      if (!group) throw;
-      // The other ranks learn of it below and stop with it.
-      resumed_state = {{"error", e.what()}};
-      resume_error = std::current_exception();
+      if (!group_) throw;
+      // The other ranks learn of it in share_rank_zero and stop with it.
+      resumed_state_ = {{"error", e.what()}};
+      resume_error_ = std::current_exception();
     }
   }
-  if (group) {
-    // Rank 0's request, state and tensors to every rank.
-    json message = {{"request_digest", request_digest}, {"state", resumed_state}};
-    message = parse_json(group->broadcast_text(writer ? message.dump() : ""), "rank 0's training state",
+
+  // A resume point of another request, or one trained with another thread
+  // count (libtorch's CPU kernels split their sums by it, so a run continued
+  // with another one would match no uninterrupted run), is refused.
+  void check_resumable(const json& s) const {
+    if (s.value("request_digest", "") != request_digest_) {
+      const std::string d = json_difference(s.value("request", json()), request_json_).path;
+      throw ConfigError(fmt::format(
+          "{} holds the training state of another run ({} differs); give another --out, or remove the folder to "
+          "start again",
+          request_.out_dir.string(), d.empty() ? "the request" : d));
+    }
+    const std::int64_t at_step = s.value("step", std::int64_t{0});
+    const bool steps_left =
+        at_step < o_.steps && !(o_.budget_minutes > 0 && s.value("elapsed_s", 0.0) >= o_.budget_minutes * 60.0);
+    if (steps_left && request_.threads > 0 && s.contains("threads") && s["threads"] != request_.threads) {
+      throw ConfigError(fmt::format(
+          "{}: the run was trained to step {} with --threads {}; continued with --threads {} it would match no "
+          "uninterrupted run (libtorch's sums depend on the thread count); give --threads {}, or another --out",
+          request_.out_dir.string(), at_step, s["threads"].dump(), request_.threads, s["threads"].dump()));
+    }
+  }
+
+  // Data-parallel: rank 0's request, state and tensors to every rank.
+  void share_rank_zero() {
+    json message = {{"request_digest", request_digest_}, {"state", resumed_state_}};
+    message = parse_json(group_->broadcast_text(writer_ ? message.dump() : ""), "rank 0's training state",
                          2 * kMaxJsonDepth);
-    auto differs = torch::zeros({world}, torch::kInt64);
-    differs[rank] = message.value("request_digest", "") == request_digest ? 0 : 1;
-    group->allreduce_sum(differs);
+    check_same_request(message);
+    const json& st = message["state"];
+    if (resume_error_) std::rethrow_exception(resume_error_);
+    if (st.contains("error")) {
+      throw ConfigError(
+          fmt::format("rank {} of {}: rank 0 cannot resume: {}", rank_, world_, st["error"].get<std::string>()));
+    }
+    if (!writer_ && st.contains("step")) {
+      adopt_state(st);
+      const json& g = st.at("generators");
+      TB_CHECK(g.is_array() && static_cast<int>(g.size()) == world_, FormatError,
+               "{}: the training state holds no dropout generator for rank {}", state_path().string(), rank_);
+      std::lock_guard<std::mutex> lock(gen_.mutex());
+      gen_.set_state(bytes_of_hex(g[static_cast<std::size_t>(rank_)].get<std::string>(), state_path().string()));
+    }
+    broadcast_tensors();
+  }
+
+  // Every rank's request digest against rank 0's: the ranks that differ named.
+  void check_same_request(const json& message) {
+    auto differs = torch::zeros({world_}, torch::kInt64);
+    differs[rank_] = message.value("request_digest", "") == request_digest_ ? 0 : 1;
+    group_->allreduce_sum(differs);
     std::vector<std::string> odd;
-    for (int r = 0; r < world; ++r) {
+    for (int r = 0; r < world_; ++r) {
       if (differs[r].item<std::int64_t>() != 0) odd.push_back(std::to_string(r));
     }
     TB_CHECK(odd.empty(), ConfigError,
              "rank {} of {}: the ranks do not run the same training ({} {} from rank 0 in options, model, initial "
              "checkpoint or data); start every rank with the same command",
-             rank, world, fmt::format("{} {}", odd.size() == 1 ? "rank" : "ranks", fmt::join(odd, ", ")),
+             rank_, world_, fmt::format("{} {}", odd.size() == 1 ? "rank" : "ranks", fmt::join(odd, ", ")),
              odd.size() == 1 ? "differs" : "differ");
-    const json& st = message["state"];
-    if (resume_error) std::rethrow_exception(resume_error);
-    if (st.contains("error")) {
-      throw ConfigError(
-          fmt::format("rank {} of {}: rank 0 cannot resume: {}", rank, world, st["error"].get<std::string>()));
-    }
-    if (!writer && st.contains("step")) {
-      step = st.at("step").get<std::int64_t>();
-      elapsed_s = st.value("elapsed_s", 0.0);
-      history = st.at("history");
-      provenance = st.value("provenance", provenance);
-      best = st.value("best", json());
-      const json& g = st.at("generators");
-      TB_CHECK(g.is_array() && static_cast<int>(g.size()) == world, FormatError,
-               "{}: the training state holds no dropout generator for rank {}", state_path.string(), rank);
-      std::lock_guard<std::mutex> lock(gen.mutex());
-      gen.set_state(bytes_of_hex(g[static_cast<std::size_t>(rank)].get<std::string>(), state_path.string()));
-      resumed_from = step;
-    }
-    // Every tensor of rank 0 (the seed's, the Stage I checkpoint's or the state's).
+  }
+
+  // Every tensor of rank 0 (the seed's, the Stage I checkpoint's or the state's).
+  void broadcast_tensors() {
     torch::NoGradGuard no_grad;
     std::vector<torch::Tensor> all;
-    for (const auto& p : net->parameters()) all.push_back(p);
-    all.insert(all.end(), adam_m.begin(), adam_m.end());
-    all.insert(all.end(), adam_v.begin(), adam_v.end());
+    for (const auto& p : net_->parameters()) all.push_back(p);
+    all.insert(all.end(), adam_->first_moments().begin(), adam_->first_moments().end());
+    all.insert(all.end(), adam_->second_moments().begin(), adam_->second_moments().end());
     std::vector<torch::Tensor> flat_parts;
     for (const auto& t : all) flat_parts.push_back(t.detach().reshape({-1}));
     auto flat = torch::cat(flat_parts).contiguous();
-    group->broadcast(flat);
+    group_->broadcast(flat);
     std::int64_t at = 0;
     for (auto& t : all) {
       t.copy_(flat.slice(0, at, at + t.numel()).view(t.sizes()));
@@ -737,211 +761,275 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   // A resume point. Data-parallel: every rank calls it at the same steps; the
   // ranks' dropout generators go to rank 0, their parameters are checked to
   // agree, and rank 0 writes.
-  auto save_state = [&]() {
-    const json generators = group ? rank_generators(*group, gen, params, step) : json();
-    if (!writer) return;
+  void save_state() {
+    const json generators = group_ ? rank_generators(*group_, gen_, params_, step_) : json();
+    if (!writer_) return;
     std::string generator;
     {
-      std::lock_guard<std::mutex> lock(gen.mutex());
-      generator = hex_of(gen.get_state());
+      std::lock_guard<std::mutex> lock(gen_.mutex());
+      generator = hex_of(gen_.get_state());
     }
-    json s = {{"step", step},           {"elapsed_s", elapsed_s}, {"history", history},
-              {"generator", generator}, {"request", request_json}, {"request_digest", request_digest},
-              {"provenance", provenance}, {"best", best}};
-    if (request.threads > 0) s["threads"] = request.threads;
-    if (group) s["generators"] = generators;
-    write_train_state(state_path, net, names, adam, s);
-  };
+    json s = {{"step", step_},           {"elapsed_s", elapsed_s_},  {"history", history_},
+              {"generator", generator},  {"request", request_json_}, {"request_digest", request_digest_},
+              {"provenance", provenance_}, {"best", best_}};
+    if (request_.threads > 0) s["threads"] = request_.threads;
+    if (group_) s["generators"] = generators;
+    write_train_state(state_path(), net_, names_, *adam_, s);
+  }
 
-  const auto per_epoch = static_cast<std::int64_t>(
-      (train_index.size() + static_cast<std::size_t>(o.batch_size) - 1) / static_cast<std::size_t>(o.batch_size));
-  auto batches_of = [&](std::int64_t epoch) {
-    auto local = epoch_batches(train_lengths, o.batch_size, o.seed, epoch);
-    for (auto& b : local) {
-      for (auto& i : b) i = train_index[static_cast<std::size_t>(i)];
-    }
-    return local;
-  };
-  std::map<std::string, std::vector<std::int32_t>> by_subject;  // training items per subject
-  for (const auto i : train_index) by_subject[data.items[static_cast<std::size_t>(i)].subject].push_back(i);
-  const bool other_style = o.style_reference == "other";
-  std::int64_t cached_epoch = -1;
-  std::vector<std::vector<std::int32_t>> epoch_plan;
+  // Batches per epoch, and each subject's training items (for the style
+  // references).
+  void plan_epochs() {
+    per_epoch_ = static_cast<std::int64_t>((train_index_.size() + static_cast<std::size_t>(o_.batch_size) - 1) /
+                                           static_cast<std::size_t>(o_.batch_size));
+    for (const auto i : train_index_) by_subject_[data_.items[static_cast<std::size_t>(i)].subject].push_back(i);
+    term_order_ = term_names(stage_, o_.loss);
+  }
 
-  // A validation pass (eval mode, no gradients): the mean loss per item and,
-  // for Stage II, the mean vertex distance. Data-parallel: each rank runs its
-  // part of every validation batch and the sums are all-reduced.
-  auto validate = [&](std::int64_t at_step) {
-    if (val_index.empty()) return;
-    const ValidationSums v = validation_sums(net, request, data, val_index, dim, lc, group.get(), rank, world);
-    const double loss_sum = v.loss, dver_sum = v.dver, still_sum = v.still;
-    const bool still_known = v.still_known;
-    const std::int64_t n = v.n;
-    json e = {{"step", at_step}, {"epoch", static_cast<double>(at_step) / static_cast<double>(per_epoch)},
-              {"val_loss", loss_sum / n}};
-    if (stage == 2) {
-      e["val_dver"] = dver_sum / n;
-      if (still_known) e["val_dver_still"] = still_sum / n;
+  // The batch of global step step_, as item indices: the epoch's plan is drawn once.
+  const std::vector<std::int32_t>& batch_of_step() {
+    const std::int64_t epoch = step_ / per_epoch_;
+    if (epoch != cached_epoch_) {
+      epoch_plan_ = epoch_batches(train_lengths_, o_.batch_size, o_.seed, epoch);
+      for (auto& b : epoch_plan_) {
+        for (auto& i : b) i = train_index_[static_cast<std::size_t>(i)];
+      }
+      cached_epoch_ = epoch;
     }
-    history["val"].push_back(e);
-    if (events.on_event) events.on_event(e);
-    // The best weights so far by validation d_ver (Stage I: the loss), kept as
-    // the checkpoint; the last weights go to last.safetensors at the end.
-    const double score = stage == 2 ? dver_sum / n : loss_sum / n;
-    if (std::isfinite(score) && (best.is_null() || score < best["score"].get<double>())) {
-      best = {{"step", at_step}, {"score", score}, {"by", stage == 2 ? "val_dver" : "val_loss"}};
-      if (writer) save_checkpoint(best_path, net, {{"talkbench.best", best.dump()}});
-    }
-  };
+    return epoch_plan_[static_cast<std::size_t>(step_ % per_epoch_)];
+  }
 
-  json phase_s = json::object();  // seconds per phase of the steps run now
-  std::string status = "completed";
-  std::int64_t saved_at = step;
-  const auto budget_s = o.budget_minutes * 60.0;
-  const std::vector<std::string> term_order = term_names(stage, o.loss);
-  while (step < o.steps) {
-    bool stop = events.should_stop && events.should_stop();
-    bool out_of_budget = budget_s > 0 && elapsed_s >= budget_s;
-    if (group) {
-      // Every rank stops at the same step: when any rank is asked to, or rank 0's budget is spent.
-      auto c = torch::tensor({stop ? 1.0 : 0.0, writer && out_of_budget ? 1.0 : 0.0}, torch::kFloat64);
-      group->allreduce_sum(c);
+  double epochs_at(std::int64_t at_step) const {
+    return static_cast<double>(at_step) / static_cast<double>(per_epoch_);
+  }
+
+  // A validation pass (eval mode, no gradients), recorded; the best weights
+  // so far by validation d_ver (Stage I: the loss) kept as best.safetensors.
+  void validate(std::int64_t at_step) {
+    if (val_index_.empty()) return;
+    const ValidationSums v =
+        validation_sums(net_, request_, data_, val_index_, dim_, lc_, group_.get(), rank_, world_);
+    const auto n = static_cast<double>(v.n);
+    json e = {{"step", at_step}, {"epoch", epochs_at(at_step)}, {"val_loss", v.loss / n}};
+    if (stage_ == 2) {
+      e["val_dver"] = v.dver / n;
+      if (v.still_known) e["val_dver_still"] = v.still / n;
+    }
+    history_["val"].push_back(e);
+    if (events_.on_event) events_.on_event(e);
+    const double score = stage_ == 2 ? v.dver / n : v.loss / n;
+    if (std::isfinite(score) && (best_.is_null() || score < best_["score"].get<double>())) {
+      best_ = {{"step", at_step}, {"score", score}, {"by", stage_ == 2 ? "val_dver" : "val_loss"}};
+      if (writer_) save_checkpoint(request_.out_dir / "best.safetensors", net_, {{"talkbench.best", best_.dump()}});
+    }
+  }
+
+  // Whether to stop before the next step (status_ says why). Data-parallel:
+  // every rank stops at the same step, when any rank is asked to or rank 0's
+  // budget is spent.
+  bool stopping() {
+    bool stop = events_.should_stop && events_.should_stop();
+    const double budget_s = o_.budget_minutes * 60.0;
+    bool out_of_budget = budget_s > 0 && elapsed_s_ >= budget_s;
+    if (group_) {
+      auto c = torch::tensor({stop ? 1.0 : 0.0, writer_ && out_of_budget ? 1.0 : 0.0}, torch::kFloat64);
+      group_->allreduce_sum(c);
       stop = c[0].item<double>() > 0;
       out_of_budget = c[1].item<double>() > 0;
     }
-    if (stop) {
-      status = "interrupted";
-      break;
-    }
-    if (out_of_budget) {
-      status = "budget";
-      break;
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    const std::int64_t epoch = step / per_epoch;
-    if (epoch != cached_epoch) {
-      epoch_plan = batches_of(epoch);
-      cached_epoch = epoch;
-    }
-    const std::vector<std::int32_t>& whole = epoch_plan[static_cast<std::size_t>(step % per_epoch)];
-    const std::vector<std::int32_t> part = group ? part_of(whole, rank, world) : whole;
-    const Share share = group ? share_of(data, part, whole, writer) : Share{};
-    const Share* sh = group ? &share : nullptr;
+    if (stop) status_ = "interrupted";
+    else if (out_of_budget) status_ = "budget";
+    return stop || out_of_budget;
+  }
+
+  // Adds the time since `since` to a phase's seconds.
+  void lap(const char* phase, std::chrono::steady_clock::time_point& since) {
+    const auto now = std::chrono::steady_clock::now();
+    phase_s_[phase] = phase_s_.value(phase, 0.0) + std::chrono::duration<double>(now - since).count();
+    since = now;
+  }
+
+  // This rank's part of the step's batch, with the style references drawn
+  // for the whole batch (so every rank's part hears what one process would).
+  Batch this_rank_batch(const std::vector<std::int32_t>& whole, const std::vector<std::int32_t>& part) const {
     std::vector<std::int32_t> style_of;
-    if (other_style && !part.empty()) {
-      // Drawn for the whole batch, so every rank's part hears what one process would.
-      const auto all = style_references(data, whole, by_subject, o.seed, step);
-      const std::size_t at = static_cast<std::size_t>(std::find(whole.begin(), whole.end(), part.front()) - whole.begin());
+    if (o_.style_reference == "other" && !part.empty()) {
+      const auto all = style_references(data_, whole, by_subject_, o_.seed, step_);
+      const std::size_t at =
+          static_cast<std::size_t>(std::find(whole.begin(), whole.end(), part.front()) - whole.begin());
       style_of.assign(all.begin() + static_cast<std::ptrdiff_t>(at),
                       all.begin() + static_cast<std::ptrdiff_t>(at + part.size()));
     }
-    const Batch b = part.empty() ? Batch{} : make_batch(data, part, dim, style_of);
-    const double lr = scheduled_lr(o, step + 1, request.config.decoder.hidden);
-    net->train();
-    if (stage == 2 && !request.init.empty()) net->encoder->eval();
-    for (auto& p : params) p.mutable_grad() = torch::Tensor();
-    auto lap = [&](const char* phase, std::chrono::steady_clock::time_point& since) {
-      const auto now = std::chrono::steady_clock::now();
-      phase_s[phase] = phase_s.value(phase, 0.0) + std::chrono::duration<double>(now - since).count();
-      since = now;
-    };
+    return part.empty() ? Batch{} : make_batch(data_, part, dim_, style_of);
+  }
+
+  // The forward pass and the loss of one batch, each phase timed.
+  LossParts forward(const Batch& b, const Share* sh, std::chrono::steady_clock::time_point& tp) {
+    LossParts loss;
+    const auto style = net_->style(b.audio, b.samples);
+    lap("style_encoder", tp);
+    const auto d = net_->decode(b.ids, b.durations, style);
+    lap("encoder_decoder", tp);
+    if (stage_ == 1) {
+      loss.total = mel_mae(net_->mel(d), b.target, b.pad);
+      if (sh != nullptr) loss.total = loss.total * sh->frames;
+      loss.terms["mel"] = loss.total.item<double>();
+    } else {
+      const auto x = net_->resampled(d, b.frames);
+      lap("head", tp);
+      loss = stage_two_loss(net_, x, b, o_.loss, lc_, sh);
+    }
+    lap("loss", tp);
+    return loss;
+  }
+
+  // One optimiser step on the batch of step_ + 1: the loss, the gradients
+  // (summed over the ranks), the clipped Adam step; returns the loss and its terms.
+  std::pair<double, json> optimiser_step(double lr) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<std::int32_t>& whole = batch_of_step();
+    const std::vector<std::int32_t> part = group_ ? part_of(whole, rank_, world_) : whole;
+    const Share share = group_ ? share_of(data_, part, whole, writer_) : Share{};
+    const Batch b = this_rank_batch(whole, part);
+    net_->train();
+    if (stage_ == 2 && !request_.init.empty()) net_->encoder->eval();
+    for (auto& p : params_) p.mutable_grad() = torch::Tensor();
     auto tp = t0;
     lap("batch", tp);
-    LossParts loss;
-    if (b.size > 0) {
-      const auto style = net->style(b.audio, b.samples);
-      lap("style_encoder", tp);
-      const auto d = net->decode(b.ids, b.durations, style);
-      lap("encoder_decoder", tp);
-      if (stage == 1) {
-        loss.total = mel_mae(net->mel(d), b.target, b.pad);
-        if (sh != nullptr) loss.total = loss.total * sh->frames;
-        loss.terms["mel"] = loss.total.item<double>();
-      } else {
-        const auto x = net->resampled(d, b.frames);
-        lap("head", tp);
-        loss = stage_two_loss(net, x, b, o.loss, lc, sh);
-      }
-      lap("loss", tp);
-    }
+    LossParts loss = b.size > 0 ? forward(b, group_ ? &share : nullptr, tp) : LossParts{};
     double loss_value = b.size > 0 ? loss.total.item<double>() : 0.0;
-    if (!group) {
+    auto check_loss = [&] {
       TB_CHECK(std::isfinite(loss_value), ModelError,
-               "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
-    }
+               "training diverged at step {}: the loss is {} (lower lr or check the data)", step_ + 1, loss_value);
+    };
+    if (!group_) check_loss();
     if (b.size > 0) loss.total.backward();
     lap("backward", tp);
-    if (group) {
-      loss_value = allreduce_step(*group, params, term_order, b.size > 0, loss_value, loss.terms);
+    if (group_) {
+      loss_value = allreduce_step(*group_, params_, term_order_, b.size > 0, loss_value, loss.terms);
       lap("allreduce", tp);
-      TB_CHECK(std::isfinite(loss_value), ModelError,
-               "training diverged at step {}: the loss is {} (lower lr or check the data)", step + 1, loss_value);
+      check_loss();
     }
-    {
-      const double norm = adam.grad_norm();
-      TB_CHECK(std::isfinite(norm), ModelError,
-               "training diverged at step {}: the gradient norm is {} (lower lr or check the data)", step + 1, norm);
-      adam.step(lr, step + 1, o.clip > 0 && norm > o.clip ? o.clip / (norm + 1e-6) : 1.0);
-    }
+    const double norm = adam_->grad_norm();
+    TB_CHECK(std::isfinite(norm), ModelError,
+             "training diverged at step {}: the gradient norm is {} (lower lr or check the data)", step_ + 1, norm);
+    adam_->step(lr, step_ + 1, o_.clip > 0 && norm > o_.clip ? o_.clip / (norm + 1e-6) : 1.0);
     lap("optimiser", tp);
-    ++step;
-    elapsed_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    history["train"].push_back(json::array({step, loss_value}));
-    json terms = loss.terms;
-    terms["step"] = step;
-    history["terms"].push_back(terms);
-    if (events.on_event) {
-      events.on_event({{"step", step}, {"steps", o.steps}, {"loss", loss_value}, {"lr", lr},
-                       {"epoch", static_cast<double>(step) / static_cast<double>(per_epoch)}});
-    }
-    const bool epoch_end = step % per_epoch == 0;
-    if ((o.eval_every > 0 && step % o.eval_every == 0) || (o.eval_every == 0 && epoch_end) || step == o.steps) {
-      const auto tv = std::chrono::steady_clock::now();
-      validate(step);
-      elapsed_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
-    }
-    if (step % o.checkpoint_every == 0 || step == o.steps) {
-      save_state();
-      saved_at = step;
-    }
-    if (const char* kill = std::getenv("TB_TRAIN_KILL_AFTER"); kill != nullptr && std::atoll(kill) == step) {
-      std::raise(SIGKILL);
-    }
+    elapsed_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return {loss_value, loss.terms};
   }
-  bool save_now = saved_at != step || (writer && !fs::exists(state_path));
-  if (group) {
-    auto f = torch::tensor({save_now ? 1.0 : 0.0}, torch::kFloat64);
-    group->broadcast(f);
-    save_now = f[0].item<double>() > 0;
-  }
-  if (save_now) save_state();
 
-  json summary = {{"status", status},
-                  {"step", step},
-                  {"steps", o.steps},
-                  {"resumed_from", resumed_from},
-                  {"history", history},
-                  {"elapsed_s", elapsed_s},
-                  {"parameters", total_params},
-                  {"trained_parameters", trained_params},
-                  {"epochs", static_cast<double>(step) / static_cast<double>(per_epoch)},
-                  {"batches_per_epoch", per_epoch},
-                  {"train_items", train_index.size()},
-                  {"val_items", val_index.size()},
-                  {"init", init_info},
-                  {"request_digest", request_digest},
-                  {"phase_s", phase_s}};
-  if (group) summary["distributed"] = {{"rank", rank}, {"world_size", world}};
-  if (status != "interrupted" && writer) {
-    const FinalRun fr{request, data, status, step, resumed_from, init_info, history, provenance, best,
-                      group ? world : 0};
-    write_checkpoints(fr, net, request.out_dir);
-    summary["checkpoint"] = ckpt_path.string();
-    summary["best"] = best;
+  // The steps from step_ to the options' count, or until stopped: each
+  // recorded, validated and saved at the options' intervals.
+  void train_steps() {
+    std::int64_t saved_at = step_;
+    while (step_ < o_.steps && !stopping()) {
+      const double lr = scheduled_lr(o_, step_ + 1, request_.config.decoder.hidden);
+      auto [loss_value, terms] = optimiser_step(lr);
+      ++step_;
+      history_["train"].push_back(json::array({step_, loss_value}));
+      terms["step"] = step_;
+      history_["terms"].push_back(terms);
+      if (events_.on_event) {
+        events_.on_event(
+            {{"step", step_}, {"steps", o_.steps}, {"loss", loss_value}, {"lr", lr}, {"epoch", epochs_at(step_)}});
+      }
+      const bool epoch_end = step_ % per_epoch_ == 0;
+      if ((o_.eval_every > 0 && step_ % o_.eval_every == 0) || (o_.eval_every == 0 && epoch_end) ||
+          step_ == o_.steps) {
+        const auto tv = std::chrono::steady_clock::now();
+        validate(step_);
+        elapsed_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
+      }
+      if (step_ % o_.checkpoint_every == 0 || step_ == o_.steps) {
+        save_state();
+        saved_at = step_;
+      }
+      if (const char* kill = std::getenv("TB_TRAIN_KILL_AFTER"); kill != nullptr && std::atoll(kill) == step_) {
+        std::raise(SIGKILL);
+      }
+    }
+    bool save_now = saved_at != step_ || (writer_ && !fs::exists(state_path()));
+    if (group_) {
+      auto f = torch::tensor({save_now ? 1.0 : 0.0}, torch::kFloat64);
+      group_->broadcast(f);
+      save_now = f[0].item<double>() > 0;
+    }
+    if (save_now) save_state();
   }
-  // No rank returns before rank 0's files are complete.
-  if (group) group->barrier();
-  return summary;
+
+  // The run's summary; a run not interrupted writes its checkpoints.
+  json finish() {
+    json summary = {{"status", status_},
+                    {"step", step_},
+                    {"steps", o_.steps},
+                    {"resumed_from", resumed_from_},
+                    {"history", history_},
+                    {"elapsed_s", elapsed_s_},
+                    {"parameters", total_params_},
+                    {"trained_parameters", trained_params_},
+                    {"epochs", epochs_at(step_)},
+                    {"batches_per_epoch", per_epoch_},
+                    {"train_items", train_index_.size()},
+                    {"val_items", val_index_.size()},
+                    {"init", init_info_},
+                    {"request_digest", request_digest_},
+                    {"phase_s", phase_s_}};
+    if (group_) summary["distributed"] = {{"rank", rank_}, {"world_size", world_}};
+    if (status_ != "interrupted" && writer_) {
+      const FinalRun fr{request_, data_, status_, step_, resumed_from_, init_info_, history_, provenance_, best_,
+                        group_ ? world_ : 0};
+      write_checkpoints(fr, net_, request_.out_dir);
+      summary["checkpoint"] = (request_.out_dir / "checkpoint.safetensors").string();
+      summary["best"] = best_;
+    }
+    // No rank returns before rank 0's files are complete.
+    if (group_) group_->barrier();
+    return summary;
+  }
+
+  const TrainRequest& request_;
+  const TrainData& data_;
+  const TrainEvents& events_;
+  const TrainOptions& o_;
+  const int stage_;
+  std::int64_t dim_ = 0;
+  std::vector<std::int32_t> train_index_, val_index_;
+  std::vector<std::int64_t> train_lengths_;
+  std::unique_ptr<ProcessGroup> group_;
+  int rank_ = 0, world_ = 1;
+  bool writer_ = true;
+  nn::Network net_{nullptr};
+  json init_info_;
+  std::vector<std::string> names_;
+  std::vector<torch::Tensor> params_;
+  std::int64_t total_params_ = 0, trained_params_ = 0;
+  std::unique_ptr<Adam> adam_;
+  LossContext lc_;
+  json request_json_;
+  std::string request_digest_;
+  at::Generator gen_ = at::detail::getDefaultCPUGenerator();
+  // The run's counters and records (a resume point's, or fresh).
+  std::int64_t step_ = 0, resumed_from_ = -1;
+  double elapsed_s_ = 0;
+  json history_ = {{"train", json::array()}, {"val", json::array()}, {"terms", json::array()}};
+  json best_;  // {"step", "score", "by"} of the weights checkpoint.safetensors holds; null before any validation
+  json provenance_;
+  json resumed_state_;              // the state's metadata (rank 0 hands it to the others)
+  std::exception_ptr resume_error_;  // data-parallel: rank 0's, thrown once the others know
+  // The epochs.
+  std::int64_t per_epoch_ = 1, cached_epoch_ = -1;
+  std::map<std::string, std::vector<std::int32_t>> by_subject_;  // training items per subject
+  std::vector<std::vector<std::int32_t>> epoch_plan_;
+  std::vector<std::string> term_order_;
+  json phase_s_ = json::object();  // seconds per phase of the steps run now
+  std::string status_ = "completed";
+};
+
+}  // namespace
+
+json train_network(const TrainRequest& request, const TrainData& data, const TrainEvents& events) {
+  return Trainer(request, data, events).run();
 }
 
 }  // namespace tb
