@@ -17,6 +17,11 @@ option(TB_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(TB_BUILD_TESTS "Build the GoogleTest binaries" ON)
 option(TB_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(TB_BUILD_MODEL "Build the libtorch model layer (loaded on demand)" ON)
+# Unity builds: each target's sources compiled in batches of a few, so that
+# the headers (fmt, nlohmann/json, GoogleTest, libtorch) are parsed and their
+# templates instantiated once per batch instead of once per file. About half
+# the CPU time of a clean build; OFF checks that each file compiles alone.
+option(TB_UNITY_BUILD "Compile each target's sources in batches (CMake's unity builds)" ON)
 
 find_program(TB_CCACHE ccache)
 if(TB_CCACHE)
@@ -38,7 +43,10 @@ if(TB_FUZZ)
   set(TB_BUILD_TESTS OFF)
   set(TB_BUILD_BENCH OFF)
   set(TB_BUILD_MODEL OFF)
+  set(TB_UNITY_BUILD OFF)
 endif()
+set(CMAKE_UNITY_BUILD ${TB_UNITY_BUILD})
+set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(TbHelpers)

@@ -46,6 +46,8 @@ if(TB_BUILD_MODEL)
   set_target_properties(tb_model_impl PROPERTIES CXX_VISIBILITY_PRESET hidden)
   # <torch/torch.h> costs about 18 s per translation unit: parse it once.
   target_precompile_headers(tb_model_impl PRIVATE <torch/torch.h>)
+  # Two batches of libtorch files, compiled side by side on two cores.
+  set_target_properties(tb_model_impl PROPERTIES UNITY_BUILD_BATCH_SIZE 4)
   # The fused loss's loops over [frames x 3 N_v] are vectorised at -O3 only,
   # and the precompiled header would impose its -O2 on a file that uses it.
   set_source_files_properties(mae_kernels.cpp PROPERTIES COMPILE_OPTIONS "-O3" SKIP_PRECOMPILE_HEADERS ON)
