@@ -23,8 +23,8 @@
 
 namespace {
 
-constexpr std::int64_t kSamples = 5 * 16000;
-constexpr std::int64_t kMelFrames = 1 + kSamples / 256;  // 313
+constexpr std::int64_t kModelSamples = 5 * 16000;
+constexpr std::int64_t kMelFrames = 1 + kModelSamples / 256;  // 313
 
 struct Item {
   torch::Tensor ids, durations, audio, samples;
@@ -43,9 +43,9 @@ Item make_item() {
   }
   it.ids = torch::tensor(ids, torch::kInt64).unsqueeze(0);
   it.durations = torch::tensor(durs, torch::kInt64).unsqueeze(0);
-  const auto t = torch::arange(kSamples, torch::kFloat32) / 16000.0;
+  const auto t = torch::arange(kModelSamples, torch::kFloat32) / 16000.0;
   it.audio = torch::sin(2 * M_PI * (200 + 100 * t) * t).unsqueeze(0);
-  it.samples = torch::tensor({kSamples}, torch::kInt64);
+  it.samples = torch::tensor({kModelSamples}, torch::kInt64);
   it.out_frames = tb::resampled_frames(kMelFrames, 0.016, 30.0);
   return it;
 }

@@ -24,7 +24,7 @@ namespace {
 constexpr const char* kFile = "file://";
 constexpr const char* kTcp = "tcp://";
 
-bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
+bool has_prefix(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
 
 // "host", port of "tcp://host:port" ("[::1]:port" for IPv6); port 0 when absent.
 std::pair<std::string, int> host_port(const std::string& rendezvous) {
@@ -39,7 +39,7 @@ std::pair<std::string, int> host_port(const std::string& rendezvous) {
   return {host, p >= 1 && p <= 65535 ? p : 0};
 }
 
-bool loopback(const std::string& host) { return host == "localhost" || starts_with(host, "127.") || host == "::1"; }
+bool loopback(const std::string& host) { return host == "localhost" || has_prefix(host, "127.") || host == "::1"; }
 
 // The first line of a libtorch / Gloo message (they append a backtrace).
 std::string first_line(const char* what) {
@@ -74,12 +74,12 @@ void DistributedOptions::check() const {
   TB_CHECK(std::isfinite(timeout_s) && timeout_s > 0, ConfigError, "distributed: timeout_s {} is not positive",
            timeout_s);
   if (world_size == 1 && rendezvous.empty()) return;
-  if (starts_with(rendezvous, kFile)) {
+  if (has_prefix(rendezvous, kFile)) {
     TB_CHECK(rendezvous.size() > std::string(kFile).size(), ConfigError,
              "distributed: the rendezvous '{}' names no file", rendezvous);
     return;
   }
-  TB_CHECK(starts_with(rendezvous, kTcp), ConfigError,
+  TB_CHECK(has_prefix(rendezvous, kTcp), ConfigError,
            "distributed: the rendezvous '{}' is neither file://PATH nor tcp://HOST:PORT", rendezvous);
   const auto [host, port] = host_port(rendezvous);
   TB_CHECK(!host.empty() && port > 0, ConfigError,
@@ -135,7 +135,7 @@ std::unique_ptr<ProcessGroup> ProcessGroup::join(const DistributedOptions& o) {
   const auto timeout = std::chrono::milliseconds(static_cast<std::int64_t>(std::ceil(o.timeout_s * 1000)));
   std::string host;
   try {
-    if (starts_with(o.rendezvous, kFile)) {
+    if (has_prefix(o.rendezvous, kFile)) {
       const std::filesystem::path file = o.rendezvous.substr(std::string(kFile).size());
       if (file.has_parent_path()) std::filesystem::create_directories(file.parent_path());
       g->impl_->store = c10::make_intrusive<::c10d::FileStore>(file.string(), o.world_size);

@@ -15,7 +15,7 @@ namespace {
 constexpr const char* kSignature =
     "forward(self, audio: Tensor, phone_ids: Optional[Tensor], durations: Optional[Tensor]) -> Tensor";
 
-std::string shape_text(const torch::Tensor& t) {
+std::string script_shape_text(const torch::Tensor& t) {
   std::string s = "[";
   for (std::int64_t i = 0; i < t.dim(); ++i) s += (i ? ", " : "") + std::to_string(t.size(i));
   return s + "]";
@@ -56,7 +56,7 @@ class Impl : public TorchScriptModel {
     auto t = out.toTensor();
     TB_CHECK(t.dim() == 2 && t.size(1) % 3 == 0 && t.is_floating_point(), ModelError,
              "{}: forward returned a {} tensor of shape {}; talkbench needs float vertices [T, 3 N_v]",
-             path_.string(), std::string(c10::toString(t.scalar_type())), shape_text(t));
+             path_.string(), std::string(c10::toString(t.scalar_type())), script_shape_text(t));
     return t.to(torch::kCPU).to(torch::kFloat32).contiguous();
   }
 

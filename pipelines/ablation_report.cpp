@@ -28,7 +28,7 @@ namespace {
 
 const std::vector<std::string>& kMetrics = ablation_metrics();
 
-std::string row_variant(const std::string& row) { return row.substr(0, row.find('=')); }
+std::string report_row_variant(const std::string& row) { return row.substr(0, row.find('=')); }
 std::string row_label(const std::string& row) {
   const auto eq = row.find('=');
   return eq == std::string::npos ? row : row.substr(eq + 1);
@@ -130,7 +130,7 @@ std::string learned_markdown(const json& a) {
 std::map<std::string, double> best_means(const json& variants, const json& rows) {
   std::map<std::string, double> best;
   for (const auto& r : rows) {
-    const std::string v = row_variant(r.get<std::string>());
+    const std::string v = report_row_variant(r.get<std::string>());
     for (const auto& m : kMetrics) {
       const json& x = variants[v]["metrics"][m]["mean"];
       if (!x.is_number()) continue;
@@ -144,7 +144,7 @@ std::map<std::string, double> best_means(const json& variants, const json& rows)
 // values when `pt`) and its LaTeX row (the best means in bold).
 void variant_row(const json& variants, const std::string& row, const json* pt,
                  const std::map<std::string, double>& best, std::string& md, std::string& tex) {
-  const std::string v = row_variant(row), label = row_label(row);
+  const std::string v = report_row_variant(row), label = row_label(row);
   const json& vj = variants[v];
   std::string cells;
   std::string texrow = label;

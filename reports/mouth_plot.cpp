@@ -12,7 +12,7 @@ namespace tb {
 namespace {
 
 // matplotlib's tab10 as plot.h documents it (method i's colour, as in the heatmaps' legends).
-constexpr std::array<std::array<std::uint8_t, 3>, 10> kTab10{{{31, 119, 180},
+constexpr std::array<std::array<std::uint8_t, 3>, 10> kMouthTab10{{{31, 119, 180},
                                                               {255, 127, 14},
                                                               {44, 160, 44},
                                                               {214, 39, 40},
@@ -74,7 +74,7 @@ LineChart mouth_chart(const MouthSeries& s, int width_px, int height_px) {
     c.series.push_back(std::move(line));
   }
   for (std::size_t i = 0; i < s.methods.size(); ++i) {
-    LineSeries m = timed(s.predicted[i], s.fps, s.methods[i], kTab10[i % kTab10.size()]);
+    LineSeries m = timed(s.predicted[i], s.fps, s.methods[i], kMouthTab10[i % kMouthTab10.size()]);
     if (!m.x.empty()) c.series.push_back(std::move(m));
   }
   c.series.push_back(timed(s.gt, s.fps, "ground truth", {0, 0, 0}));

@@ -20,7 +20,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string str(const json& j, const char* key) {
+std::string field_text(const json& j, const char* key) {
   auto it = j.find(key);
   if (it == j.end()) return "";
   if (it->is_string()) return it->get<std::string>();
@@ -40,24 +40,24 @@ std::vector<std::pair<std::string, std::string>> run_facts(const json& summary) 
   const json& run = run_of(summary);
   if (run.contains("dataset")) {
     const json& d = run.at("dataset");
-    std::string what = fmt::format("{} at {}", str(d, "layout"), str(d, "dir"));
+    std::string what = fmt::format("{} at {}", field_text(d, "layout"), field_text(d, "dir"));
     if (d.contains("synthetic") && d.at("synthetic").is_boolean() && d.at("synthetic").get<bool>())
       what += " (the synthetic corpus)";
     out.emplace_back("dataset", what);
   }
   if (run.contains("split"))
-    out.emplace_back("split", str(run, "split") == "all" ? std::string("all (every sequence of the dataset)")
-                                                         : fmt::format("{} ({})", str(run, "split"), str(run, "part")));
+    out.emplace_back("split", field_text(run, "split") == "all" ? std::string("all (every sequence of the dataset)")
+                                                         : fmt::format("{} ({})", field_text(run, "split"), field_text(run, "part")));
   if (run.contains("n_sequences"))
     out.emplace_back("sequences", fmt::format("{} scored by every method (of {} in the split{})",
-                                              str(run, "n_sequences"), str(run, "n_split"),
-                                              str(run, "n_split_skipped_by_loader").empty() ||
-                                                      str(run, "n_split_skipped_by_loader") == "0"
+                                              field_text(run, "n_sequences"), field_text(run, "n_split"),
+                                              field_text(run, "n_split_skipped_by_loader").empty() ||
+                                                      field_text(run, "n_split_skipped_by_loader") == "0"
                                                   ? std::string()
                                                   : fmt::format("; {} more skipped by the dataset loader",
-                                                                str(run, "n_split_skipped_by_loader"))));
+                                                                field_text(run, "n_split_skipped_by_loader"))));
   for (const char* key : {"identity", "pooling", "length", "units"}) {
-    if (run.contains(key)) out.emplace_back(key, str(run, key));
+    if (run.contains(key)) out.emplace_back(key, field_text(run, key));
   }
   return out;
 }
@@ -82,7 +82,7 @@ std::vector<std::string> run_notes(const json& summary) {
     if (items.empty()) continue;
     std::vector<std::string> first;
     for (std::size_t i = 0; i < items.size() && i < 3; ++i)
-      first.push_back(fmt::format("{}: {}", str(items[i], "item"), str(items[i], "reason")));
+      first.push_back(fmt::format("{}: {}", field_text(items[i], "item"), field_text(items[i], "reason")));
     out.push_back(fmt::format("the dataset loader {} {} item(s): {}{}", what, items.size(), fmt::join(first, "; "),
                               items.size() > 3 ? fmt::format("; and {} more (summary.json run.{})", items.size() - 3, key)
                                                : std::string()));
@@ -98,9 +98,9 @@ std::string method_desc(const json& m) {
     s += (s.empty() ? "" : "; ") + m.at("reference").get<std::string>();
   if (m.contains("description") && m.at("description").is_string() && !m.at("description").get<std::string>().empty())
     s += (s.empty() ? "" : "; ") + m.at("description").get<std::string>();
-  if (m.contains("adapter") && !str(m, "dir").empty()) {
+  if (m.contains("adapter") && !field_text(m, "dir").empty()) {
     if (!s.empty()) s += "; ";
-    s += fmt::format("{} files in {}", str(m, "adapter"), str(m, "dir"));
+    s += fmt::format("{} files in {}", field_text(m, "adapter"), field_text(m, "dir"));
   }
   return s;
 }
@@ -167,8 +167,8 @@ std::string head_html(const json& summary, const json& prov) {
   std::string h = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
   h += "<title>talkbench report</title>\n<style>" + std::string(kCss) + "</style>\n</head>\n<body>\n";
   h += "<h1>talkbench report</h1>\n";
-  h += fmt::format("<p class=\"muted\">talkbench {} (git {}), started {}</p>\n", html_escape(str(prov, "talkbench")),
-                   html_escape(str(prov, "git")), html_escape(str(prov, "started_utc")));
+  h += fmt::format("<p class=\"muted\">talkbench {} (git {}), started {}</p>\n", html_escape(field_text(prov, "talkbench")),
+                   html_escape(field_text(prov, "git")), html_escape(field_text(prov, "started_utc")));
   h += "<dl class=\"facts\">\n";
   for (const auto& [k, v] : run_facts(summary))
     h += fmt::format("<dt>{}</dt><dd>{}</dd>\n", html_escape(k), html_escape(v));
@@ -193,7 +193,7 @@ std::string methods_html(const json& summary, const std::vector<std::string>& me
                      html_escape(label),
                      std::string(sim ? " <span class=\"tag sim\">simulation</span>" : "") +
                          (ref ? " <span class=\"tag ref\">reference</span>" : ""),
-                     html_escape(method_desc(m)), html_escape(str(m, "n_sequences")), skipped);
+                     html_escape(method_desc(m)), html_escape(field_text(m, "n_sequences")), skipped);
   }
   h += "</table>\n";
   return h;
@@ -221,7 +221,7 @@ std::string result_table_html(const json& summary, const std::vector<std::string
     for (const auto& label : methods) {
       const json& mm = summary.at("methods").at(label).at("metrics");
       if (mm.contains(m) && mm.at(m).contains("unit")) {
-        unit = str(mm.at(m), "unit");
+        unit = field_text(mm.at(m), "unit");
         break;
       }
     }
@@ -260,9 +260,9 @@ std::string comparisons_html(const json& summary) {
   std::vector<std::pair<std::string, std::string>> pairs;
   std::map<std::pair<std::string, std::string>, std::map<std::string, const json*>> cells;
   for (const auto& c : summary.at("comparisons")) {
-    const auto key = std::make_pair(str(c, "a"), str(c, "b"));
+    const auto key = std::make_pair(field_text(c, "a"), field_text(c, "b"));
     if (!cells.count(key)) pairs.push_back(key);
-    cells[key][str(c, "metric")] = &c;
+    cells[key][field_text(c, "metric")] = &c;
   }
   for (const auto& group : table_groups(summary)) {
     h += fmt::format("<h3>{}</h3>\n<table>\n<tr><th>A &minus; B</th>", html_escape(group.title));
@@ -308,7 +308,7 @@ std::string skipped_html(const json& summary, const std::vector<std::string>& me
     for (const auto& s : m.at("skipped")) {
       any_skipped = true;
       sk += fmt::format("<tr><td>{}</td><td>{}</td><td style=\"text-align:left\">{}</td></tr>\n", html_escape(label),
-                        html_escape(str(s, "item")), html_escape(str(s, "reason")));
+                        html_escape(field_text(s, "item")), html_escape(field_text(s, "reason")));
     }
   }
   sk += "</table>\n";
@@ -322,7 +322,7 @@ std::string skipped_html(const json& summary, const std::vector<std::string>& me
                                       std::pair<const json*, const char*>{&ds_notes, "kept, noted"}})
       for (const auto& s : *items)
         h += fmt::format("<tr><td>{}</td><td>{}</td><td style=\"text-align:left\">{}</td></tr>\n", what,
-                         html_escape(str(s, "item")), html_escape(str(s, "reason")));
+                         html_escape(field_text(s, "item")), html_escape(field_text(s, "reason")));
     h += "</table>\n";
   }
   return h;

@@ -34,7 +34,7 @@ namespace tb {
 
 namespace {
 
-bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; }
+bool is_mesh_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; }
 
 // ---------------------------------------------------------------- PLY
 
@@ -135,10 +135,10 @@ class PlyBody {
   }
 
   double read_ascii(PlyType t) {
-    while (pos_ < bytes_.size() && is_space(bytes_[pos_])) ++pos_;
+    while (pos_ < bytes_.size() && is_mesh_space(bytes_[pos_])) ++pos_;
     if (pos_ >= bytes_.size()) fail("file ends inside the data (expected a number)");
     std::size_t end = pos_;
-    while (end < bytes_.size() && !is_space(bytes_[end])) ++end;
+    while (end < bytes_.size() && !is_mesh_space(bytes_[end])) ++end;
     const char* first = bytes_.data() + pos_;
     const char* last = bytes_.data() + end;
     double value = 0.0;
@@ -165,9 +165,9 @@ std::vector<std::string_view> split_words(std::string_view line) {
   std::vector<std::string_view> out;
   std::size_t i = 0;
   while (i < line.size()) {
-    while (i < line.size() && is_space(line[i])) ++i;
+    while (i < line.size() && is_mesh_space(line[i])) ++i;
     std::size_t j = i;
-    while (j < line.size() && !is_space(line[j])) ++j;
+    while (j < line.size() && !is_mesh_space(line[j])) ++j;
     if (j > i) out.push_back(line.substr(i, j - i));
     i = j;
   }

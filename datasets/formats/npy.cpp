@@ -154,7 +154,7 @@ class HeaderParser {
 
 // Parses the header in `head` (the file's first bytes, possibly all of it) of
 // a file of `file_size` bytes.
-NpyHeader parse_header(std::string_view head, std::uint64_t file_size, const std::string& name) {
+NpyHeader parse_npy_header(std::string_view head, std::uint64_t file_size, const std::string& name) {
   if (head.size() < 8 || head.substr(0, 6) != std::string_view(kMagic, 6)) {
     throw format_error(name, "byte 0", "expected the magic \\x93NUMPY (not an npy file)");
   }
@@ -286,11 +286,11 @@ NpyHeader read_npy_header(const std::filesystem::path& path) {
     head.resize(static_cast<std::size_t>(want));
     read_at(fd.fd(), reinterpret_cast<std::byte*>(head.data()), head.size(), 0, path.string());
   }
-  return parse_header(head, size, path.string());
+  return parse_npy_header(head, size, path.string());
 }
 
 NdArray parse_npy(std::string_view bytes, const std::string& name) {
-  const NpyHeader h = parse_header(bytes, bytes.size(), name);
+  const NpyHeader h = parse_npy_header(bytes, bytes.size(), name);
   const std::string_view data = bytes.substr(h.data_offset);
   if (h.dtype == "|O") refuse_object(name, data, h.data_offset);
   auto buffer = std::make_shared<std::string>(data);
@@ -318,7 +318,7 @@ NdArray read_npy(const std::filesystem::path& path, FileDigest* digest) {
   }
   if (digest != nullptr) *digest = FileDigest{name, total, total ? hash->value() : xxh3_64("", 0)};
   const NpyHeader h =
-      parse_header(std::string_view(reinterpret_cast<const char*>(buffer.get()), total), size, name);
+      parse_npy_header(std::string_view(reinterpret_cast<const char*>(buffer.get()), total), size, name);
   const std::size_t nbytes = total - static_cast<std::size_t>(h.data_offset);
   const std::byte* p = buffer.get() + h.data_offset;
   if (h.dtype == "|O") refuse_object(name, std::string_view(reinterpret_cast<const char*>(p), nbytes), h.data_offset);

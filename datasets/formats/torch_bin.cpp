@@ -25,7 +25,7 @@ namespace tb {
 namespace {
 
 // Printable form of untrusted text (names from the file) for messages.
-std::string shown(std::string_view s) {
+std::string shown_entry(std::string_view s) {
   if (s.size() > 200) return printable_utf8(s.substr(0, 200)) + "...";
   return printable_utf8(s);
 }
@@ -90,8 +90,8 @@ bool on_torch_allow_list(const std::string& g) {
 constexpr std::size_t kMaxValues = std::size_t{1} << 23;
 
 // The globals allowed (a storage class's value: its StorageType), and the objects made.
-enum Global { kOrderedDict, kRebuildTensorV2, kRebuildTensor, kRebuildParameter, kParameter, kSize, kStorageClass };
-enum Object {
+enum TorchGlobal { kOrderedDict, kRebuildTensorV2, kRebuildTensor, kRebuildParameter, kParameter, kSize, kStorageClass };
+enum TorchObject {
   kStorageObject,  // i: the index into the archive's storages
   kTensorObject,   // value: its TensorInfo
 };
@@ -138,7 +138,7 @@ class TorchWeightsPolicy : public PicklePolicy {
 
   PickleNode* global(PickleMachine& m, std::string_view module, std::string_view name) override {
     std::string full = m.utf8(module) + "." + m.utf8(name);
-    static const std::unordered_map<std::string, Global> kAllowed = {
+    static const std::unordered_map<std::string, TorchGlobal> kAllowed = {
         {"collections.OrderedDict", kOrderedDict},
         {"torch._utils._rebuild_tensor_v2", kRebuildTensorV2},
         {"torch._utils._rebuild_tensor", kRebuildTensor},
@@ -157,14 +157,14 @@ class TorchWeightsPolicy : public PicklePolicy {
     if (on_torch_allow_list(full))
       m.fail(fmt::format("global '{}' is on torch.load(weights_only=True)'s list but not read here: this reader "
                          "takes dense tensors of float, int and bool storages only",
-                         shown(full)));
+                         shown_entry(full)));
     m.fail(fmt::format("refused global '{}': torch.load(weights_only=True) does not allow it, and a state dict of "
                        "tensors never needs it",
-                       shown(full)));
+                       shown_entry(full)));
   }
 
   PickleNode* call(PickleMachine& m, PickleNode* f, const std::vector<PickleNode*>& a, const char* op) override {
-    switch (static_cast<Global>(f->tag)) {
+    switch (static_cast<TorchGlobal>(f->tag)) {
       case kOrderedDict:
         m.arity(f, a, 0, 0);
         return m.make(PickleType::kDict);
@@ -250,7 +250,7 @@ class TorchWeightsPolicy : public PicklePolicy {
       std::vector<std::string> keys;
       for (std::size_t k = 0; k < a[6]->items.size(); k += 2) {
         const PickleNode* key = a[6]->items[k];
-        keys.push_back(key->type == PickleType::kStr ? shown(key->s) : m.a_type(key));
+        keys.push_back(key->type == PickleType::kStr ? shown_entry(key->s) : m.a_type(key));
       }
       m.fail(fmt::format("{}: tensor metadata (keys {}) is not read", fn, fmt::join(keys, ", ")));
     }
@@ -329,20 +329,20 @@ class Archive {
     if (slash == std::string::npos || slash == 0)
       throw format_error(file_, "", fmt::format("the first entry {} is not in a folder: a torch.save archive keeps its "
                                                 "entries under one top folder",
-                                                shown(first)));
+                                                shown_entry(first)));
     prefix_ = first.substr(0, slash + 1);
 
     const ZipEntry* version = find("version");
     if (version == nullptr) version = find(".data/version");
     if (version == nullptr)
-      throw format_error(file_, "", fmt::format("no {}version entry: not a torch.save archive", shown(prefix_)));
+      throw format_error(file_, "", fmt::format("no {}version entry: not a torch.save archive", shown_entry(prefix_)));
     check_version(*version);
     if (const ZipEntry* order = find("byteorder")) check_byteorder(*order);
     const ZipEntry* pkl = find("data.pkl");
     if (pkl == nullptr)
       throw format_error(file_, "", fmt::format("no {}data.pkl entry: not a torch.save archive of tensors (a "
                                                 "TorchScript archive holds code/ and constants.pkl instead)",
-                                                shown(prefix_)));
+                                                shown_entry(prefix_)));
     return state_dict(*pkl);
   }
 
@@ -368,7 +368,7 @@ class Archive {
   std::vector<std::pair<std::string, NdArray>> state_dict(const ZipEntry& pkl) {
     TorchWeightsPolicy policy([this](const std::string& key, const StorageType* type, std::uint64_t numel,
                                      const std::string& where) { return storage(key, type, numel, where); });
-    PickleMachine m(zip_->contents(pkl), file_, fmt::format("entry {} ", shown(pkl.name)), policy);
+    PickleMachine m(zip_->contents(pkl), file_, fmt::format("entry {} ", shown_entry(pkl.name)), policy);
     const PickleNode* root = m.run();
     if (root->type != PickleType::kDict)
       m.fail_end(fmt::format("the pickle holds {}, not a state dict (a dict of name -> tensor)", m.a_type(root)));
@@ -381,7 +381,7 @@ class Archive {
       if (key->type != PickleType::kStr)
         m.fail_end(fmt::format("state dict key {} is {}, not a str", k / 2, m.a_type(key)));
       if (value->type != PickleType::kObject || value->tag != kTensorObject)
-        throw format_error(file_, fmt::format("key \"{}\"", shown(key->s)),
+        throw format_error(file_, fmt::format("key \"{}\"", shown_entry(key->s)),
                            fmt::format("the value is {}, not a tensor: this reader takes a flat state dict of name "
                                        "-> tensor (a training checkpoint's nested dicts are not read)",
                                        m.a_type(value)));
@@ -392,9 +392,9 @@ class Archive {
 
   void check_version(const ZipEntry& e) const {
     std::string_view v = zip_->contents(e);
-    const std::string where = fmt::format("entry {}", shown(e.name));
+    const std::string where = fmt::format("entry {}", shown_entry(e.name));
     if (!v.empty() && v.back() == '\n') v.remove_suffix(1);
-    const std::string text = shown(v);
+    const std::string text = shown_entry(v);
     std::uint64_t n = 0;
     bool ok = !v.empty() && v.size() <= 18;
     for (const char c : v) {
@@ -408,16 +408,16 @@ class Archive {
   void check_byteorder(const ZipEntry& e) const {
     const std::string_view v = zip_->contents(e);
     if (v == "little") return;
-    const std::string where = fmt::format("entry {}", shown(e.name));
+    const std::string where = fmt::format("entry {}", shown_entry(e.name));
     if (v == "big")
       throw format_error(file_, where,
                          "the storages are big-endian (byteorder \"big\"): only little-endian files are read; load "
                          "and save it again on a little-endian machine");
-    throw format_error(file_, where, fmt::format("expected \"little\" or \"big\", got \"{}\"", shown(v)));
+    throw format_error(file_, where, fmt::format("expected \"little\" or \"big\", got \"{}\"", shown_entry(v)));
   }
 
   std::size_t storage(const std::string& key, const StorageType* type, std::uint64_t numel, const std::string& where) {
-    const std::string what = fmt::format("storage '{}'", shown(key));
+    const std::string what = fmt::format("storage '{}'", shown_entry(key));
     if (const auto it = storage_index_.find(key); it != storage_index_.end()) {
       const Storage& s = storages_[it->second];
       if (s.type != type || s.numel != numel)
@@ -428,9 +428,9 @@ class Archive {
     }
     const ZipEntry* e = find("data/" + key);
     if (e == nullptr)
-      throw format_error(file_, where, fmt::format("{}: no entry {}data/{}", what, shown(prefix_), shown(key)));
+      throw format_error(file_, where, fmt::format("{}: no entry {}data/{}", what, shown_entry(prefix_), shown_entry(key)));
     if (numel > std::numeric_limits<std::uint64_t>::max() / type->size || numel * type->size != e->size)
-      throw format_error(file_, fmt::format("entry {}", shown(e->name)),
+      throw format_error(file_, fmt::format("entry {}", shown_entry(e->name)),
                          fmt::format("{} of {} elements of {}Storage needs {} bytes, the entry holds {}", what, numel,
                                      type->name,
                                      numel > std::numeric_limits<std::uint64_t>::max() / type->size
@@ -475,7 +475,7 @@ class Archive {
     }
     const std::size_t out_item = type.widen ? 4 : type.size;
     if (count > budget_ / out_item)
-      throw format_error(file_, fmt::format("tensor \"{}\"", shown(name)),
+      throw format_error(file_, fmt::format("tensor \"{}\"", shown_entry(name)),
                          fmt::format("copying out its {} elements ({}) would take more than the {} bytes left for "
                                      "copies (4 x the file's size + 64 MiB in all)",
                                      count, contiguous ? "widened" : "strided", budget_));
@@ -491,7 +491,7 @@ class Archive {
   // The number of elements; checks that the last one, storage_offset + sum
   // (size_i - 1) stride_i, lies within the storage (for a non-empty tensor).
   std::uint64_t element_count(const std::string& name, const TensorInfo& t, const Storage& s) const {
-    const std::string where = fmt::format("tensor \"{}\"", shown(name));
+    const std::string where = fmt::format("tensor \"{}\"", shown_entry(name));
     std::uint64_t count = 1;
     for (const std::int64_t d : t.shape) {
       if (__builtin_mul_overflow(count, static_cast<std::uint64_t>(d), &count))
@@ -514,7 +514,7 @@ class Archive {
                          fmt::format("size ({}) with stride ({}) from storage_offset {} reaches past the {} elements "
                                      "of storage '{}'",
                                      fmt::join(t.shape, ", "), fmt::join(t.stride, ", "), t.offset, s.numel,
-                                     shown(s.key)));
+                                     shown_entry(s.key)));
     return count;
   }
 

@@ -29,7 +29,7 @@ float load_float_le(const char* p) {
 }
 
 template <typename T>
-void put_le(std::string& out, T v) {
+void put_vl_le(std::string& out, T v) {
   for (std::size_t i = 0; i < sizeof(T); ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
 }
 }  // namespace
@@ -77,12 +77,12 @@ void write_vl(const std::filesystem::path& path, const std::vector<float>& posit
            "{}: {} vertices do not fit a uint32 header", path.string(), n);
   std::string out;
   out.reserve(8 + positions_v3.size() * 4);
-  if (uint64_header) put_le<std::uint64_t>(out, n);
-  else put_le<std::uint32_t>(out, static_cast<std::uint32_t>(n));
+  if (uint64_header) put_vl_le<std::uint64_t>(out, n);
+  else put_vl_le<std::uint32_t>(out, static_cast<std::uint32_t>(n));
   for (float f : positions_v3) {
     std::uint32_t u;
     std::memcpy(&u, &f, 4);
-    put_le<std::uint32_t>(out, u);
+    put_vl_le<std::uint32_t>(out, u);
   }
   write_file_atomic(path, out);
 }

@@ -21,7 +21,7 @@ std::uint32_t le32(std::string_view b, std::size_t at) { return static_cast<std:
 std::uint64_t le64(std::string_view b, std::size_t at) { return le(b, at, 8); }
 
 // Printable form of untrusted text (names from the file) for messages.
-std::string shown(std::string_view s) {
+std::string shown_zip_name(std::string_view s) {
   if (s.size() > 200) return printable_utf8(s.substr(0, 200)) + "...";
   return printable_utf8(s);
 }
@@ -96,7 +96,7 @@ class DirectoryReader {
       out.push_back(central_entry(p, cd_end, static_cast<std::size_t>(d.at), i));
       if (!seen.emplace(out.back().name, i).second)
         fail(fmt::format("central directory entry {}", i),
-             fmt::format("the name {} is there twice", shown(out.back().name)));
+             fmt::format("the name {} is there twice", shown_zip_name(out.back().name)));
     }
     if (p != cd_end)
       fail(fmt::format("byte {}", p),
@@ -199,7 +199,7 @@ class DirectoryReader {
       fail(where, "its name, extra field and comment run past the end of the central directory");
     ZipEntry e;
     e.name = std::string(b_.substr(p + kCentralBytes, name_len));
-    const std::string entry_where = fmt::format("entry {}", shown(e.name));
+    const std::string entry_where = fmt::format("entry {}", shown_zip_name(e.name));
     zip64_extra(b_.substr(p + kCentralBytes + name_len, extra_len), entry_where, r);
     if (r.uncomp == 0xFFFFFFFF || r.comp == 0xFFFFFFFF || r.local_at == 0xFFFFFFFF)
       fail(entry_where, "a size or offset defers to a ZIP64 extra field that is not there");
@@ -249,7 +249,7 @@ class DirectoryReader {
   // byte of its data (which follow the header's own name and extra field,
   // where torch pads to align the data to 64 bytes).
   std::uint64_t local_header(const std::string& name, const CentralRecord& r, std::size_t cd_at) const {
-    const std::string where = fmt::format("entry {} (local header at byte {})", shown(name), r.local_at);
+    const std::string where = fmt::format("entry {} (local header at byte {})", shown_zip_name(name), r.local_at);
     if (r.local_at > cd_at || cd_at - r.local_at < kLocalBytes)
       fail(where, fmt::format("the local header does not fit before the central directory at byte {}", cd_at));
     const std::size_t l = static_cast<std::size_t>(r.local_at);
@@ -258,7 +258,7 @@ class DirectoryReader {
     const std::size_t l_name = le16(b_, l + 26), l_extra = le16(b_, l + 28);
     if (cd_at - l - kLocalBytes < l_name + l_extra) fail(where, "its name and extra field run into the central directory");
     if (b_.substr(l + kLocalBytes, l_name) != name)
-      fail(where, fmt::format("the local header names {}", shown(b_.substr(l + kLocalBytes, l_name))));
+      fail(where, fmt::format("the local header names {}", shown_zip_name(b_.substr(l + kLocalBytes, l_name))));
     if (l_method != r.method)
       fail(where, fmt::format("the local header's method {} differs from the central directory's {}", l_method,
                               r.method));
@@ -314,7 +314,7 @@ const ZipEntry* ZipArchive::find(std::string_view name) const {
 }
 
 std::string_view ZipArchive::contents(const ZipEntry& e) const {
-  const std::string where = fmt::format("entry {}", shown(e.name));
+  const std::string where = fmt::format("entry {}", shown_zip_name(e.name));
   if (e.method != 0)
     throw format_error(file_, where,
                        fmt::format("compressed with {} (method {}): {}", zip_method_name(e.method), e.method,

@@ -15,7 +15,6 @@ namespace tb {
 
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 
 // Geometry of the fields at full strength, metres (times units_per_metre).
 constexpr double kJawMaxRad = 0.11;       // jaw 1: about 12 mm at the lips
@@ -224,9 +223,9 @@ double seal_at(const std::vector<Seal>& seals, double t) {
     if (d >= -s.left && d <= s.right) {
       v = 1.0;
     } else if (d < -s.left && s.ramp_left > 0 && d > -s.left - s.ramp_left) {
-      v = 0.5 * (1.0 - std::cos(kPi * (d + s.left + s.ramp_left) / s.ramp_left));
+      v = 0.5 * (1.0 - std::cos(std::numbers::pi * (d + s.left + s.ramp_left) / s.ramp_left));
     } else if (d > s.right && s.ramp_right > 0 && d < s.right + s.ramp_right) {
-      v = 0.5 * (1.0 + std::cos(kPi * (d - s.right) / s.ramp_right));
+      v = 0.5 * (1.0 + std::cos(std::numbers::pi * (d - s.right) / s.ramp_right));
     }
     seal = std::max(seal, v);
   }
@@ -290,7 +289,7 @@ VertexSequence animate(const HeadMesh& head, const std::vector<float>& template_
   double phase[6];
   {
     synth_detail::SplitMix rng(synth_detail::mix(options.seed, 0x4E4F44ull));
-    for (double& p : phase) p = rng.uniform(0.0, 2.0 * kPi);
+    for (double& p : phase) p = rng.uniform(0.0, 2.0 * std::numbers::pi);
   }
   for (std::int64_t f = 0; f < T; ++f) {
     const auto fi = static_cast<std::size_t>(f);
@@ -353,9 +352,9 @@ VertexSequence animate(const HeadMesh& head, const std::vector<float>& template_
     if (options.head_motion) {
       const double t = static_cast<double>(f) / curves.fps;
       const double g = style.head_motion_gain;
-      const double pitch = g * kHeadPitchRad * (0.6 * std::sin(2 * kPi * 0.31 * t + phase[0]) + 0.4 * std::sin(2 * kPi * 0.73 * t + phase[1]));
-      const double yaw = g * kHeadYawRad * (0.7 * std::sin(2 * kPi * 0.23 * t + phase[2]) + 0.3 * std::sin(2 * kPi * 0.61 * t + phase[3]));
-      const double roll = g * kHeadRollRad * std::sin(2 * kPi * 0.17 * t + phase[4]);
+      const double pitch = g * kHeadPitchRad * (0.6 * std::sin(2 * std::numbers::pi * 0.31 * t + phase[0]) + 0.4 * std::sin(2 * std::numbers::pi * 0.73 * t + phase[1]));
+      const double yaw = g * kHeadYawRad * (0.7 * std::sin(2 * std::numbers::pi * 0.23 * t + phase[2]) + 0.3 * std::sin(2 * std::numbers::pi * 0.61 * t + phase[3]));
+      const double roll = g * kHeadRollRad * std::sin(2 * std::numbers::pi * 0.17 * t + phase[4]);
       const Eigen::Matrix3d R = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()) *
                                  Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()) *
                                  Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()))

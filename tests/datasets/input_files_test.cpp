@@ -29,7 +29,7 @@ using testing::make_fifo;
 using testing::returns_without_blocking;
 using testing::TempDir;
 
-const std::vector<std::string> kSubjects = {"FaceTalk_170728_03272_TA", "FaceTalk_170904_00128_TA"};
+const std::vector<std::string> kFifoSubjects = {"FaceTalk_170728_03272_TA", "FaceTalk_170904_00128_TA"};
 
 std::string refusal(const fs::path& p) {
   return p.string() + ": is a FIFO (named pipe), not a regular file; talkbench reads only regular files";
@@ -55,9 +55,9 @@ std::string error_of(F f) {
 
 TEST(InputFiles, FifosInAProcessedFolderSkipTheirItemsWithTheReason) {
   TempDir dir;
-  testing::write_vocaset_processed(dir.path(), testing::make_tiny_vocaset(kSubjects, 2, 3));
-  const std::string s0 = kSubjects[0] + "_sentence";
-  const fs::path npy = make_fifo(dir / "vertices_npy" / (kSubjects[1] + "_sentence05.npy"));
+  testing::write_vocaset_processed(dir.path(), testing::make_tiny_vocaset(kFifoSubjects, 2, 3));
+  const std::string s0 = kFifoSubjects[0] + "_sentence";
+  const fs::path npy = make_fifo(dir / "vertices_npy" / (kFifoSubjects[1] + "_sentence05.npy"));
   fs::remove(dir / "wav" / (s0 + "02.wav"));
   const fs::path wav = make_fifo(dir / "wav" / (s0 + "02.wav"));
   const fs::path tg = make_fifo(dir / "alignments" / (s0 + "01.TextGrid"));
@@ -92,7 +92,7 @@ TEST(InputFiles, FifosInAProcessedFolderSkipTheirItemsWithTheReason) {
 
 TEST(InputFiles, AFifoAsAFileTheLayoutNeedsStopsTheOpenInOneLine) {
   TempDir dir;
-  testing::write_vocaset_processed(dir / "processed", testing::make_tiny_vocaset(kSubjects, 1, 3));
+  testing::write_vocaset_processed(dir / "processed", testing::make_tiny_vocaset(kFifoSubjects, 1, 3));
   fs::remove(dir / "processed" / "templates.pkl");
   const fs::path templates = make_fifo(dir / "processed" / "templates.pkl");
   std::string message;
@@ -100,7 +100,7 @@ TEST(InputFiles, AFifoAsAFileTheLayoutNeedsStopsTheOpenInOneLine) {
       templates, [&] { message = error_of([&] { open_dataset("vocaset", dir / "processed"); }); }));
   EXPECT_EQ(message, refusal(templates));
 
-  testing::write_vocaset_original(dir / "original", testing::make_tiny_vocaset(kSubjects, 1, 3));
+  testing::write_vocaset_original(dir / "original", testing::make_tiny_vocaset(kFifoSubjects, 1, 3));
   fs::remove(dir / "original" / "data_verts.npy");
   const fs::path verts = make_fifo(dir / "original" / "data_verts.npy");
   ASSERT_TRUE(returns_without_blocking(verts, [&] { message = detect_layout(dir / "original"); }));

@@ -23,7 +23,7 @@ TEST(IndexList, SeparatorsAndLines) {
   EXPECT_EQ(parse_float_mask("0.5\n1e-3\n0\n", "m.txt"), (std::vector<float>{0.5f, 1e-3f, 0.0f}));
 }
 
-void expect_error(const std::string& text, const std::string& needle, bool mask = false) {
+void expect_list_error(const std::string& text, const std::string& needle, bool mask = false) {
   try {
     if (mask) parse_float_mask(text, "bad.txt");
     else parse_index_list(text, "bad.txt");
@@ -35,15 +35,15 @@ void expect_error(const std::string& text, const std::string& needle, bool mask 
 }
 
 TEST(IndexList, HostileText) {
-  expect_error("1, 2\n3, x\n", "line 2");
-  expect_error("1, -2", "outside");
-  expect_error("99999999999999999999", "outside");
-  expect_error("12abc", "expected a vertex id");
-  expect_error("4294967296", "outside");
-  expect_error("0.25\n0.5\n", "threshold");
-  expect_error("1\n\xff\xfe\n", "line 2");
-  expect_error("0.5\nnan\n", "finite", true);
-  expect_error("0.5\n1e999\n", "finite", true);
+  expect_list_error("1, 2\n3, x\n", "line 2");
+  expect_list_error("1, -2", "outside");
+  expect_list_error("99999999999999999999", "outside");
+  expect_list_error("12abc", "expected a vertex id");
+  expect_list_error("4294967296", "outside");
+  expect_list_error("0.25\n0.5\n", "threshold");
+  expect_list_error("1\n\xff\xfe\n", "line 2");
+  expect_list_error("0.5\nnan\n", "finite", true);
+  expect_list_error("0.5\n1e999\n", "finite", true);
 }
 
 TEST(IndexList, WriteRoundTripsAndSpecs) {

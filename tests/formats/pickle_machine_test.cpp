@@ -55,7 +55,7 @@ class PlainPolicy : public PicklePolicy {
   std::string object_name(const PickleNode&) const override { return "an object"; }
 };
 
-std::string str(const std::string& s) { return "X" + std::string(1, static_cast<char>(s.size())) + "\0\0\0"s + s; }
+std::string machine_str(const std::string& s) { return "X" + std::string(1, static_cast<char>(s.size())) + "\0\0\0"s + s; }
 
 // The message reading `bytes` as x.pkl with `policy` gives.
 std::string refusal(const std::string& bytes, PicklePolicy& policy, const std::string& place = "") {
@@ -85,7 +85,7 @@ TEST(PickleMachine, PlainValuesAsPythonBuildsThem) {
   PlainPolicy plain;
   const std::string file = "x.pkl";
   // {"a": 1, "b": 2, "a": 3}: "a" keeps its place and takes 3; True and 1 are one key.
-  const std::string bytes = "\x80\x02}q\x00("s + str("a") + "K\x01" + str("b") + "K\x02" + str("a") + "K\x03" +
+  const std::string bytes = "\x80\x02}q\x00("s + machine_str("a") + "K\x01" + machine_str("b") + "K\x02" + machine_str("a") + "K\x03" +
                             "\x88K\x04K\x01K\x05u.";
   PickleMachine m(bytes, file, "", plain);
   const PickleNode* d = m.run();
@@ -113,7 +113,7 @@ TEST(PickleMachine, PlainValuesAsPythonBuildsThem) {
 TEST(PickleMachine, GlobalsCallsBuildAndPersistentIdsGoToThePolicy) {
   PointPolicy points;
   const std::string file = "p.pkl";
-  const std::string bytes = "\x80\x02" "ctest\npoint\nK\x01K\x02\x86R" + str("abc") + "b" + str("id") + "QPxyz\n\x87.";
+  const std::string bytes = "\x80\x02" "ctest\npoint\nK\x01K\x02\x86R" + machine_str("abc") + "b" + machine_str("id") + "QPxyz\n\x87.";
   PickleMachine m(bytes, file, "", points);
   const PickleNode* t = m.run();
   ASSERT_EQ(t->items.size(), 3u);
@@ -135,7 +135,7 @@ TEST(PickleMachine, CallsAreCheckedBeforeThePolicySeesThem) {
             "x.pkl: byte 14: REDUCE of test.point: the arguments are an int, not a tuple");
   // OBJ: the class and its arguments above a MARK.
   const std::string file = "x.pkl";
-  const std::string obj = "(ctest\npoint\nK\x01K\x02o" + str("x") + "b.";
+  const std::string obj = "(ctest\npoint\nK\x01K\x02o" + machine_str("x") + "b.";
   PickleMachine m(obj, file, "", points);
   const PickleNode* p = m.run();
   EXPECT_EQ(p->i, 12);

@@ -35,7 +35,7 @@ TEST(Vl, HandMadeBytes) {
   EXPECT_EQ(parse_vl(std::string(4, '\0'), "empty.vl"), std::vector<float>{});
 }
 
-void expect_error(const std::string& bytes, const std::string& needle) {
+void expect_vl_error(const std::string& bytes, const std::string& needle) {
   try {
     parse_vl(bytes, "bad.vl");
     ADD_FAILURE() << needle;
@@ -52,12 +52,12 @@ TEST(Vl, PythonWrittenFixtures) {
 }
 
 TEST(Vl, HostileFiles) {
-  expect_error("", "neither");
-  expect_error(std::string(21, '\0'), "neither");
+  expect_vl_error("", "neither");
+  expect_vl_error(std::string(21, '\0'), "neither");
   // Right size for a uint32 header, but it claims 10^9 vertices.
-  expect_error(std::string("\x00\xca\x9a\x3b", 4) + std::string(12, '\0'), "says 1000000000 vertices");
+  expect_vl_error(std::string("\x00\xca\x9a\x3b", 4) + std::string(12, '\0'), "says 1000000000 vertices");
   // A NaN coordinate.
-  expect_error(std::string("\x01\x00\x00\x00", 4) + std::string("\x00\x00\xc0\x7f", 4) + std::string(8, '\0'), "non-finite");
+  expect_vl_error(std::string("\x01\x00\x00\x00", 4) + std::string("\x00\x00\xc0\x7f", 4) + std::string(8, '\0'), "non-finite");
   EXPECT_THROW(read_vl("/nonexistent/x.vl"), IoError);
 }
 

@@ -18,7 +18,7 @@ namespace {
 using ::tb::testing::fixture;
 using ::tb::testing::format_error_of;
 
-std::string le(std::uint64_t v, int n) {
+std::string zip_le(std::uint64_t v, int n) {
   std::string out;
   for (int k = 0; k < n; ++k) out += static_cast<char>((v >> (8 * k)) & 0xFF);
   return out;
@@ -35,21 +35,21 @@ struct Entry {
 
 // A zip archive laid out as Python's zipfile writes one (CRC and sizes in the
 // local headers), with `comment` after the end record.
-std::string zip_of(const std::vector<Entry>& entries, const std::string& comment = "") {
+std::string zip_test_archive(const std::vector<Entry>& entries, const std::string& comment = "") {
   std::string out, cd;
   for (const Entry& e : entries) {
     const std::uint32_t crc = e.own_crc ? e.crc : zip_crc32(e.data);
-    const std::string sizes = le(crc, 4) + le(e.data.size(), 4) + le(e.data.size(), 4);
+    const std::string sizes = zip_le(crc, 4) + zip_le(e.data.size(), 4) + zip_le(e.data.size(), 4);
     const std::size_t at = out.size();
-    out += "PK\x03\x04" + le(20, 2) + le(e.flags, 2) + le(e.method, 2) + le(0, 4) + sizes + le(e.name.size(), 2) +
-           le(0, 2) + e.name + e.data;
-    cd += "PK\x01\x02" + le(20, 2) + le(20, 2) + le(e.flags, 2) + le(e.method, 2) + le(0, 4) + sizes +
-          le(e.name.size(), 2) + le(0, 2) + le(0, 2) + le(0, 2) + le(0, 2) + le(0, 4) + le(at, 4) + e.name;
+    out += "PK\x03\x04" + zip_le(20, 2) + zip_le(e.flags, 2) + zip_le(e.method, 2) + zip_le(0, 4) + sizes + zip_le(e.name.size(), 2) +
+           zip_le(0, 2) + e.name + e.data;
+    cd += "PK\x01\x02" + zip_le(20, 2) + zip_le(20, 2) + zip_le(e.flags, 2) + zip_le(e.method, 2) + zip_le(0, 4) + sizes +
+          zip_le(e.name.size(), 2) + zip_le(0, 2) + zip_le(0, 2) + zip_le(0, 2) + zip_le(0, 2) + zip_le(0, 4) + zip_le(at, 4) + e.name;
   }
   const std::size_t cd_at = out.size();
   out += cd;
-  out += "PK\x05\x06" + le(0, 2) + le(0, 2) + le(entries.size(), 2) + le(entries.size(), 2) + le(cd.size(), 4) +
-         le(cd_at, 4) + le(comment.size(), 2) + comment;
+  out += "PK\x05\x06" + zip_le(0, 2) + zip_le(0, 2) + zip_le(entries.size(), 2) + zip_le(entries.size(), 2) + zip_le(cd.size(), 4) +
+         zip_le(cd_at, 4) + zip_le(comment.size(), 2) + comment;
   return out;
 }
 
@@ -66,7 +66,7 @@ TEST(Zip, Crc32OfTheCheckString) {
 }
 
 TEST(Zip, ListsFindsAndReadsStoredEntries) {
-  const std::string bytes = zip_of(kTwo, "a comment");
+  const std::string bytes = zip_test_archive(kTwo, "a comment");
   const ZipArchive zip(bytes, "two.zip");
   ASSERT_EQ(zip.entries().size(), 2u);
   EXPECT_EQ(zip.entries()[0].name, "top/x.txt");
@@ -103,17 +103,17 @@ TEST(Zip, ReadsATorchSaveArchiveWithZip64Records) {
 TEST(Zip, ACrcOfZeroIsNotComputedAndAnotherCrcIsChecked) {
   std::vector<Entry> entries = kTwo;
   entries[0].own_crc = true;  // crc 0: not computed
-  const std::string zero = zip_of(entries);
+  const std::string zero = zip_test_archive(entries);
   const ZipArchive unchecked(zero, "z.zip");
   EXPECT_EQ(unchecked.contents(unchecked.entries()[0]), "hello");
   entries[0].crc = 0x12345678;
-  const std::string bytes = zip_of(entries);
+  const std::string bytes = zip_test_archive(entries);
   const ZipArchive zip(bytes, "z.zip");
   EXPECT_EQ(format_error_of([&] { zip.contents(zip.entries()[0]); }),
             "z.zip: entry top/x.txt: CRC-32 3610a686 of its 5 bytes differs from the recorded 12345678 (the file is "
             "damaged)");
   // A damaged byte of the data.
-  std::string damaged = zip_of(kTwo);
+  std::string damaged = zip_test_archive(kTwo);
   damaged[39] = 'j';
   const ZipArchive zd(damaged, "d.zip");
   EXPECT_NE(format_error_of([&] { zd.contents(zd.entries()[0]); }).find("d.zip: entry top/x.txt: CRC-32 "),
@@ -123,7 +123,7 @@ TEST(Zip, ACrcOfZeroIsNotComputedAndAnotherCrcIsChecked) {
 TEST(Zip, OtherMethodsAreListedButRefusedWhenReadNamingTheMethod) {
   std::vector<Entry> entries = kTwo;
   entries[0].method = 8;
-  const std::string bytes = zip_of(entries);
+  const std::string bytes = zip_test_archive(entries);
   const ZipArchive zip(bytes, "d.zip");
   EXPECT_EQ(zip.entries()[0].method, 8);
   EXPECT_EQ(format_error_of([&] { zip.contents(zip.entries()[0]); }),
@@ -145,7 +145,7 @@ TEST(Zip, NotAZipOrCutShortSaysSo) {
             "e.zip: 0 bytes: not a zip archive (no end-of-central-directory record)");
   EXPECT_EQ(format_error_of([] { ZipArchive("hello world, not a zip at all", "t.txt", ZipNotes{", as x is", ""}); }),
             "t.txt: 29 bytes: not a zip archive (no end-of-central-directory record), as x is");
-  const std::string bytes = zip_of(kTwo);
+  const std::string bytes = zip_test_archive(kTwo);
   EXPECT_EQ(format_error_of([&] { ZipArchive(bytes.substr(0, 60), "cut.zip"); }),
             "cut.zip: 60 bytes: a zip archive cut short: no end-of-central-directory record in its last 65557 bytes");
   // Every truncation is a FormatError naming the file; the whole archive reads.
@@ -154,31 +154,31 @@ TEST(Zip, NotAZipOrCutShortSaysSo) {
     EXPECT_EQ(msg.rfind("cut.zip: ", 0), 0u) << n << ": " << msg;
   }
   // A comment that claims more bytes than follow hides the end record.
-  std::string long_comment = zip_of(kTwo, "abc");
+  std::string long_comment = zip_test_archive(kTwo, "abc");
   long_comment.resize(long_comment.size() - 1);
   EXPECT_NE(format_error_of([&] { ZipArchive(long_comment, "c.zip"); }).find("a zip archive cut short"),
             std::string::npos);
 }
 
 TEST(Zip, HostileDirectoriesAreFormatErrorsNamingTheRecord) {
-  EXPECT_EQ(format_error_of([] { ZipArchive(zip_of({}), "none.zip"); }), "none.zip: the zip archive holds no entries");
-  EXPECT_EQ(format_error_of([] { ZipArchive(zip_of({{"a", "1"}, {"a", "2"}}), "twice.zip"); }),
+  EXPECT_EQ(format_error_of([] { ZipArchive(zip_test_archive({}), "none.zip"); }), "none.zip: the zip archive holds no entries");
+  EXPECT_EQ(format_error_of([] { ZipArchive(zip_test_archive({{"a", "1"}, {"a", "2"}}), "twice.zip"); }),
             "twice.zip: central directory entry 1: the name a is there twice");
-  EXPECT_EQ(format_error_of([] { ZipArchive(zip_of({{"a", "1", 0, 0x0001}}), "enc.zip"); }),
+  EXPECT_EQ(format_error_of([] { ZipArchive(zip_test_archive({{"a", "1", 0, 0x0001}}), "enc.zip"); }),
             "enc.zip: entry a: it is encrypted");
-  const std::string good = zip_of(kTwo);
+  const std::string good = zip_test_archive(kTwo);
   const std::size_t end = good.size() - 22;
   const std::size_t cd = good.find(std::string("PK\x01\x02", 4));
   {  // the central directory offset past its end
     std::string b = good;
-    b.replace(end + 16, 4, le(end, 4));
+    b.replace(end + 16, 4, zip_le(end, 4));
     EXPECT_NE(format_error_of([&] { ZipArchive(b, "off.zip"); })
                   .find("off.zip: byte " + std::to_string(end) + ": the central directory (offset"),
               std::string::npos);
   }
   {  // more entries than the directory can hold
     std::string b = good;
-    b.replace(end + 8, 4, le(9, 2) + le(9, 2));
+    b.replace(end + 8, 4, zip_le(9, 2) + zip_le(9, 2));
     EXPECT_EQ(format_error_of([&] { ZipArchive(b, "n.zip"); }),
               "n.zip: byte " + std::to_string(end) + ": 9 entries cannot fit in a central directory of " +
                   std::to_string(end - cd) + " bytes");
@@ -191,19 +191,19 @@ TEST(Zip, HostileDirectoriesAreFormatErrorsNamingTheRecord) {
   }
   {  // a STORED entry whose two sizes differ
     std::string b = good;
-    b.replace(cd + 24, 4, le(6, 4));
+    b.replace(cd + 24, 4, zip_le(6, 4));
     EXPECT_EQ(format_error_of([&] { ZipArchive(b, "s.zip"); }),
               "s.zip: entry top/x.txt: a STORED entry with a compressed size of 5 and an uncompressed size of 6");
   }
   {  // a saturated size without its ZIP64 extra field
     std::string b = good;
-    b.replace(cd + 20, 8, le(0xFFFFFFFF, 4) + le(0xFFFFFFFF, 4));
+    b.replace(cd + 20, 8, zip_le(0xFFFFFFFF, 4) + zip_le(0xFFFFFFFF, 4));
     EXPECT_EQ(format_error_of([&] { ZipArchive(b, "z.zip"); }),
               "z.zip: entry top/x.txt: a size or offset defers to a ZIP64 extra field that is not there");
   }
   {  // the end record's counts saturated without a ZIP64 locator
     std::string b = good;
-    b.replace(end + 10, 2, le(0xFFFF, 2));
+    b.replace(end + 10, 2, zip_le(0xFFFF, 2));
     EXPECT_NE(format_error_of([&] { ZipArchive(b, "z64.zip"); })
                   .find("defers to a ZIP64 end record that is not there"),
               std::string::npos);

@@ -32,7 +32,7 @@ std::int64_t sum(const Ids& v) {
 
 // The message of the ConfigError that f throws ("" when it throws none).
 template <typename F>
-std::string config_error(F&& f) {
+std::string content_error(F&& f) {
   try {
     f();
   } catch (const ConfigError& e) {
@@ -113,43 +113,43 @@ TEST(PhoneTrack, TheLastSegmentIsClippedOrExtendedToTheAudio) {
 
 TEST(PhoneTrack, BadAlignmentsAreConfigErrorsNamingTheFile) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  const std::string no_phones = config_error([] { phone_track(Alignment{}, 10, 0.016, "x.TextGrid"); });
+  const std::string no_phones = content_error([] { phone_track(Alignment{}, 10, 0.016, "x.TextGrid"); });
   EXPECT_EQ(no_phones, "x.TextGrid: the alignment has no phone intervals");
-  const std::string unknown = config_error([] {
+  const std::string unknown = content_error([] {
     phone_track(phones_only({{0.0, 0.1, "B"}, {0.1, 0.2, "AH3"}}), 10, 0.016, "x.TextGrid");
   });
   EXPECT_EQ(unknown,
             "x.TextGrid: phone 1 at 0.1 s: phone label \"AH3\" is not an ARPABET phone (closest: AH0, AH1, AH2)");
-  const std::string overlap = config_error([] {
+  const std::string overlap = content_error([] {
     phone_track(phones_only({{0.0, 0.2, "B"}, {0.1, 0.3, "AA1"}}), 10, 0.016, "x.TextGrid");
   });
   EXPECT_TRUE(contains(overlap, "x.TextGrid: phone 1 \"AA1\" starts at 0.1 s, before phone 0 \"B\" ends at 0.2 s"))
       << overlap;
-  EXPECT_TRUE(contains(config_error([] {
+  EXPECT_TRUE(contains(content_error([] {
                          phone_track(phones_only({{0.2, 0.3, "B"}, {0.0, 0.1, "AA1"}}), 10, 0.016, "x.TextGrid");
                        }),
                        "out of order"));
-  EXPECT_TRUE(contains(config_error([] {
+  EXPECT_TRUE(contains(content_error([] {
                          phone_track(phones_only({{0.0, 0.1, "<pad>"}}), 10, 0.016, "p");
                        }),
                        "padding"));
-  EXPECT_TRUE(contains(config_error([&] {
+  EXPECT_TRUE(contains(content_error([&] {
                          phone_track(phones_only({{0.0, nan, "B"}}), 10, 0.016, "n");
                        }),
                        "not both finite"));
-  EXPECT_TRUE(contains(config_error([] {
+  EXPECT_TRUE(contains(content_error([] {
                          phone_track(phones_only({{0.2, 0.1, "B"}}), 10, 0.016, "n");
                        }),
                        "not an interval"));
-  EXPECT_TRUE(contains(config_error([] {
+  EXPECT_TRUE(contains(content_error([] {
                          phone_track(phones_only({{-0.1, 0.1, "B"}}), 10, 0.016, "n");
                        }),
                        "not an interval"));
-  EXPECT_TRUE(contains(config_error([] {
+  EXPECT_TRUE(contains(content_error([] {
                          phone_track(phones_only({{0.0, 0.1, "B"}}), 0, 0.016, "z");
                        }),
                        "total_frames"));
-  EXPECT_TRUE(contains(config_error([] { phone_track(phones_only({{0.0, 0.1, "B"}}), 10, 0.0, "z"); }), "frame_s"));
+  EXPECT_TRUE(contains(content_error([] { phone_track(phones_only({{0.0, 0.1, "B"}}), 10, 0.0, "z"); }), "frame_s"));
   // Touching within 1 us is not an overlap.
   EXPECT_NO_THROW(phone_track(phones_only({{0.0, 0.1, "B"}, {0.1 - 1e-7, 0.2, "AA1"}}), 10, 0.016, "t"));
 }
@@ -172,15 +172,15 @@ TEST(ContentEdits, ParseReplaceAndMuteNormaliseTheirWords) {
 }
 
 TEST(ContentEdits, MalformedSpecsAreConfigErrorsNamingThem) {
-  EXPECT_TRUE(contains(config_error([] { parse_replace("watch cartoons"); }), "replace \"watch cartoons\": no '='"));
-  EXPECT_TRUE(contains(config_error([] { parse_replace("a=b=c"); }), "more than one '='"));
-  EXPECT_EQ(config_error([] { parse_replace("=read books"); }), "replace \"=read books\": no word before '='");
-  EXPECT_EQ(config_error([] { parse_replace("watch= "); }), "replace \"watch= \": no word after '='");
-  EXPECT_TRUE(contains(config_error([] { parse_replace("!!=x"); }), "no word before '='"));
-  EXPECT_TRUE(contains(config_error([] { parse_replace("a\xFF=b"); }), "invalid UTF-8 at byte 1"));
-  EXPECT_TRUE(contains(config_error([] { parse_mute("watch=read"); }), "'=' is for a replacement"));
-  EXPECT_EQ(config_error([] { parse_mute(" , "); }), "mute \" , \": no word to mute");
-  EXPECT_TRUE(contains(config_error([] { parse_mute("\xC3"); }), "invalid UTF-8"));
+  EXPECT_TRUE(contains(content_error([] { parse_replace("watch cartoons"); }), "replace \"watch cartoons\": no '='"));
+  EXPECT_TRUE(contains(content_error([] { parse_replace("a=b=c"); }), "more than one '='"));
+  EXPECT_EQ(content_error([] { parse_replace("=read books"); }), "replace \"=read books\": no word before '='");
+  EXPECT_EQ(content_error([] { parse_replace("watch= "); }), "replace \"watch= \": no word after '='");
+  EXPECT_TRUE(contains(content_error([] { parse_replace("!!=x"); }), "no word before '='"));
+  EXPECT_TRUE(contains(content_error([] { parse_replace("a\xFF=b"); }), "invalid UTF-8 at byte 1"));
+  EXPECT_TRUE(contains(content_error([] { parse_mute("watch=read"); }), "'=' is for a replacement"));
+  EXPECT_EQ(content_error([] { parse_mute(" , "); }), "mute \" , \": no word to mute");
+  EXPECT_TRUE(contains(content_error([] { parse_mute("\xC3"); }), "invalid UTF-8"));
 }
 
 // ---------------------------------------------------------------------------
@@ -310,7 +310,7 @@ TEST(ContentEdits, LabelsAreMatchedWholeAndTheFirstOccurrenceIsTaken) {
   EXPECT_EQ(r.spans[1].start_s, 0.0);
   EXPECT_EQ(r.spans[1].end_s, 0.5);
   // "ninety nine" is part of the label "1999", not a whole word of the tier.
-  EXPECT_TRUE(contains(config_error([&] { apply_edits(a, {parse_mute("ninety nine")}, "y"); }), "never in this order"));
+  EXPECT_TRUE(contains(content_error([&] { apply_edits(a, {parse_mute("ninety nine")}, "y"); }), "never in this order"));
   // A phone that crosses the span's edges keeps its parts outside.
   const auto& p = r.alignment.phones;
   ASSERT_EQ(p.size(), 3u);
@@ -322,24 +322,24 @@ TEST(ContentEdits, LabelsAreMatchedWholeAndTheFirstOccurrenceIsTaken) {
 TEST(ContentEdits, AMissingPhraseNamesTheClosestWords) {
   const Alignment a = we_watch_cartoons_today();
   const std::string missing =
-      config_error([&] { apply_edits(a, {parse_replace("watch cartoonz=read")}, "we.TextGrid"); });
+      content_error([&] { apply_edits(a, {parse_replace("watch cartoonz=read")}, "we.TextGrid"); });
   EXPECT_EQ(missing,
             "we.TextGrid: cannot replace \"watch cartoonz\": the alignment has no word \"cartoonz\" "
             "(closest: cartoons)");
-  EXPECT_TRUE(contains(config_error([&] { apply_edits(a, {parse_mute("xylophone")}, "we.TextGrid"); }),
+  EXPECT_TRUE(contains(content_error([&] { apply_edits(a, {parse_mute("xylophone")}, "we.TextGrid"); }),
                        "no word \"xylophone\" (no word of it is close)"));
-  EXPECT_TRUE(contains(config_error([&] { apply_edits(a, {parse_mute("cartoons watch")}, "we.TextGrid"); }),
+  EXPECT_TRUE(contains(content_error([&] { apply_edits(a, {parse_mute("cartoons watch")}, "we.TextGrid"); }),
                        "we.TextGrid: cannot mute \"cartoons watch\": the alignment has these words, but never"));
 }
 
 TEST(ContentEdits, OverlappingEditsAreRefusedNamingBoth) {
   const Alignment a = we_watch_cartoons_today();
-  const std::string overlap = config_error([&] {
+  const std::string overlap = content_error([&] {
     apply_edits(a, {parse_replace("watch cartoons=read books"), parse_mute("cartoons today")}, "we.TextGrid");
   });
   EXPECT_EQ(overlap,
             "we.TextGrid: the edits \"watch cartoons\" (0.35-1.4 s) and \"cartoons today\" (0.75-1.9 s) overlap");
-  EXPECT_TRUE(contains(config_error([&] {
+  EXPECT_TRUE(contains(content_error([&] {
                          apply_edits(a, {parse_mute("we"), parse_mute("we")}, "we.TextGrid");
                        }),
                        "overlap"));
@@ -347,21 +347,21 @@ TEST(ContentEdits, OverlappingEditsAreRefusedNamingBoth) {
 
 TEST(ContentEdits, MalformedEditsAndTiersAreConfigErrors) {
   const Alignment a = we_watch_cartoons_today();
-  EXPECT_TRUE(contains(config_error([&] {
+  EXPECT_TRUE(contains(content_error([&] {
                          apply_edits(a, {ContentEdit{{}, {"x"}, false}}, "we");
                        }),
                        "has no words to find"));
-  EXPECT_TRUE(contains(config_error([&] {
+  EXPECT_TRUE(contains(content_error([&] {
                          apply_edits(a, {ContentEdit{{"we"}, {}, false}}, "we");
                        }),
                        "has no replacement words"));
-  EXPECT_TRUE(contains(config_error([&] {
+  EXPECT_TRUE(contains(content_error([&] {
                          apply_edits(a, {ContentEdit{{"we"}, {"us"}, true}}, "we");
                        }),
                        "has replacement words"));
   Alignment unsorted = a;
   std::swap(unsorted.words[1], unsorted.words[2]);
-  EXPECT_TRUE(contains(config_error([&] { apply_edits(unsorted, {parse_mute("we")}, "we"); }), "out of order"));
+  EXPECT_TRUE(contains(content_error([&] { apply_edits(unsorted, {parse_mute("we")}, "we"); }), "out of order"));
   EXPECT_EQ(apply_edits(a, {}, "we").alignment.phones.size(), a.phones.size());
 }
 

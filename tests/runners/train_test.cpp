@@ -68,13 +68,13 @@ CheckpointParts parts_of(const fs::path& p) {
   return c;
 }
 
-double mean_of(const std::vector<float>& v) {
+double train_mean_of(const std::vector<float>& v) {
   double s = 0;
   for (const float x : v) s += x;
   return v.empty() ? NAN : s / static_cast<double>(v.size());
 }
 
-const std::string kSeq = "FaceTalk_190101_10017_TA_sentence01";
+const std::string kTrainSeq = "FaceTalk_190101_10017_TA_sentence01";
 // The options every Stage II run here shares (the default vocaset split does
 // not fit 10 sequences).
 const std::string kRun =
@@ -367,7 +367,7 @@ TEST_F(TrainCommand, ACorpusWithoutAlignmentsSaysNoItemIsUsableAndWhy) {
   EXPECT_EQ(r.exit_code, 1) << r.out;
   const auto errors = error_lines(r.out);
   ASSERT_EQ(errors.size(), 1u) << r.out;
-  EXPECT_NE(errors[0].find("no usable training item in the ratio:80-10-10 split (5 left out; first: " + kSeq +
+  EXPECT_NE(errors[0].find("no usable training item in the ratio:80-10-10 split (5 left out; first: " + kTrainSeq +
                            ": no alignment (alignments/<id>.TextGrid; 'talkbench align' makes them))"),
             std::string::npos)
       << errors[0];
@@ -385,22 +385,22 @@ TEST_F(TrainCommand, InferenceOnTheTrainedCheckpointGivesVerticesInMetres) {
 
   testing::TempDir out;
   const auto r = talkbench("infer --checkpoint " + q(reference / "checkpoint.safetensors") + " --audio " +
-                           q(voca() / "wav" / (kSeq + ".wav")) + " --alignment " +
-                           q(voca() / "alignments" / (kSeq + ".TextGrid")) + " --template " +
-                           q((voca() / "templates.pkl").string() + ":" + kSeq.substr(0, kSeq.rfind("_sentence"))) +
+                           q(voca() / "wav" / (kTrainSeq + ".wav")) + " --alignment " +
+                           q(voca() / "alignments" / (kTrainSeq + ".TextGrid")) + " --template " +
+                           q((voca() / "templates.pkl").string() + ":" + kTrainSeq.substr(0, kTrainSeq.rfind("_sentence"))) +
                            " --out " + q(out.path()));
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  const NdArray pred = read_npy(out / (kSeq + "_condition_" + kSeq + ".npy"));
+  const NdArray pred = read_npy(out / (kTrainSeq + "_condition_" + kTrainSeq + ".npy"));
   ASSERT_EQ(pred.shape.size(), 2u);
   EXPECT_EQ(pred.shape[1], 3 * 5023);
   const std::vector<float> p = pred.to_vector<float>();
-  const std::vector<float> g = read_npy(voca() / "vertices_npy" / (kSeq + ".npy")).to_vector<float>();
+  const std::vector<float> g = read_npy(voca() / "vertices_npy" / (kTrainSeq + ".npy")).to_vector<float>();
   float p_max = 0, g_max = 0;
   for (const float x : p) p_max = std::max(p_max, std::abs(x));
   for (const float x : g) g_max = std::max(g_max, std::abs(x));
   EXPECT_LT(p_max, 1.0f);  // undivided, the head would lie about 10 units out
   EXPECT_LT(g_max, 1.0f);
-  EXPECT_NEAR(mean_of(p), mean_of(g), 0.05);
+  EXPECT_NEAR(train_mean_of(p), train_mean_of(g), 0.05);
   EXPECT_GT(p_max, 0.1f * g_max);  // a head, not zeros
 }
 

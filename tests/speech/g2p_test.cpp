@@ -276,12 +276,12 @@ TEST(G2p, ConcurrentCallsGiveTheSameResults) {
 
 // --- talkbench g2p -----------------------------------------------------------
 
-struct CliRun {
+struct G2pRun {
   int code = -1;
   std::string out, err;
 };
-CliRun talkbench(const std::vector<std::string>& argv) {
-  CliRun r;
+G2pRun talkbench(const std::vector<std::string>& argv) {
+  G2pRun r;
   ::testing::internal::CaptureStdout();
   ::testing::internal::CaptureStderr();
   r.code = run_main(argv);
@@ -291,7 +291,7 @@ CliRun talkbench(const std::vector<std::string>& argv) {
 }
 
 TEST(G2pCommand, PrintsOneWordPerLine) {
-  const CliRun r = talkbench({"g2p", "Bob's 2 maps, the experiment: zzyzx."});
+  const G2pRun r = talkbench({"g2p", "Bob's 2 maps, the experiment: zzyzx."});
   ASSERT_EQ(r.code, 0) << r.err;
   // * marks a word whose phones the rules guessed (not a dictionary
   // pronunciation); with pocketsphinx's full CMUdict absent, every word
@@ -307,7 +307,7 @@ TEST(G2pCommand, PrintsOneWordPerLine) {
 }
 
 TEST(G2pCommand, JsonForTools) {
-  const CliRun r = talkbench({"g2p", "--json", "Mr. Brown's 1st map"});
+  const G2pRun r = talkbench({"g2p", "--json", "Mr. Brown's 1st map"});
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["text"], "Mr. Brown's 1st map");
@@ -328,33 +328,33 @@ TEST(G2pCommand, ReadsAFile) {
   testing::write_bytes(dir / "t.txt",
                        "the \xE2\x80\x9C"
                        "apple\xE2\x80\x9D\n");
-  const CliRun r = talkbench({"g2p", "--file", (dir / "t.txt").string()});
+  const G2pRun r = talkbench({"g2p", "--file", (dir / "t.txt").string()});
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string pruned = std::filesystem::is_regular_file(kCmuDictPath) ? "" : "  *";
   EXPECT_EQ(r.out, "the    DH IY0" + pruned + "\napple  AE1 P AH0 L" + pruned + "\n");
   testing::write_bytes(dir / "bad.txt", "ok \xC3");
-  const CliRun bad = talkbench({"g2p", "--file", (dir / "bad.txt").string()});
+  const G2pRun bad = talkbench({"g2p", "--file", (dir / "bad.txt").string()});
   EXPECT_EQ(bad.code, 1);
   EXPECT_EQ(bad.err, "talkbench: " + (dir / "bad.txt").string() + ": byte 3: invalid UTF-8 in \"ok \\xC3\"\n");
-  const CliRun missing = talkbench({"g2p", "--file", (dir / "none.txt").string()});
+  const G2pRun missing = talkbench({"g2p", "--file", (dir / "none.txt").string()});
   EXPECT_EQ(missing.code, 1);
   EXPECT_NE(missing.err.find("none.txt"), std::string::npos) << missing.err;
 }
 
 TEST(G2pCommand, UsageAndUserErrors) {
-  const CliRun help = talkbench({"g2p", "--help"});
+  const G2pRun help = talkbench({"g2p", "--help"});
   EXPECT_EQ(help.code, 0);
   EXPECT_EQ(help.out.rfind("usage: talkbench g2p [TEXT] [options]", 0), 0u) << help.out;
   EXPECT_NE(help.out.find("letter-to-sound"), std::string::npos);
   for (const std::vector<std::string>& argv :
        {std::vector<std::string>{"g2p"}, {"g2p", "--jsn", "x"}, {"g2p", "a", "b"}, {"g2p", "x", "--file", "y"},
         {"g2p", ""}, {"g2p", "--file", ""}}) {
-    const CliRun r = talkbench(argv);
+    const G2pRun r = talkbench(argv);
     EXPECT_EQ(r.code, 2) << join(argv, " ");
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   }
   for (const std::string& text : {std::string(" "), std::string("?!"), std::string("x \xFF")}) {
-    const CliRun r = talkbench({"g2p", text});
+    const G2pRun r = talkbench({"g2p", text});
     EXPECT_EQ(r.code, 1) << printable_utf8(text);
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
     EXPECT_EQ(r.err.rfind("talkbench: text: ", 0), 0u) << r.err;
