@@ -3,40 +3,102 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
-#include "core/error.h"
 #include "core/strings.h"
-#include "datasets/dataset.h"
 
 namespace tb {
-
 
 std::string closest_match(const std::string& word, const std::vector<std::string>& candidates) {
   const std::vector<std::string> near = closest_names(word, candidates, 1);
   return near.empty() ? "" : near.front();
 }
 
+bool Range::holds(double v) const {
+  return std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+}
+
+std::string Range::text(bool integer) const {
+  const std::string a = integer ? std::to_string(static_cast<long long>(lo)) : fmt::format("{}", lo);
+  const std::string b = integer ? std::to_string(static_cast<long long>(hi)) : fmt::format("{}", hi);
+  return fmt::format("{}{}, {}{}", lo_open ? "(" : "[", a, b, hi_open ? ")" : "]");
+}
+
 ArgParser::ArgParser(std::string command, std::string summary)
     : command_(std::move(command)), summary_(std::move(summary)) {}
 
 void ArgParser::positional(std::string name, std::string help, std::string* out, bool required) {
-  positionals_.push_back({std::move(name), "", std::move(help), out, nullptr, nullptr, required});
+  positionals_.push_back({.name = std::move(name), .help = std::move(help), .value = out, .required = required});
+}
+void ArgParser::positional(std::string name, std::string help, std::filesystem::path* out, bool required) {
+  positionals_.push_back({.name = std::move(name), .help = std::move(help), .path = out, .required = required});
 }
 void ArgParser::positionals(std::string name, std::string help, std::vector<std::string>* out, bool required) {
-  positionals_.push_back({std::move(name) + "...", "", std::move(help), nullptr, out, nullptr, required});
+  positionals_.push_back({.name = name + "...", .help = std::move(help), .values = out, .required = required});
 }
-void ArgParser::option(std::string name, std::string metavar, std::string help, std::string* out,
+
+void ArgParser::add(std::string name, std::string metavar, std::string help, std::string shown_default,
+                    std::function<void(const Spec&, const std::string&)> set, bool required) {
+  options_.push_back({.name = std::move(name),
+                      .metavar = std::move(metavar),
+                      .help = std::move(help),
+                      .shown_default = required ? std::string() : std::move(shown_default),
+                      .set = std::move(set),
+                      .required = required});
+}
+
+void ArgParser::option(std::string name, std::string metavar, std::string help, std::string* field, bool required) {
+  add(
+      std::move(name), std::move(metavar), std::move(help), *field,
+      [field](const Spec&, const std::string& v) { *field = v; }, required);
+}
+void ArgParser::option(std::string name, std::string metavar, std::string help, std::filesystem::path* field,
                        bool required) {
-  options_.push_back({std::move(name), std::move(metavar), std::move(help), out, nullptr, nullptr, required});
+  add(
+      std::move(name), std::move(metavar), std::move(help), field->string(),
+      [field](const Spec&, const std::string& v) { *field = v; }, required);
 }
+
+void ArgParser::add_integer(std::string name, std::string metavar, std::string help, Range range, std::string shown,
+                            bool in_range, std::function<void(long long)> write) {
+  add(std::move(name), std::move(metavar), std::move(help), in_range ? std::move(shown) : std::string(),
+      [this, range, write](const Spec& s, const std::string& v) {
+        write(static_cast<long long>(number(s.name, v, range, true)));
+      });
+}
+
+void ArgParser::option(std::string name, std::string metavar, std::string help, double* field, Range range) {
+  add(std::move(name), std::move(metavar), std::move(help), range.holds(*field) ? fmt::format("{}", *field) : "",
+      [this, field, range](const Spec& s, const std::string& v) { *field = number(s.name, v, range, false); });
+}
+
+void ArgParser::seed(std::string name, std::string metavar, std::string help, std::uint64_t* field) {
+  add(std::move(name), std::move(metavar), std::move(help), std::to_string(*field),
+      [this, field](const Spec& s, const std::string& v) { *field = to_seed(s.name, v); });
+}
+
+void ArgParser::option(std::string name, std::string metavar, std::string help, std::vector<double>* field,
+                       Range range) {
+  add(std::move(name), std::move(metavar), std::move(help), "",
+      [this, field, range](const Spec& s, const std::string& v) {
+        field->clear();
+        std::stringstream ss(v);
+        for (std::string item; std::getline(ss, item, ',');) field->push_back(number(s.name, item, range, false));
+      });
+}
+
 void ArgParser::multi(std::string name, std::string metavar, std::string help, std::vector<std::string>* out) {
-  options_.push_back({std::move(name), std::move(metavar), std::move(help), nullptr, out, nullptr, false});
+  options_.push_back({.name = std::move(name), .metavar = std::move(metavar), .help = std::move(help), .values = out});
 }
-void ArgParser::flag(std::string name, std::string help, bool* out) {
-  options_.push_back({std::move(name), "", std::move(help), nullptr, nullptr, out, false});
+void ArgParser::multi(std::string name, std::string metavar, std::string help,
+                      std::vector<std::filesystem::path>* out) {
+  options_.push_back({.name = std::move(name), .metavar = std::move(metavar), .help = std::move(help), .paths = out});
+}
+void ArgParser::add_flag(std::string name, std::string help, std::function<void()> set) {
+  options_.push_back({.name = std::move(name), .help = std::move(help), .flag = std::move(set)});
 }
 
 ArgParser::Spec* ArgParser::find(const std::string& name) {
@@ -44,6 +106,20 @@ ArgParser::Spec* ArgParser::find(const std::string& name) {
     if (s.name == name) return &s;
   }
   return nullptr;
+}
+
+bool ArgParser::given(const std::string& name) const {
+  for (const auto& s : options_)
+    if (s.name == name) return s.seen;
+  throw InternalError(fmt::format("{}: no option {}", command_, name));
+}
+
+void ArgParser::reapply() {
+  for (const auto& s : options_) {
+    if (s.flag && s.seen) s.flag();
+    if (s.set)
+      for (const auto& v : s.given) s.set(s, v);
+  }
 }
 
 bool ArgParser::parse(const std::vector<std::string>& args) {
@@ -68,12 +144,11 @@ bool ArgParser::parse(const std::vector<std::string>& args) {
         for (const auto& s : options_) names.push_back(s.name);
         const std::string near = closest_match(arg, names);
         throw UsageError(fmt::format("{}: unknown option {}{}; see 'talkbench {} --help'", command_, arg,
-                                     near.empty() ? "" : fmt::format(" (did you mean {}?)", near),
-                                     command_));
+                                     near.empty() ? "" : fmt::format(" (did you mean {}?)", near), command_));
       }
       if (spec->flag) {
         if (inline_value) throw UsageError(fmt::format("{}: {} takes no value", command_, arg));
-        *spec->flag = true;
+        spec->flag();
         spec->seen = true;
         continue;
       }
@@ -90,23 +165,26 @@ bool ArgParser::parse(const std::vector<std::string>& args) {
       }
       if (spec->values) {
         spec->values->push_back(value);
+      } else if (spec->paths) {
+        spec->paths->push_back(value);
       } else {
         if (spec->seen) throw UsageError(fmt::format("{}: {} given twice", command_, arg));
-        *spec->value = value;
+        spec->set(*spec, value);
+        spec->given.push_back(value);
       }
       spec->seen = true;
       continue;
     }
     if (next_positional >= positionals_.size()) {
-      throw UsageError(fmt::format("{}: unexpected argument '{}'; see 'talkbench {} --help'", command_, arg,
-                                   command_));
+      throw UsageError(fmt::format("{}: unexpected argument '{}'; see 'talkbench {} --help'", command_, arg, command_));
     }
     Spec& p = positionals_[next_positional];
     if (arg.empty()) throw UsageError(fmt::format("{}: {} is empty", command_, p.name));
     if (p.values) {  // takes the rest
       p.values->push_back(arg);
     } else {
-      *p.value = arg;
+      if (p.value) *p.value = arg;
+      if (p.path) *p.path = arg;
       ++next_positional;
     }
     p.seen = true;
@@ -118,12 +196,23 @@ bool ArgParser::parse(const std::vector<std::string>& args) {
   }
   for (const auto& s : options_) {
     if (s.required && !s.seen) {
-      throw UsageError(fmt::format("{}: missing {} {}; see 'talkbench {} --help'", command_, s.name,
-                                   s.metavar, command_));
+      throw UsageError(
+          fmt::format("{}: missing {} {}; see 'talkbench {} --help'", command_, s.name, s.metavar, command_));
     }
   }
   return true;
 }
+
+namespace {
+
+// The help text with the option's default placed (see cli.h).
+std::string with_default(const std::string& help, const std::string& shown) {
+  if (const auto at = help.find("{}"); at != std::string::npos) return help.substr(0, at) + shown + help.substr(at + 2);
+  if (shown.empty() || help.find("default") != std::string::npos) return help;
+  return fmt::format("{} (default {})", help, shown);
+}
+
+}  // namespace
 
 std::string ArgParser::help() const {
   std::string usage = fmt::format("usage: talkbench {}", command_);
@@ -141,9 +230,9 @@ std::string ArgParser::help() const {
   out += "\noptions:\n";
   for (const auto& s : options_) {
     std::string left = s.name + (s.metavar.empty() ? "" : " " + s.metavar);
-    std::string help = s.help;
+    std::string help = s.set ? with_default(s.help, s.shown_default) : s.help;
     if (s.required) help += " (required)";
-    if (s.values) help += " (repeatable)";
+    if (s.values || s.paths) help += " (repeatable)";
     out += line(left, help);
   }
   out += line("-h, --help", "show this help");
@@ -151,37 +240,42 @@ std::string ArgParser::help() const {
   return out;
 }
 
-double ArgParser::to_double(const std::string& option, const std::string& value, double lo, double hi,
-                            bool lo_open) const {
-  const std::string range = fmt::format("{}{}, {}]", lo_open ? "(" : "[", lo, hi);
+std::string ArgParser::refusal(const Spec& s, const std::string& value, const std::string& why) const {
+  return fmt::format("{}: {} {}: {}", command_, s.name, value, why);
+}
+
+void ArgParser::refuse_name(const Spec& s, const std::string& value, const std::vector<std::string>& names,
+                            const std::string& choices) const {
+  const std::string near = closest_match(value, names);
+  throw UsageError(refusal(
+      s, value, fmt::format("expected {}{}", choices, near.empty() ? "" : fmt::format(" (did you mean '{}'?)", near))));
+}
+
+double ArgParser::number(const std::string& option, const std::string& value, Range range, bool integer) const {
+  const std::string text = range.text(integer);
+  const std::string outside = fmt::format("{}: {} {} is outside {}", command_, option, value, text);
   double v = 0.0;
   try {
     std::size_t used = 0;
-    v = std::stod(value, &used);
+    v = integer ? static_cast<double>(std::stoll(value, &used)) : std::stod(value, &used);
     if (used != value.size()) throw std::invalid_argument(value);
   } catch (const std::out_of_range&) {
-    throw UsageError(fmt::format("{}: {} {} is outside {}", command_, option, value, range));
+    throw UsageError(outside);
   } catch (const std::exception&) {
-    throw UsageError(fmt::format("{}: {} expects a number in {}, got '{}'", command_, option, range, value));
+    throw UsageError(fmt::format("{}: {} expects {} in {}, got '{}'", command_, option,
+                                 integer ? "an integer" : "a number", text, value));
   }
-  const bool inside = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && v <= hi;
-  if (!inside) throw UsageError(fmt::format("{}: {} {} is outside {}", command_, option, value, range));
+  if (!range.holds(v)) throw UsageError(outside);
   return v;
 }
 
+double ArgParser::to_double(const std::string& option, const std::string& value, double lo, double hi,
+                            bool lo_open) const {
+  return number(option, value, Range{lo, hi, lo_open, false}, false);
+}
+
 long long ArgParser::to_int(const std::string& option, const std::string& value, long long lo, long long hi) const {
-  long long v = 0;
-  try {
-    std::size_t used = 0;
-    v = std::stoll(value, &used);
-    if (used != value.size()) throw std::invalid_argument(value);
-  } catch (const std::out_of_range&) {
-    throw UsageError(fmt::format("{}: {} {} is outside [{}, {}]", command_, option, value, lo, hi));
-  } catch (const std::exception&) {
-    throw UsageError(fmt::format("{}: {} expects an integer in [{}, {}], got '{}'", command_, option, lo, hi, value));
-  }
-  if (v < lo || v > hi) throw UsageError(fmt::format("{}: {} {} is outside [{}, {}]", command_, option, value, lo, hi));
-  return v;
+  return static_cast<long long>(number(option, value, Range{static_cast<double>(lo), static_cast<double>(hi)}, true));
 }
 
 std::uint64_t ArgParser::to_seed(const std::string& option, const std::string& value) const {

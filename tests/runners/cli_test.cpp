@@ -2,8 +2,11 @@
 
 
 #include <algorithm>
+#include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -106,6 +109,101 @@ TEST(ArgParser, NumbersOutsideTheirRangeAreRefusedNamingTheRange) {
   EXPECT_EQ(message([&] { p.to_seed("--seed", "18446744073709551616"); }),
             "score: --seed expects an integer in [0, 18446744073709551615], got '18446744073709551616'");
   EXPECT_EQ(p.to_seed("--seed", "18446744073709551615"), 18446744073709551615ull);
+}
+
+// Each option is declared once, bound to its field: the value converted and
+// range-checked as it is read, the default in --help from the field.
+TEST(ArgParser, TypedOptionsSetTheirFieldsAndPrintTheirDefaults) {
+  enum class Mode { kFast, kSlow };
+  const EnumNames<Mode> modes = {{"fast", Mode::kFast}, {"slow", Mode::kSlow}};
+  int steps = 1000;
+  double lr = 1e-3, scale = 0;
+  std::uint64_t seed = 0;
+  std::filesystem::path out;
+  std::vector<double> levels;
+  Mode mode = Mode::kFast;
+  std::optional<Mode> pool;
+  bool keep = true;
+  ArgParser p("train", "Train.");
+  p.option("--steps", "N", "optimiser steps", &steps, Range{1, 100000000});
+  p.option("--lr", "X", "the peak (Stage II default {}; Stage I less)", &lr, Range::left_open(0, 10));
+  p.option("--scale", "X", "factor (default: the layout's)", &scale, Range::left_open(0, 1e6));
+  p.seed("--seed", "N", "the seed", &seed);
+  p.option("--out", "DIR", "the run folder", &out, true);
+  p.option("--levels", "W,...", "weights", &levels, Range::left_open(0, 1e6));
+  p.option("--mode", "fast|slow", "the mode", &mode, modes);
+  p.option("--pool", "fast|slow", "the pooling (default: each metric's)", &pool, modes);
+  p.flag("--no-keep", "drop", &keep, false);
+  const std::string h = p.help();
+  EXPECT_NE(h.find("optimiser steps (default 1000)"), std::string::npos) << h;
+  EXPECT_NE(h.find("the peak (Stage II default 0.001; Stage I less)"), std::string::npos) << h;
+  EXPECT_NE(h.find("factor (default: the layout's)\n"), std::string::npos) << h;  // 0 is outside: worded
+  EXPECT_NE(h.find("the seed (default 0)"), std::string::npos) << h;
+  EXPECT_NE(h.find("the run folder (required)"), std::string::npos) << h;
+  EXPECT_NE(h.find("weights\n"), std::string::npos) << h;
+  EXPECT_NE(h.find("the mode (default fast)"), std::string::npos) << h;
+  EXPECT_NE(h.find("the pooling (default: each metric's)\n"), std::string::npos) << h;
+  ASSERT_TRUE(p.parse({"--steps", "12", "--lr=0.5", "--seed", "18446744073709551615", "--out", "o", "--levels",
+                       "0.5,1,2", "--mode", "slow", "--pool", "fast", "--no-keep"}));
+  EXPECT_EQ(steps, 12);
+  EXPECT_EQ(lr, 0.5);
+  EXPECT_EQ(seed, 18446744073709551615ull);
+  EXPECT_EQ(out, "o");
+  EXPECT_EQ(levels, (std::vector<double>{0.5, 1, 2}));
+  EXPECT_EQ(mode, Mode::kSlow);
+  EXPECT_EQ(pool, Mode::kFast);
+  EXPECT_FALSE(keep);
+  EXPECT_TRUE(p.given("--steps"));
+  EXPECT_FALSE(p.given("--scale"));
+  // Fields reset from elsewhere (an options file): the command line again over them.
+  steps = 5;
+  mode = Mode::kFast;
+  keep = true;
+  scale = 7;
+  p.reapply();
+  EXPECT_EQ(steps, 12);
+  EXPECT_EQ(mode, Mode::kSlow);
+  EXPECT_FALSE(keep);
+  EXPECT_EQ(scale, 7);  // not given: left as set
+}
+
+TEST(ArgParser, BadValuesAreOneLineNamingTheOption) {
+  enum class Mode { kFast, kSlow };
+  const EnumNames<Mode> modes = {{"fast", Mode::kFast}, {"slow", Mode::kSlow}};
+  auto message = [&](const std::vector<std::string>& args) {
+    int steps = 1;
+    double p_ = 0.5;
+    std::vector<double> q;
+    Mode mode = Mode::kFast;
+    int part = 0;
+    ArgParser p("cmd", "Cmd.");
+    p.option("--steps", "N", "steps", &steps, Range{1, 64});
+    p.option("--prob", "P", "probability", &p_, Range::open(0, 1));
+    p.option("--q", "Q,...", "quantiles", &q, Range{0, 1});
+    p.option("--mode", "fast|slow", "the mode", &mode, modes);
+    p.option<int>("--part", "A|B", "a part", &part,
+                  [](const std::string& v) -> int {
+                    if (v == "A" || v == "B") return v == "A" ? 1 : 2;
+                    throw ConfigError("expected A or B");
+                  },
+                  nullptr);
+    try {
+      p.parse(args);
+    } catch (const UsageError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no UsageError");
+  };
+  EXPECT_EQ(message({"--steps", "65"}), "cmd: --steps 65 is outside [1, 64]");
+  EXPECT_EQ(message({"--steps", "x"}), "cmd: --steps expects an integer in [1, 64], got 'x'");
+  EXPECT_EQ(message({"--prob", "1"}), "cmd: --prob 1 is outside (0, 1)");
+  EXPECT_EQ(message({"--prob", "0"}), "cmd: --prob 0 is outside (0, 1)");
+  EXPECT_EQ(message({"--q", "0.5,2"}), "cmd: --q 2 is outside [0, 1]");
+  EXPECT_EQ(message({"--mode", "slw"}), "cmd: --mode slw: expected fast or slow (did you mean 'slow'?)");
+  EXPECT_EQ(message({"--mode", "x"}), "cmd: --mode x: expected fast or slow");
+  EXPECT_EQ(message({"--part", "C"}), "cmd: --part C: expected A or B");
+  EXPECT_EQ(message({"--steps", "2", "--steps", "3"}), "cmd: --steps given twice");
+  EXPECT_EQ(message({"--mode", "slow", "--part", "B"}), "no UsageError");
 }
 
 TEST(Cli, NumericOptionsOutOfRangeExitTwoOnEveryCommand) {
