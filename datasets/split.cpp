@@ -23,21 +23,19 @@ const std::vector<std::pair<std::string_view, std::string_view>>& embedded_split
 
 using nlohmann::json;
 
+const EnumNames<SplitPart>& split_part_names() {
+  static const EnumNames<SplitPart> names = {
+      {{"train", SplitPart::kTrain}, {"val", SplitPart::kVal}, {"test", SplitPart::kTest}},
+      {{"valid", SplitPart::kVal}, {"evaluation", SplitPart::kVal}}};
+  return names;
+}
+
 SplitPart parse_split_part(const std::string& name) {
-  if (name == "train") return SplitPart::kTrain;
-  if (name == "val" || name == "valid" || name == "evaluation") return SplitPart::kVal;
-  if (name == "test") return SplitPart::kTest;
+  if (const auto p = split_part_names().find(name)) return *p;
   throw ConfigError(fmt::format("split part '{}': expected train, val or test", name));
 }
 
-const char* split_part_name(SplitPart part) {
-  switch (part) {
-    case SplitPart::kTrain: return "train";
-    case SplitPart::kVal: return "val";
-    case SplitPart::kTest: return "test";
-  }
-  return "?";
-}
+const char* split_part_name(SplitPart part) { return split_part_names().name(part).c_str(); }
 
 bool SplitRule::matches(const SampleInfo& info) const {
   if (!ids.empty()) return std::find(ids.begin(), ids.end(), info.id) != ids.end();

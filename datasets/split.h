@@ -55,12 +55,14 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "datasets/dataset.h"
 
 namespace tb {
 
 enum class SplitPart { kTrain, kVal, kTest };
 // "train", "val" ("evaluation", "valid"), "test"; throws ConfigError.
+const EnumNames<SplitPart>& split_part_names();
 SplitPart parse_split_part(const std::string& name);
 const char* split_part_name(SplitPart part);
 

@@ -24,11 +24,22 @@ Identity parse_identity(const std::string& text) {
     id.mode = Identity::Mode::kAll;
     return id;
   }
-  TB_CHECK(text.rfind("fixed:", 0) == 0 && text.size() > 6, ConfigError,
-           "score: --identity {}: expected greedy, all or fixed:SUBJECT", text);
+  TB_CHECK(text.rfind("fixed:", 0) == 0 && text.size() > 6, ConfigError, "expected greedy, all or fixed:SUBJECT");
   id.mode = Identity::Mode::kFixed;
   id.subject = text.substr(6);
   return id;
+}
+
+std::string identity_name(const Identity& identity) {
+  switch (identity.mode) {
+    case Identity::Mode::kAll:
+      return "all";
+    case Identity::Mode::kFixed:
+      return "fixed:" + identity.subject;
+    case Identity::Mode::kGreedy:
+      break;
+  }
+  return "greedy";
 }
 
 std::vector<std::string> entry_conditions(const Identity& identity,
@@ -117,10 +128,22 @@ SampleChoice parse_sample_choice(const std::string& text) {
   }
   const bool digits = !text.empty() && text.size() <= 6 &&
                       std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-  TB_CHECK(digits, ConfigError, "score: --samples {}: expected first, all or a sample number (0 to 999999)", text);
+  TB_CHECK(digits, ConfigError, "expected first, all or a sample number (0 to 999999)");
   c.mode = SampleChoice::Mode::kIndex;
   c.index = std::stoi(text);
   return c;
+}
+
+std::string sample_choice_name(const SampleChoice& choice) {
+  switch (choice.mode) {
+    case SampleChoice::Mode::kAll:
+      return "all";
+    case SampleChoice::Mode::kIndex:
+      return std::to_string(choice.index);
+    case SampleChoice::Mode::kFirst:
+      break;
+  }
+  return "first";
 }
 
 std::vector<PredictionKey> select_samples(const std::vector<PredictionKey>& keys, const SampleChoice& choice) {

@@ -35,9 +35,12 @@ struct Identity {
   enum class Mode { kGreedy, kFixed, kAll };
   Mode mode = Mode::kGreedy;
   std::string subject;  // kFixed: the condition subject
+  bool operator==(const Identity&) const = default;
 };
-// "greedy" | "fixed:SUBJECT" | "all"; throws ConfigError otherwise.
+// "greedy" | "fixed:SUBJECT" | "all"; throws ConfigError ("expected greedy,
+// all or fixed:SUBJECT") otherwise. identity_name is the reverse.
 Identity parse_identity(const std::string& text);
+std::string identity_name(const Identity& identity);
 
 // One scored column of the tables: a method, or (identity all) one
 // (method, condition).
@@ -81,9 +84,12 @@ struct SampleChoice {
   enum class Mode { kFirst, kIndex, kAll };
   Mode mode = Mode::kFirst;
   int index = 0;  // kIndex
+  bool operator==(const SampleChoice&) const = default;
 };
-// "first" | "all" | a sample number >= 0; throws ConfigError otherwise.
+// "first" | "all" | a sample number >= 0; throws ConfigError ("expected
+// first, all or a sample number ...") otherwise. sample_choice_name is the reverse.
 SampleChoice parse_sample_choice(const std::string& text);
+std::string sample_choice_name(const SampleChoice& choice);
 // The keys of one adapter's list that `choice` keeps, in list order.
 std::vector<PredictionKey> select_samples(const std::vector<PredictionKey>& keys, const SampleChoice& choice);
 

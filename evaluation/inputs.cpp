@@ -46,6 +46,11 @@ std::string label_problem(const std::string& label) {
 
 bool is_valid_label(const std::string& label) { return label_problem(label).empty(); }
 
+const EnumNames<AlignSource>& align_source_names() {
+  static const EnumNames<AlignSource> names = {{"given", AlignSource::kGiven}, {"auto", AlignSource::kAuto}};
+  return names;
+}
+
 PredSpec parse_pred_spec(const std::string& value) {
   PredSpec p;
   if (value == kStillAdapter || value.rfind(std::string(kStillAdapter) + "=", 0) == 0) {
@@ -89,25 +94,16 @@ void ScoreOptions::check() const {
     TB_CHECK(labels.insert(p.label).second, ConfigError,
              "score: label '{}' names two methods; give each --pred its own =LABEL", p.label);
   }
-  TB_CHECK(pooling.empty() || pooling == "sequences" || pooling == "frames", ConfigError,
-           "score: --pool {}: expected sequences or frames", pooling);
-  TB_CHECK(length == "min" || length == "pred_to_gt", ConfigError, "score: --length {}: expected min or pred_to_gt",
-           length);
-  TB_CHECK(identity == "greedy" || identity == "all" || (identity.rfind("fixed:", 0) == 0 && identity.size() > 6),
-           ConfigError, "score: --identity {}: expected greedy, all or fixed:SUBJECT", identity);
   TB_CHECK(scale >= 0.0 && std::isfinite(scale), ConfigError, "score: --scale {}: expected a positive number", scale);
   TB_CHECK(std::isfinite(mm_per_unit), ConfigError, "score: --mm-per-unit {}: expected a number", mm_per_unit);
   TB_CHECK(bootstrap_resamples >= 1 && bootstrap_resamples <= kMaxBootstrapResamples, ConfigError,
            "score: bootstrap_resamples {}: expected 1 to {}", bootstrap_resamples, kMaxBootstrapResamples);
-  try {
-    parse_split_part(part);  // checked with the whole split too: a mistyped --part is never ignored
-  } catch (const ConfigError&) {
-    throw ConfigError(fmt::format("score: --part {}: expected train, val or test", part));
-  }
-  parse_sample_choice(samples);
   TB_CHECK(threads >= 1 && threads <= 64, ConfigError, "score: threads {}: expected 1 to 64", threads);
-  TB_CHECK(align == "given" || align == "auto", ConfigError, "score: --align {}: expected given or auto", align);
-  TB_CHECK(transcripts.empty() || align == "auto", ConfigError, "score: --transcripts is for --align auto");
+  TB_CHECK(identity.mode != Identity::Mode::kFixed || !identity.subject.empty(), ConfigError,
+           "score: --identity fixed: names no subject (fixed:SUBJECT)");
+  TB_CHECK(samples.mode != SampleChoice::Mode::kIndex || (samples.index >= 0 && samples.index <= 999999), ConfigError,
+           "score: --samples {}: expected a sample number (0 to 999999)", samples.index);
+  TB_CHECK(transcripts.empty() || align == AlignSource::kAuto, ConfigError, "score: --transcripts is for --align auto");
   const auto uses = [&](const char* adapter) {
     return std::any_of(preds.begin(), preds.end(), [&](const PredSpec& p) { return p.adapter == adapter; });
   };
@@ -120,7 +116,7 @@ void ScoreOptions::check() const {
   if (shard.active()) {
     TB_CHECK(shard.count <= kMaxShards && shard.index >= 1 && shard.index <= shard.count, ConfigError,
              "score: --shard {}/{}: expected I/N with 1 <= I <= N <= {}", shard.index, shard.count, kMaxShards);
-    TB_CHECK(align != "auto", ConfigError,
+    TB_CHECK(align != AlignSource::kAuto, ConfigError,
              "score: --shard with --align auto: align the dataset once first (talkbench align --dataset ... --out "
              "DIR) and give every shard --alignments DIR");
   }
@@ -151,7 +147,7 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   in->dataset = open_dataset(in->layout, options.dataset_dir, dopt);
   const Dataset& ds = *in->dataset;
   const Split split = load_split(options.split);
-  const SplitPart part = options.split == "all" ? SplitPart::kTest : parse_split_part(options.part);
+  const SplitPart part = options.split == "all" ? SplitPart::kTest : options.part;
   in->samples = select(ds, split, part);
   for (const SkippedItem& s : ds.skipped()) {
     if (s.sequence.empty()) continue;
@@ -183,7 +179,7 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
     throw DatasetError(fmt::format(
         "{}: the split {} ({}) selects no sequence of this dataset (its {} subject(s): {}){}; try --split all or "
         "--split ratio:80-10-10",
-        options.dataset_dir.string(), options.split, options.part, subjects.size(),
+        options.dataset_dir.string(), options.split, split_part_name(options.part), subjects.size(),
         subjects.size() <= 4
             ? fmt::format("{}", fmt::join(subjects, ", "))
             : fmt::format("{}, ...",

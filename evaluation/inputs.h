@@ -31,7 +31,11 @@
 #include "core/landmarks.h"
 #include "core/vertex_set.h"
 #include "datasets/dataset.h"
+#include "core/enum_names.h"
 #include "datasets/formats/mesh.h"
+#include "datasets/split.h"
+#include "evaluation/identity.h"
+#include "metrics/length.h"
 #include "metrics/metric.h"
 
 namespace tb {
@@ -73,17 +77,22 @@ struct ShardSpec {
 // The most shards a run may be cut into.
 inline constexpr int kMaxShards = 4096;
 
+// Where d_close_k's events come from when a sequence has no usable TextGrid
+// (ScoreOptions::align): "given" or "auto".
+enum class AlignSource { kGiven, kAuto };
+const EnumNames<AlignSource>& align_source_names();
+
 struct ScoreOptions {
   std::string layout;                    // dataset layout (datasets/dataset.h); "" detects it
   std::filesystem::path dataset_dir;     // the dataset folder
   std::string split = "all";             // split name (datasets/split.h) or "all"
-  std::string part = "test";             // train | val | test (checked but unused for "all")
+  SplitPart part = SplitPart::kTest;     // unused for "all"
   std::vector<PredSpec> preds;           // the methods, at least one
   std::string metrics = "all";           // comma-separated names or "all"
-  std::string pooling;                   // "sequences" | "frames"; "" = each metric's default
-  std::string length = "min";            // "min" | "pred_to_gt"
-  std::string identity = "greedy";       // "greedy" | "fixed:SUBJECT" | "all"
-  std::string samples = "first";         // multi-sample methods: "first" | "all" | a sample number (identity.h)
+  std::optional<Pooling> pooling;        // none: each metric's default
+  LengthPolicy length = LengthPolicy::kMin;
+  Identity identity;                     // greedy | fixed:SUBJECT | all (identity.h)
+  SampleChoice samples;                  // multi-sample methods: first | all | a sample number (identity.h)
   // generic methods: the frame rate of their files, a whole multiple of the
   // dataset's (every n-th frame is kept); 0 = the dataset's. Their vertices
   // are in the dataset's units (nothing is scaled).
@@ -97,10 +106,10 @@ struct ScoreOptions {
   std::filesystem::path mesh;            // a PLY/OBJ with the faces the maps are drawn on; "" = default
   std::filesystem::path alignments_dir;  // "" = the dataset's alignments/
   // Where d_close_k's events come from when a sequence has no usable TextGrid
-  // in alignments_dir: "given" (its ground-truth geometry) or "auto" (align
+  // in alignments_dir: kGiven (its ground-truth geometry) or kAuto (align
   // its audio and transcript with speech/align_dataset.h, once: the TextGrids
   // are kept in OUT/alignments/ and reused by a rerun).
-  std::string align = "given";
+  AlignSource align = AlignSource::kGiven;
   std::filesystem::path transcripts;     // --align auto: a folder of <id>.txt or a TSV (VOCAset, BIWI)
   double scale = 0.0;                    // paper metrics' factor; 0 = the layout's (vocaset 100, else 1)
   double mm_per_unit = -1.0;             // mm per dataset unit; < 0 = the layout's (vocaset 1000, else 0)

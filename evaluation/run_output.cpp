@@ -52,6 +52,13 @@ std::string default_pooling_text(const std::vector<std::string>& metrics) {
                         : fmt::format("each metric's default (sequences; frames for {})", fmt::join(frames, ", "));
 }
 
+// The value named `name` in a facts record; ConfigError naming the key otherwise.
+template <class E>
+E named(const EnumNames<E>& names, const std::string& name, const char* key) {
+  if (const auto v = names.find(name)) return *v;
+  throw ConfigError(fmt::format("{} '{}': expected {}", key, name, names.choices()));
+}
+
 }  // namespace
 
 json skipped_items_json(const std::vector<SkippedItem>& items) {
@@ -97,7 +104,7 @@ json RunFacts::to_json() const {
           {"has_landmarks", has_landmarks},
           {"notes", notes},
           {"alignments", alignments},
-          {"align", align},
+          {"align", align_source_names().name(align)},
           {"align_report", align_report},
           {"dataset_skipped", dataset_skipped},
           {"dataset_notes", dataset_notes},
@@ -107,9 +114,9 @@ json RunFacts::to_json() const {
           {"entries", entries_j},
           {"fingerprints", fingerprints},
           {"adapter_skipped", adapter_j},
-          {"identity", identity},
-          {"length", length},
-          {"pooling", pooling},
+          {"identity", identity_name(identity)},
+          {"length", std::string(length_policy_name(length))},
+          {"pooling", pooling ? std::string(pooling_name(*pooling)) : std::string()},
           {"bootstrap_resamples", bootstrap_resamples},
           {"seed", seed}};
 }
@@ -134,7 +141,7 @@ RunFacts RunFacts::from_json(const json& j, const std::string& what) {
     f.has_landmarks = j.at("has_landmarks").get<bool>();
     f.notes = j.at("notes").get<std::vector<std::string>>();
     f.alignments = j.at("alignments").get<std::string>();
-    f.align = j.at("align").get<std::string>();
+    f.align = named(align_source_names(), j.at("align").get<std::string>(), "align");
     f.align_report = j.at("align_report");
     f.dataset_skipped = j.at("dataset_skipped");
     f.dataset_notes = j.at("dataset_notes");
@@ -156,9 +163,10 @@ RunFacts RunFacts::from_json(const json& j, const std::string& what) {
     f.fingerprints = j.at("fingerprints").get<std::vector<std::string>>();
     for (const auto& [label, items] : j.at("adapter_skipped").items())
       f.adapter_skipped[label] = skipped_items_from_json(items);
-    f.identity = j.at("identity").get<std::string>();
-    f.length = j.at("length").get<std::string>();
-    f.pooling = j.at("pooling").get<std::string>();
+    f.identity = parse_identity(j.at("identity").get<std::string>());
+    f.length = named(length_policy_names(), j.at("length").get<std::string>(), "length");
+    if (const std::string p = j.at("pooling").get<std::string>(); !p.empty())
+      f.pooling = named(pooling_names(), p, "pooling");
     f.bootstrap_resamples = j.at("bootstrap_resamples").get<int>();
     f.seed = j.at("seed").get<std::uint64_t>();
     TB_CHECK(f.fingerprints.size() == f.preds.size(), FormatError, "{}: {} fingerprints for {} methods", what,
@@ -168,6 +176,8 @@ RunFacts RunFacts::from_json(const json& j, const std::string& what) {
                f.preds.size());
     return f;
   } catch (const json::exception& e) {
+    throw FormatError(fmt::format("{}: the run's facts are damaged: {}", what, e.what()));
+  } catch (const ConfigError& e) {
     throw FormatError(fmt::format("{}: the run's facts are damaged: {}", what, e.what()));
   }
 }
@@ -220,7 +230,7 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
   std::vector<std::string> notes = facts.notes;
   const std::map<std::string, std::string>& alignment_errors = extras.alignment_errors;
   const std::string& alignments = facts.alignments;
-  const bool greedy = parse_identity(facts.identity).mode == Identity::Mode::kGreedy;
+  const bool greedy = facts.identity.mode == Identity::Mode::kGreedy;
   const bool has_close = std::any_of(facts.metrics.begin(), facts.metrics.end(),
                                      [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
   MetricContext ctx;
@@ -267,7 +277,8 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
         "closure events of {} of {} scored sequences come from the ground-truth geometry (no usable alignment TextGrid "
         "in {}{}): d_close_k is then measured at the local minima of the ground truth's mouth opening",
         geometry_events / n_entries, common.size(), alignments,
-        facts.align == "auto" ? " and none from --align auto" : "; --align auto aligns their audio and transcript"));
+        facts.align == AlignSource::kAuto ? " and none from --align auto"
+                                          : "; --align auto aligns their audio and transcript"));
   }
   if (has_close && !alignment_errors.empty()) {
     std::vector<std::string> which;
@@ -281,7 +292,7 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
     notes.push_back(
         fmt::format("{} frame(s) dropped to align prediction and ground-truth lengths (--length {}); per "
                     "sequence in metrics.csv",
-                    frames_dropped_total, facts.length));
+                    frames_dropped_total, length_policy_name(facts.length)));
   {
     std::vector<std::string> sims;
     for (const auto& p : facts.preds)
@@ -381,9 +392,9 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
       {"n_split_skipped_by_loader", facts.loader_skipped.size()},
       {"n_sequences", common.size()},
       {"sequences", common},
-      {"identity", facts.identity},
-      {"pooling", facts.pooling.empty() ? default_pooling_text(facts.metrics) : facts.pooling},
-      {"length", facts.length},
+      {"identity", identity_name(facts.identity)},
+      {"pooling", facts.pooling ? std::string(pooling_name(*facts.pooling)) : default_pooling_text(facts.metrics)},
+      {"length", std::string(length_policy_name(facts.length))},
       {"units", fmt::format("d_ver, d_lmk, d_sigma, d_close_k in {}; lip_max_mm in {}; mve in {}, lve_sq and "
                             "fdd in {} (raw, as the peers print them)",
                             unit_label(find_metric("d_ver"), ctx), unit_label(find_metric("lip_max_mm"), ctx),

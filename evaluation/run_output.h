@@ -49,7 +49,7 @@ struct RunFacts {
   bool has_landmarks = false;
   std::vector<std::string> notes;        // known before any sequence is scored
   std::string alignments;                // the TextGrid folder
-  std::string align = "given";
+  AlignSource align = AlignSource::kGiven;
   nlohmann::json align_report;           // --align auto's summary, null otherwise
   nlohmann::json dataset_skipped = nlohmann::json::array();  // ds.skipped(), as summary.json lists it
   nlohmann::json dataset_notes = nlohmann::json::array();    // ds.notes()
@@ -61,7 +61,9 @@ struct RunFacts {
   std::vector<Entry> entries;
   std::vector<std::string> fingerprints;  // per method: its per-sequence results' fingerprint
   std::map<std::string, std::vector<SkippedItem>> adapter_skipped;  // per method label: files its adapter ignored
-  std::string identity = "greedy", length = "min", pooling;
+  Identity identity;
+  LengthPolicy length = LengthPolicy::kMin;
+  std::optional<Pooling> pooling;        // none: each metric's default
   int bootstrap_resamples = 2000;
   std::uint64_t seed = 0;
 

@@ -247,12 +247,12 @@ json run_config_json(const ScoreOptions& options, const ScoreInputs& in, const s
   json config = {
       {"dataset", {{"layout", in.layout}, {"dir", in.root.string()}}},
       {"split", options.split},
-      {"part", options.split == "all" ? "all" : options.part},
+      {"part", options.split == "all" ? "all" : split_part_name(options.part)},
       {"metrics", in.metrics},
       {"metrics_option", options.metrics},
-      {"pooling", options.pooling.empty() ? "default per metric" : options.pooling},
-      {"length", options.length},
-      {"identity", options.identity},
+      {"pooling", options.pooling ? std::string(pooling_name(*options.pooling)) : "default per metric"},
+      {"length", std::string(length_policy_name(options.length))},
+      {"identity", identity_name(options.identity)},
       {"lips", options.lips},
       {"upper_face", options.upper_face},
       {"landmarks", options.landmarks},
@@ -273,7 +273,7 @@ json run_config_json(const ScoreOptions& options, const ScoreInputs& in, const s
                           {"simulation", p.simulation},
                           {"reference", p.reference}});
   config["preds"] = preds_json;
-  if (options.align == "auto") {
+  if (options.align == AlignSource::kAuto) {
     config["align"] = "auto";
     config["transcripts"] = options.transcripts.string();
   }
@@ -284,10 +284,10 @@ json run_config_json(const ScoreOptions& options, const ScoreInputs& in, const s
 json base_fingerprint(const ScoreOptions& options, const ScoreInputs& in, const std::string& alignments) {
   json fp = {{"talkbench", version()},        {"layout", in.layout},
              {"dataset", in.root.string()},   {"metrics", in.metrics},
-             {"length", options.length},      {"identity", options.identity},
+             {"length", std::string(length_policy_name(options.length))}, {"identity", identity_name(options.identity)},
              {"scale", in.context.scale},     {"mm_per_unit", in.context.mm_per_unit},
              {"alignments", alignments},      {"conditions", in.conditions}};
-  if (options.align == "auto") fp["align"] = "auto";
+  if (options.align == AlignSource::kAuto) fp["align"] = "auto";
   for (const auto& [k, digests] : in.input_digests) {
     for (const FileDigest& d : digests) fp["inputs"][k].push_back({d.path, d.bytes, d.hex()});
   }
@@ -363,7 +363,7 @@ void note_samples(const PredSpec& spec, const Adapter& adapter, const std::vecto
 std::vector<MethodPlan> method_plans(const ScoreOptions& options, const ScoreInputs& in, const Identity& identity,
                                      const json& base_fp, std::vector<Entry>& entries,
                                      std::vector<std::string>& notes) {
-  const SampleChoice sample_choice = parse_sample_choice(options.samples);
+  const SampleChoice& sample_choice = options.samples;
   std::vector<MethodPlan> plans;
   for (std::size_t mi = 0; mi < options.preds.size(); ++mi) {
     MethodPlan plan;
@@ -372,9 +372,9 @@ std::vector<MethodPlan> method_plans(const ScoreOptions& options, const ScoreInp
     const PredSpec& spec = *plan.spec;
     const std::vector<PredictionKey> kept = select_samples(plan.adapter->list(), sample_choice);
     for (const auto& k : kept) plan.keys_of[k.sequence].push_back(k);
-    note_samples(spec, *plan.adapter, kept, sample_choice, options.samples, notes);
+    note_samples(spec, *plan.adapter, kept, sample_choice, sample_choice_name(sample_choice), notes);
     json method_fp = base_fp;
-    method_fp["samples"] = options.samples;
+    method_fp["samples"] = sample_choice_name(sample_choice);
     method_fp["adapter"] = spec.adapter;
     // The still template reads no folder of its own: its inputs are the ground truth's.
     method_fp["pred_dir"] = spec.adapter == "still" ? std::string("still template")
@@ -745,7 +745,7 @@ void plan_run(RunPlan& plan, const RunDir& run, const std::function<void(const s
   const ScoreInputs& in = plan.in;
   plan.samples = options.shard.active() ? shard_samples(in.samples, options.shard) : in.samples;
   plan.notes = in.notes;
-  plan.eopt.length = parse_length_policy(options.length);
+  plan.eopt.length = options.length;
   plan.eopt.mouth_series = in.context.landmarks != nullptr;
   plan.dver_opt = plan.eopt;
   plan.dver_opt.vertex_error_map = false;
@@ -756,7 +756,8 @@ void plan_run(RunPlan& plan, const RunDir& run, const std::function<void(const s
   plan.config = run_config_json(options, in, plan.alignments);
   plan.base_fp = base_fingerprint(options, in, plan.alignments);
   stage(fmt::format("score: {} sequences of {} ({}, split {}{}), {} method(s), {} metrics", plan.samples.size(),
-                    in.root.string(), in.layout, options.split, options.split == "all" ? "" : " " + options.part,
+                    in.root.string(), in.layout, options.split,
+                    options.split == "all" ? "" : std::string(" ") + split_part_name(options.part),
                     options.preds.size(), in.metrics.size()));
   if (options.shard.active()) {
     write_shard_start(run, in.samples, plan.samples, options.shard);
@@ -766,8 +767,9 @@ void plan_run(RunPlan& plan, const RunDir& run, const std::function<void(const s
   }
   plan.has_close = std::any_of(in.metrics.begin(), in.metrics.end(),
                                [](const std::string& m) { return m.rfind("d_close_", 0) == 0; });
-  if (options.align == "auto" && plan.has_close) plan.align_json = align_missing(plan, run, stage, plan.notes);
-  plan.identity = parse_identity(options.identity);
+  if (options.align == AlignSource::kAuto && plan.has_close)
+    plan.align_json = align_missing(plan, run, stage, plan.notes);
+  plan.identity = options.identity;
   plan.greedy = plan.identity.mode == Identity::Mode::kGreedy;
   plan.plans = method_plans(options, in, plan.identity, plan.base_fp, plan.entries, plan.notes);
 }

@@ -221,9 +221,8 @@ json write_shard_manifest(const RunDir& run, const RunFacts& facts, const std::v
       const EntryOutcome& o = outcomes[i][ei];
       json e = {{"skipped", skipped_items_json(o.skipped)}, {"reused", o.reused}, {"scored_now", o.scored_now}};
       if (o.result) {
-        const Identity identity = parse_identity(facts.identity);
         const fs::path file = run.result_file(facts.entries[ei].label, part[i].id,
-                                              result_token(identity, facts.entries[ei].condition));
+                                              result_token(facts.identity, facts.entries[ei].condition));
         e["result"] = file.lexically_relative(run.root()).string();
       } else {
         e["result"] = nullptr;

@@ -18,7 +18,7 @@ using nlohmann::json;
 namespace {
 AggregateOptions options_for(const MetricDecl& d, const SummaryOptions& o) {
   AggregateOptions a = o.aggregate;
-  a.pooling = o.pooling.empty() ? d.default_pooling : parse_pooling(o.pooling);
+  a.pooling = o.pooling.value_or(d.default_pooling);
   return a;
 }
 }  // namespace
@@ -62,7 +62,6 @@ std::string why_nothing_common(const RunResults& rr, const std::vector<SampleInf
 void SummaryOptions::check() const {
   TB_CHECK(units.size() == metrics.size(), ConfigError, "summary: {} unit labels for {} metrics", units.size(),
            metrics.size());
-  if (!pooling.empty()) parse_pooling(pooling);
   aggregate.check();
 }
 

@@ -44,10 +44,10 @@ std::string why_nothing_common(const RunResults& rr, const std::vector<SampleInf
 struct SummaryOptions {
   std::vector<std::string> metrics;  // in table order
   std::vector<std::string> units;    // unit label per metric
-  std::string pooling;               // "" = each metric's default, else "sequences" | "frames"
+  std::optional<Pooling> pooling;    // none: each metric's default
   AggregateOptions aggregate;        // bootstrap B and seed
-  // Throws ConfigError: a unit label per metric, a known pooling, the
-  // aggregate options' own checks.
+  // Throws ConfigError: a unit label per metric, the aggregate options' own
+  // checks.
   void check() const;
 };
 

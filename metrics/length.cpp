@@ -6,13 +6,15 @@
 
 namespace tb {
 
-std::string_view length_policy_name(LengthPolicy policy) {
-  return policy == LengthPolicy::kPredToGt ? "pred_to_gt" : "min";
+const EnumNames<LengthPolicy>& length_policy_names() {
+  static const EnumNames<LengthPolicy> names = {{"min", LengthPolicy::kMin}, {"pred_to_gt", LengthPolicy::kPredToGt}};
+  return names;
 }
 
+std::string_view length_policy_name(LengthPolicy policy) { return length_policy_names().name(policy); }
+
 LengthPolicy parse_length_policy(std::string_view name) {
-  if (name == "min") return LengthPolicy::kMin;
-  if (name == "pred_to_gt") return LengthPolicy::kPredToGt;
+  if (const auto p = length_policy_names().find(name)) return *p;
   throw ConfigError(fmt::format("unknown length policy '{}'; expected min or pred_to_gt", name));
 }
 

@@ -12,11 +12,14 @@
 #include <cstdint>
 #include <string_view>
 
+#include "core/enum_names.h"
+
 namespace tb {
 
 enum class LengthPolicy { kMin, kPredToGt };
 
 // "min" / "pred_to_gt"; parse throws ConfigError naming the choices.
+const EnumNames<LengthPolicy>& length_policy_names();
 std::string_view length_policy_name(LengthPolicy policy);
 LengthPolicy parse_length_policy(std::string_view name);
 

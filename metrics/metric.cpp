@@ -6,13 +6,15 @@
 
 namespace tb {
 
-std::string_view pooling_name(Pooling pooling) {
-  return pooling == Pooling::kFrames ? "frames" : "sequences";
+const EnumNames<Pooling>& pooling_names() {
+  static const EnumNames<Pooling> names = {{"sequences", Pooling::kSequences}, {"frames", Pooling::kFrames}};
+  return names;
 }
 
+std::string_view pooling_name(Pooling pooling) { return pooling_names().name(pooling); }
+
 Pooling parse_pooling(std::string_view name) {
-  if (name == "sequences") return Pooling::kSequences;
-  if (name == "frames") return Pooling::kFrames;
+  if (const auto p = pooling_names().find(name)) return *p;
   throw ConfigError(fmt::format("unknown pooling '{}'; expected sequences or frames", name));
 }
 

@@ -28,6 +28,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/landmarks.h"
 #include "core/vertex_set.h"
 
@@ -46,6 +47,7 @@ enum class Pooling {
 enum class UnitKind { kScaled, kMillimetres, kRaw, kRawSquared };
 
 // "sequences" / "frames"; parse_pooling throws ConfigError on anything else.
+const EnumNames<Pooling>& pooling_names();
 std::string_view pooling_name(Pooling pooling);
 Pooling parse_pooling(std::string_view name);
 std::string_view direction_name(Direction direction);  // "lower" / "closer_to_zero"

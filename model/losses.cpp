@@ -293,13 +293,14 @@ torch::Tensor dense_landmarks(const StageTwoLossContext& c, std::int64_t vertice
 // The regulariser's term (after the data terms are in `out`).
 void add_regulariser(const StageTwoLoss& o, const StageTwoLossContext& c, const torch::Tensor& w_out,
                      const StageTwoScales& s, StageTwoTerms& out) {
-  if (o.regulariser == "none" || o.lambda <= 0) return;
+  if (o.regulariser == Regulariser::kNone || o.lambda <= 0) return;
+  const std::string& name = regulariser_names().name(o.regulariser);
   if (!s.parameter_terms) {
-    out.terms[o.regulariser] = 0.0;
+    out.terms[name] = 0.0;
     return;
   }
-  const auto r = o.regulariser == "lap_mod" ? lap_mod_loss(w_out, c.laplacian) : tikhonov_loss(w_out);
-  out.terms[o.regulariser] = r.item<double>();
+  const auto r = o.regulariser == Regulariser::kLapMod ? lap_mod_loss(w_out, c.laplacian) : tikhonov_loss(w_out);
+  out.terms[name] = r.item<double>();
   out.total = out.total + o.lambda * r;
 }
 

@@ -126,7 +126,7 @@ std::vector<std::string> term_names(int stage, const StageTwoLoss& o) {
     n.push_back("landmark");
     if (o.temporal) n.push_back("landmark_temporal");
   }
-  if (o.regulariser != "none" && o.lambda > 0) n.push_back(o.regulariser);
+  if (o.regulariser != Regulariser::kNone && o.lambda > 0) n.push_back(regulariser_names().name(o.regulariser));
   return n;
 }
 
@@ -172,7 +172,7 @@ bool trained_in(int stage, bool from_scratch, const std::string& name) {
 }
 
 // The items whose audio the style encoder hears for a training batch
-// (TrainOptions::style_reference "other"): per item, another training item of
+// (TrainOptions::style_reference kOther): per item, another training item of
 // its subject drawn by (seed, step, position); its own when it has none.
 std::vector<std::int32_t> style_references(const TrainData& data, const std::vector<std::int32_t>& batch,
                                            const std::map<std::string, std::vector<std::int32_t>>& by_subject,
@@ -331,7 +331,7 @@ LossContext loss_context(const TrainOptions& o, const TrainData& data) {
       lc.set_landmarks(data.landmark_vertices, data.landmark_bary, v);
       lc.landmark_weights = nn::landmark_weights(l, o.loss.inner_mouth_weight);
     }
-    if (o.loss.regulariser == "lap_mod") {
+    if (o.loss.regulariser == Regulariser::kLapMod) {
       const auto n = static_cast<std::int64_t>(data.lap_values.size());
       TB_CHECK(n > 0 && data.lap_rows.size() == data.lap_values.size() && data.lap_cols.size() == data.lap_values.size(),
                ConfigError, "training: Lap-Mod needs the mesh Laplacian; the data has none");
@@ -764,7 +764,7 @@ json train_network(const TrainRequest& request, const TrainData& data, const Tra
   };
   std::map<std::string, std::vector<std::int32_t>> by_subject;  // training items per subject
   for (const auto i : train_index) by_subject[data.items[static_cast<std::size_t>(i)].subject].push_back(i);
-  const bool other_style = o.style_reference == "other";
+  const bool other_style = o.style_reference == StyleReference::kOther;
   std::int64_t cached_epoch = -1;
   std::vector<std::vector<std::int32_t>> epoch_plan;
 

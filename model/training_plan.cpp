@@ -129,6 +129,28 @@ const json& ConfigFields::array(const char* key) const {
   return v;
 }
 
+const EnumNames<LrSchedule>& lr_schedule_names() {
+  static const EnumNames<LrSchedule> names = {{"cosine", LrSchedule::kCosine}, {"noam", LrSchedule::kNoam}};
+  return names;
+}
+
+const EnumNames<StyleReference>& style_reference_names() {
+  static const EnumNames<StyleReference> names = {{"other", StyleReference::kOther}, {"own", StyleReference::kOwn}};
+  return names;
+}
+
+const EnumNames<Regulariser>& regulariser_names() {
+  static const EnumNames<Regulariser> names = {
+      {"none", Regulariser::kNone}, {"lap_mod", Regulariser::kLapMod}, {"tikhonov", Regulariser::kTikhonov}};
+  return names;
+}
+
+const EnumNames<LaplacianKind>& laplacian_names() {
+  static const EnumNames<LaplacianKind> names = {{"cotangent", LaplacianKind::kCotangent},
+                                                 {"uniform", LaplacianKind::kUniform}};
+  return names;
+}
+
 const std::vector<std::string>& StageTwoLoss::keys() {
   static const std::vector<std::string> k = {"vertex_mask", "landmarks", "inner_mouth_weight", "temporal",
                                              "regulariser", "lambda",    "laplacian"};
@@ -140,9 +162,9 @@ void StageTwoLoss::read(const ConfigFields& f) {
   f.get("landmarks", &landmarks);
   f.get("inner_mouth_weight", &inner_mouth_weight, 0.0, 1e6, /*lo_open=*/true);
   f.get("temporal", &temporal);
-  f.get("regulariser", &regulariser, {"none", "lap_mod", "tikhonov"});
+  f.get("regulariser", &regulariser, regulariser_names());
   f.get("lambda", &lambda, 0.0, 1e9);
-  f.get("laplacian", &laplacian, {"cotangent", "uniform"});
+  f.get("laplacian", &laplacian, laplacian_names());
 }
 
 std::vector<std::string> TrainOptions::keys(const std::vector<std::string>& except) {
@@ -160,10 +182,10 @@ void TrainOptions::read(const ConfigFields& f) {
   f.get("stage", &stage, 1, 2);
   f.get("steps", &steps, 1, kMaxSteps);
   f.get("batch_size", &batch_size, 1, 4096);
-  f.get("schedule", &schedule, {"cosine", "noam"});
+  f.get("schedule", &schedule, lr_schedule_names());
   f.get("lr", &lr, 0.0, 10.0);
   f.get("warmup", &warmup, 1, kMaxSteps);
-  f.get("style_reference", &style_reference, {"other", "own"});
+  f.get("style_reference", &style_reference, style_reference_names());
   f.get("beta1", &beta1, 0.0, 1.0, false, /*hi_open=*/true);
   f.get("beta2", &beta2, 0.0, 1.0, false, /*hi_open=*/true);
   f.get("eps", &eps, 0.0, 1.0, /*lo_open=*/true, /*hi_open=*/true);
@@ -192,10 +214,6 @@ void TrainOptions::check() const {
            batch_size);
   TB_CHECK(std::isfinite(lr) && lr <= 10, ConfigError, "training: lr must be a finite number up to 10, not {}", lr);
   TB_CHECK(warmup >= 1, ConfigError, "training: warmup must be at least 1, not {}", warmup);
-  TB_CHECK(schedule == "cosine" || schedule == "noam", ConfigError,
-           "training: schedule must be cosine or noam, not '{}'", schedule);
-  TB_CHECK(style_reference == "other" || style_reference == "own", ConfigError,
-           "training: style_reference must be other or own, not '{}'", style_reference);
   TB_CHECK(beta1 >= 0 && beta1 < 1, ConfigError, "training: beta1 must be in [0, 1), not {}", beta1);
   TB_CHECK(beta2 >= 0 && beta2 < 1, ConfigError, "training: beta2 must be in [0, 1), not {}", beta2);
   TB_CHECK(eps > 0 && eps < 1, ConfigError, "training: eps must be in (0, 1), not {}", eps);
@@ -207,22 +225,18 @@ void TrainOptions::check() const {
            "training: budget_minutes must be >= 0 (0: none), not {}", budget_minutes);
   TB_CHECK(loss.inner_mouth_weight > 0 && std::isfinite(loss.inner_mouth_weight), ConfigError,
            "training: loss.inner_mouth_weight must be a positive number, not {}", loss.inner_mouth_weight);
-  TB_CHECK(loss.regulariser == "none" || loss.regulariser == "lap_mod" || loss.regulariser == "tikhonov", ConfigError,
-           "training: loss.regulariser must be none, lap_mod or tikhonov, not '{}'", loss.regulariser);
   TB_CHECK(std::isfinite(loss.lambda) && loss.lambda >= 0, ConfigError,
            "training: loss.lambda must be a number >= 0, not {}", loss.lambda);
-  TB_CHECK(loss.laplacian == "cotangent" || loss.laplacian == "uniform", ConfigError,
-           "training: loss.laplacian must be cotangent or uniform, not '{}'", loss.laplacian);
 }
 
 json TrainOptions::to_json() const {
   return {{"stage", stage},
           {"steps", steps},
           {"batch_size", batch_size},
-          {"schedule", schedule},
+          {"schedule", lr_schedule_names().name(schedule)},
           {"lr", lr},
           {"warmup", warmup},
-          {"style_reference", style_reference},
+          {"style_reference", style_reference_names().name(style_reference)},
           {"beta1", beta1},
           {"beta2", beta2},
           {"eps", eps},
@@ -236,9 +250,9 @@ json TrainOptions::to_json() const {
             {"landmarks", loss.landmarks},
             {"inner_mouth_weight", loss.inner_mouth_weight},
             {"temporal", loss.temporal},
-            {"regulariser", loss.regulariser},
+            {"regulariser", regulariser_names().name(loss.regulariser)},
             {"lambda", loss.lambda},
-            {"laplacian", loss.laplacian}}}};
+            {"laplacian", laplacian_names().name(loss.laplacian)}}}};
 }
 
 TrainOptions TrainOptions::from_json(const json& j, const std::string& what) {
@@ -265,7 +279,7 @@ double cosine_lr(std::int64_t step, std::int64_t warmup, std::int64_t steps, dou
 
 double scheduled_lr(const TrainOptions& o, std::int64_t step, int d_model) {
   const double peak = o.peak_lr(d_model);
-  return o.schedule == "noam" ? noam_lr(step, o.warmup, peak) : cosine_lr(step, o.warmup, o.steps, peak);
+  return o.schedule == LrSchedule::kNoam ? noam_lr(step, o.warmup, peak) : cosine_lr(step, o.warmup, o.steps, peak);
 }
 
 std::vector<std::vector<std::int32_t>> epoch_batches(const std::vector<std::int64_t>& lengths, int batch_size,

@@ -38,7 +38,20 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/enum_names.h"
+
 namespace tb {
+
+// The names of the options below, as train's flags, a JSON options file and
+// train.json spell them.
+enum class LrSchedule { kCosine, kNoam };
+const EnumNames<LrSchedule>& lr_schedule_names();            // cosine | noam
+enum class StyleReference { kOther, kOwn };
+const EnumNames<StyleReference>& style_reference_names();    // other | own
+enum class Regulariser { kNone, kLapMod, kTikhonov };
+const EnumNames<Regulariser>& regulariser_names();           // none | lap_mod | tikhonov
+enum class LaplacianKind { kCotangent, kUniform };
+const EnumNames<LaplacianKind>& laplacian_names();           // cotangent | uniform
 
 // One JSON object of a configuration file, read key by key with the checks
 // the command line makes of the same values (runners/cli.h ArgParser): an
@@ -71,6 +84,13 @@ class ConfigFields {
   void get(const char* key, std::string* out) const;
   // A string among `choices` (did you mean, and the list, otherwise).
   void get(const char* key, std::string* out, const std::vector<std::string>& choices) const;
+  // One of an enum's names, the same way.
+  template <class E>
+  void get(const char* key, E* out, const EnumNames<E>& names) const {
+    std::string v;
+    get(key, &v, names.names());
+    if (!v.empty()) *out = *names.find(v);
+  }
   void get(const char* key, int* out, long long lo, long long hi) const;
   void get(const char* key, std::int64_t* out, long long lo, long long hi) const;
   // A number in [lo, hi]; lo_open / hi_open leave the bound out.
@@ -100,13 +120,13 @@ struct StageTwoLoss {
   bool landmarks = true;          // + the 68-landmark MAE (and its first differences when temporal)
   double inner_mouth_weight = 2.0;  // landmark weight of the inner lips 60-67 (the others: 1)
   bool temporal = true;           // + MAEs of the first differences of vertices (and landmarks)
-  std::string regulariser = "lap_mod";  // "none" | "lap_mod" (L W's columns) | "tikhonov" (|W|^2)
+  Regulariser regulariser = Regulariser::kLapMod;  // none | lap_mod (L W's columns) | tikhonov (|W|^2)
   double lambda = 1.0;            // the regulariser's weight (the paper: 1.0; Tik10.0: 10)
-  // The mesh Laplacian of Lap-Mod: "cotangent" (of the training split's mean
-  // template) or "uniform" (graph). Default cotangent: it measures curvature
+  // The mesh Laplacian of Lap-Mod: cotangent (of the training split's mean
+  // template) or uniform (graph). Default cotangent: it measures curvature
   // of the surface itself, so an irregular but smooth triangulation is not
   // penalised, which the uniform one does where triangle sizes vary.
-  std::string laplacian = "cotangent";
+  LaplacianKind laplacian = LaplacianKind::kCotangent;
   bool operator==(const StageTwoLoss&) const = default;
 
   // The keys of TrainOptions::to_json()'s "loss", each checked as
@@ -120,17 +140,17 @@ struct TrainOptions {
   int stage = 2;                  // 1: Mel reconstruction (F_s1); 2: vertices (F_s2)
   std::int64_t steps = 1000;      // optimiser steps in all, >= 1
   int batch_size = 8;             // items per batch, >= 1
-  std::string schedule = "cosine";  // "cosine" | "noam" (see the file comment)
+  LrSchedule schedule = LrSchedule::kCosine;  // cosine | noam (see the file comment)
   double lr = 1e-3;               // the schedule's peak; <= 0: Stage I's (d_model * warmup)^-0.5
   std::int64_t warmup = 100;      // warm-up steps, >= 1
-  // Both stages: the audio the style encoder hears for a training item. "other":
+  // Both stages: the audio the style encoder hears for a training item. kOther:
   // another training utterance of the item's subject, drawn anew at every step
   // (seeded by the seed and the step, so a resumed run draws the same), so the
   // style vector can describe the speaker but not name the sequence (with its
   // own audio the network memorises the training sequences through it); an
-  // item whose subject has no other training utterance hears its own. "own":
+  // item whose subject has no other training utterance hears its own. kOwn:
   // its own audio. Validation items always hear their own, as inference does.
-  std::string style_reference = "other";
+  StyleReference style_reference = StyleReference::kOther;
   double beta1 = 0.9, beta2 = 0.98, eps = 1e-9;  // Adam
   double clip = 1.0;              // gradient-norm clip (total L2 norm); 0: none
   std::uint64_t seed = 0;         // parameter initialisation, data order, dropout

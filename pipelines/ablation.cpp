@@ -417,7 +417,7 @@ class Ablation {
   }
 
   const PreparedTraining& data_for(const StageTwoLoss& loss) {
-    const std::string key = loss.laplacian;
+    const LaplacianKind key = loss.laplacian;
     auto it = data_by_laplacian_.find(key);
     if (it != data_by_laplacian_.end()) return it->second;
     TrainingDataOptions d;
@@ -434,7 +434,7 @@ class Ablation {
     so.layout = layout_;
     so.dataset_dir = dataset_dir_;
     so.split = split_;
-    so.part = "val";
+    so.part = SplitPart::kVal;
     so.metrics = join(ablation_metrics(), ",");
     so.out = options_.out / "score";
     so.synthetic_hint = synthetic_;
@@ -462,7 +462,7 @@ class Ablation {
   json provenance_;
   json timing_ = json::object();  // seconds of what this process did
   Clock::time_point started_ = Clock::now();
-  std::map<std::string, PreparedTraining> data_by_laplacian_;
+  std::map<LaplacianKind, PreparedTraining> data_by_laplacian_;
 };
 
 json Ablation::report(bool measured) {

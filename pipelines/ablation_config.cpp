@@ -28,7 +28,7 @@ using nlohmann::json;
 namespace {
 
 
-StageTwoLoss loss_of(bool mask, bool landmarks, const std::string& reg, double lambda) {
+StageTwoLoss loss_of(bool mask, bool landmarks, Regulariser reg, double lambda) {
   StageTwoLoss l;
   l.vertex_mask = mask;
   l.landmarks = landmarks;
@@ -67,7 +67,7 @@ void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, in
   // raise that peak (0.0125 at warm-up 100 for the small model, whose
   // validation Mel loss then never settles). So the same peak, 1e-3, with
   // cosine decay to 0 (docs/model.md "The ablation's Stage I").
-  c.stage1.schedule = "cosine";
+  c.stage1.schedule = LrSchedule::kCosine;
   c.stage1.lr = 1e-3;
   c.stage1.warmup = std::clamp<std::int64_t>(s1_steps / 10, 1, 100);
   c.stage1.checkpoint_every = 25;
@@ -76,7 +76,7 @@ void budgets(AblationConfig& c, std::int64_t s1_steps, std::int64_t s2_steps, in
   c.stage2.batch_size = batch;
   // train's Stage II defaults: the cosine schedule at peak 1e-3 (the paper's
   // noam at 0.01 needs the paper's budget; docs/model.md "The schedule").
-  c.stage2.schedule = "cosine";
+  c.stage2.schedule = LrSchedule::kCosine;
   c.stage2.lr = 1e-3;
   c.stage2.warmup = std::clamp<std::int64_t>(s2_steps / 10, 1, 100);
   c.stage2.checkpoint_every = 20;
@@ -102,13 +102,13 @@ AblationConfig AblationConfig::builtin(const std::string& name) {
   AblationConfig c;
   c.name = name;
   budgets(c, 400, 200, 8);
-  const auto ver_only = variant("ver_only", true, loss_of(false, false, "none", 0));
-  const auto wei_ver = variant("wei_ver", true, loss_of(true, false, "none", 0));
-  const auto wei_ver_lmk = variant("wei_ver_lmk", true, loss_of(true, true, "none", 0));
-  const auto lap_mod = variant("Lap-Mod", true, loss_of(true, true, "lap_mod", 1.0));
-  const auto tik1 = variant("Tik1.0", true, loss_of(true, true, "tikhonov", 1.0));
-  const auto tik10 = variant("Tik10.0", true, loss_of(true, true, "tikhonov", 10.0));
-  const auto scratch = variant("from_scratch", false, loss_of(true, true, "lap_mod", 1.0));
+  const auto ver_only = variant("ver_only", true, loss_of(false, false, Regulariser::kNone, 0));
+  const auto wei_ver = variant("wei_ver", true, loss_of(true, false, Regulariser::kNone, 0));
+  const auto wei_ver_lmk = variant("wei_ver_lmk", true, loss_of(true, true, Regulariser::kNone, 0));
+  const auto lap_mod = variant("Lap-Mod", true, loss_of(true, true, Regulariser::kLapMod, 1.0));
+  const auto tik1 = variant("Tik1.0", true, loss_of(true, true, Regulariser::kTikhonov, 1.0));
+  const auto tik10 = variant("Tik10.0", true, loss_of(true, true, Regulariser::kTikhonov, 10.0));
+  const auto scratch = variant("from_scratch", false, loss_of(true, true, Regulariser::kLapMod, 1.0));
   const AblationTableSpec losses{"losses", "Ablations over the loss terms (tab:loss)", "ablation_losses_vocaset",
                                  {"ver_only", "wei_ver", "wei_ver_lmk", "Lap-Mod"}};
   const AblationTableSpec reg{"regularisation", "Lap-Mod against no regularisation and Tikhonov (the regularisation figure)",

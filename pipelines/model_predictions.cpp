@@ -87,7 +87,7 @@ PredSpec write_model_predictions(const ScoreOptions& options, const ModelPredSpe
   dopt.alignments_dir = options.alignments_dir;
   const std::unique_ptr<Dataset> ds = open_dataset(layout, options.dataset_dir, dopt);
   const Split split = load_split(options.split);
-  const SplitPart part = options.split == "all" ? SplitPart::kTest : parse_split_part(options.part);
+  const SplitPart part = options.split == "all" ? SplitPart::kTest : options.part;
   const std::vector<SampleInfo> whole = select(*ds, split, part);
   TB_CHECK(!whole.empty(), DatasetError, "{}: the {} split selects no sequence to run {} on",
            options.dataset_dir.string(), options.split, spec.file.string());

@@ -189,16 +189,16 @@ Selection select_items(const StylesOptions& o) {
   s.ds = open_dataset(s.layout, s.dir);  // audio is loaded and required
   s.split_name = o.split.empty() ? default_training_split(s.layout, s.ds.get()) : o.split;
   const Split split = load_split(s.split_name);
-  if (o.all_parts) {
+  if (!o.part) {
     std::map<std::string, bool> chosen;
     for (SplitPart q : {SplitPart::kTrain, SplitPart::kVal, SplitPart::kTest})
       for (const auto& item : select(*s.ds, split, q)) chosen[item.id] = true;
     for (const auto& item : s.ds->list())
       if (chosen.count(item.id) != 0) s.items.push_back(item);
   } else {
-    s.items = select(*s.ds, split, o.part);
+    s.items = select(*s.ds, split, *o.part);
   }
-  s.part_text = o.all_parts ? "all" : split_part_name(o.part);
+  s.part_text = o.part ? split_part_name(*o.part) : "all";
   if (s.items.empty())
     throw DatasetError(fmt::format("{}: the {} split selects no item for part '{}'{}", s.dir, s.split_name,
                                    s.part_text, no_item_reason(*s.ds, s.layout)));
@@ -472,7 +472,7 @@ StylesResult run_styles_pipeline(const StylesOptions& o) {
   json ck_records = json::array();
   for (std::size_t k = 0; k < cks.size(); ++k)
     ck_records.push_back(map_checkpoint(k, cks[k], sel, labels, o, panels, result.lines));
-  const std::string what = o.all_parts ? fmt::format("all parts of {}", sel.split_name)
+  const std::string what = !o.part ? fmt::format("all parts of {}", sel.split_name)
                                        : fmt::format("{} part of {}", sel.part_text, sel.split_name);
   const json outputs = write_images(panels, cks, labels, what, o.out, result.lines);
 

@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <optional>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -42,8 +43,7 @@ struct StylesOptions {
   DatasetSpec dataset;
   std::filesystem::path out;
   std::string split;               // "": the layout's default training split
-  bool all_parts = false;          // the three parts together
-  SplitPart part = SplitPart::kVal;
+  std::optional<SplitPart> part = SplitPart::kVal;  // none: the three parts together
   int max_points = 2000;           // 2 to 5000: more items are subsampled with `seed`
   TsneOptions tsne;                // its seed is `seed`
   std::uint64_t seed = 0;

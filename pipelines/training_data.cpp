@@ -45,8 +45,6 @@ void hash_vec(Xxh3& h, const std::vector<T>& v) {
 
 void TrainingDataOptions::check() const {
   TB_CHECK(stage == 1 || stage == 2, ConfigError, "training data: stage must be 1 or 2, not {}", stage);
-  TB_CHECK(laplacian == "uniform" || laplacian == "cotangent", ConfigError,
-           "training data: laplacian must be uniform or cotangent, not '{}'", laplacian);
   TB_CHECK(max_items >= 0, ConfigError, "training data: max_items must be >= 0, not {}", max_items);
   TB_CHECK(!dataset_dir.empty(), ConfigError, "training data: give the dataset folder");
 }
@@ -229,7 +227,7 @@ void add_laplacian(PreparedTraining& out, const TrainingDataOptions& options,
   TB_CHECK(mesh.num_vertices() == out.data.vertices, ShapeError, "{}: {} vertices; the sequences have {}",
            mesh_path.string(), mesh.num_vertices(), out.data.vertices);
   Eigen::SparseMatrix<double> l;
-  if (options.laplacian == "uniform") {
+  if (options.laplacian == LaplacianKind::kUniform) {
     l = mesh.topology.uniform_laplacian();
   } else {
     std::vector<float> mean = mesh.positions;
@@ -250,7 +248,7 @@ void add_laplacian(PreparedTraining& out, const TrainingDataOptions& options,
     }
   }
   out.info["mesh"] = mesh_path.string();
-  out.info["laplacian"] = options.laplacian;
+  out.info["laplacian"] = laplacian_names().name(options.laplacian);
 }
 
 // Stage II's weighting mask from the training sequences' variation, the

@@ -50,7 +50,7 @@ struct TrainingDataOptions {
   std::filesystem::path landmarks;        // "": DIR/landmarks_68.txt when present
   std::filesystem::path mesh;             // "": DIR/head.ply when present
   std::vector<double> mask_levels;        // empty: by layout
-  std::string laplacian = "cotangent";    // uniform | cotangent
+  LaplacianKind laplacian = LaplacianKind::kCotangent;  // uniform | cotangent
   bool need_landmarks = true;             // false: a missing embedding is not an error
   bool need_laplacian = true;             // false: a missing mesh is not an error
   int max_items = 0;                      // > 0: at most this many train items (the first by id)

@@ -1,9 +1,8 @@
 // talkbench align: forced alignment of audio and transcript to MFA-style
 // TextGrids, one file or a whole dataset (speech/align_dataset.h).
-#include <cmath>
 #include <cstdio>
 #include <string>
-#include <tuple>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -16,34 +15,34 @@
 namespace tb {
 
 int run_align(const Args& args) {
-  AlignerOptions ao;
-  std::string audio, text, transcript, out, dataset, split, transcripts, phones_from, out_dir;
-  std::string threads = "2", silence_prob = fmt::format("{:g}", ao.silence_prob), model_dir = ao.model_dir.string();
-  std::string offset = fmt::format("{:g}", ao.boundary_offset_s);
-  bool force = false, quiet = false;
+  AlignFileOptions fo;     // --audio
+  AlignDatasetOptions o;   // --dataset
+  AlignerOptions& ao = o.aligner;
+  std::string dataset;
   ArgParser p("align", "Forced alignment of audio and transcript to an MFA-style TextGrid (pocketsphinx).");
-  p.option("--audio", "FILE", "one audio file (wav, flac, ogg; any rate and channels)", &audio);
-  p.option("--text", "\"...\"", "its transcript", &text);
-  p.option("--transcript", "FILE", "its transcript in a text file", &transcript);
-  p.option("--out", "FILE", "the TextGrid to write (default: beside the audio, <audio>.TextGrid)", &out);
+  p.option("--audio", "FILE", "one audio file (wav, flac, ogg; any rate and channels)", &fo.audio);
+  p.option("--text", "\"...\"", "its transcript", &fo.text);
+  p.option("--transcript", "FILE", "its transcript in a text file", &fo.transcript);
+  p.option("--out", "FILE", "the TextGrid to write (default: beside the audio, <audio>.TextGrid)", &fo.out);
   p.option("--dataset", "LAYOUT:DIR", "a whole dataset (LAYOUT may be left out: DIR alone is detected)", &dataset);
-  p.option("--split", "NAME", "only the samples of this split (every part); default all", &split);
+  p.option("--split", "NAME", "only the samples of this split (every part); default all", &o.split);
   p.option("--transcripts", "DIR|FILE.tsv", "transcripts kept apart: DIR/<id>.txt or .lab, or id TAB text lines",
-           &transcripts);
-  p.option("--out-dir", "DIR", "where the dataset's TextGrids go (default DIR/alignments)", &out_dir);
-  p.option("--threads", "N", "worker threads for a dataset (default 2)", &threads);
-  p.flag("--force", "realign files whose TextGrid is already valid", &force);
+           &o.transcripts);
+  p.option("--out-dir", "DIR", "where the dataset's TextGrids go (default DIR/alignments)", &o.out_dir);
+  p.option("--threads", "N", "worker threads for a dataset", &o.threads, Range{1, 64});
+  p.flag("--force", "realign files whose TextGrid is already valid", &o.force);
   p.option("--phones-from", "TG|DIR",
            "place the words and phones of this TextGrid (a dataset: DIR/<id>.TextGrid) "
            "instead of g2p of the transcript",
-           &phones_from);
-  p.option("--silence-prob", "P", "probability of each optional pause, in (0, 1) (default 0.5)", &silence_prob);
+           &fo.phones_from);
+  p.option("--silence-prob", "P", "probability of each optional pause, in (0, 1)", &ao.silence_prob,
+           Range::open(0, 1));
   p.option("--boundary-offset", "S",
-           "seconds added to every boundary, |S| < 0.05 (default 0: frame edges, as MFA writes them; "
+           "seconds added to every boundary, |S| < 0.05 (default {}: frame edges, as MFA writes them; "
            "0.01 for the acoustic onsets of synthetic speech)",
-           &offset);
-  p.option("--model-dir", "DIR", "pocketsphinx acoustic model (default Debian's en-us)", &model_dir);
-  p.flag("--quiet", "no progress bar", &quiet);
+           &ao.boundary_offset_s, Range::open(-0.05, 0.05));
+  p.option("--model-dir", "DIR", "pocketsphinx acoustic model (default Debian's en-us)", &ao.model_dir);
+  p.flag("--quiet", "no progress bar", &o.progress, false);
   p.epilog(
       "Output: tiers \"words\" and \"phones\" (ARPABET with stress), silences as empty intervals,\n"
       "tiling 0..duration. A dataset run keeps every valid TextGrid already there (unless --force),\n"
@@ -53,30 +52,19 @@ int run_align(const Args& args) {
       "  talkbench align --audio a.wav --text \"bob bought a map\"            # writes a.TextGrid\n"
       "  talkbench align --dataset vocaset:/data/voca --transcripts voca.tsv --threads 2\n");
   if (!p.parse(args)) return 0;
-  ao.silence_prob = p.to_double("--silence-prob", silence_prob, 0.0, 1.0, /*lo_open=*/true);
-  if (ao.silence_prob >= 1.0) throw UsageError(fmt::format("align: --silence-prob {} is outside (0, 1)", silence_prob));
-  ao.boundary_offset_s = p.to_double("--boundary-offset", offset, -0.05, 0.05);
-  if (std::abs(ao.boundary_offset_s) >= 0.05) {
-    throw UsageError(fmt::format("align: --boundary-offset {} is outside (-0.05, 0.05)", offset));
+  if (fo.audio.empty() == dataset.empty()) throw UsageError("align: give either --audio FILE or --dataset LAYOUT:DIR");
+  const bool file = !fo.audio.empty();
+  // The options of the other form.
+  for (const char* name : file ? std::vector<const char*>{"--split", "--transcripts", "--out-dir"}
+                               : std::vector<const char*>{"--text", "--transcript", "--out"}) {
+    if (p.given(name))
+      throw UsageError(fmt::format("align: {} is for {}, not {}", name, file ? "--dataset" : "--audio",
+                                   file ? "--audio" : "--dataset"));
   }
-  ao.model_dir = model_dir;
-
-  if (audio.empty() == dataset.empty()) throw UsageError("align: give either --audio FILE or --dataset LAYOUT:DIR");
-  if (!audio.empty()) {
-    for (const auto& [name, v] :
-         {std::pair{"--split", &split}, {"--transcripts", &transcripts}, {"--out-dir", &out_dir}}) {
-      if (!v->empty()) throw UsageError(fmt::format("align: {} is for --dataset, not --audio", name));
-    }
-    AlignFileOptions fo;
-    fo.audio = audio;
-    fo.text = text;
-    fo.transcript = transcript;
-    fo.phones_from = phones_from;
-    fo.out = out;
-    const int given = !text.empty() + !transcript.empty() + !phones_from.empty();
+  if (file) {
+    const int given = !fo.text.empty() + !fo.transcript.empty() + !fo.phones_from.empty();
     if (given != 1) throw UsageError("align: give one of --text, --transcript and --phones-from with --audio");
-    const Aligner aligner(ao);
-    const AlignFileResult r = align_file(aligner, fo);
+    const AlignFileResult r = align_file(Aligner(ao), fo);
     int words = 0, phones = 0, pauses = 0;
     for (const Interval& w : r.alignment.words) words += !w.label.empty();
     for (const Interval& ph : r.alignment.phones) (ph.label.empty() ? pauses : phones) += 1;
@@ -86,23 +74,11 @@ int run_align(const Args& args) {
                stdout);
     return 0;
   }
-
-  for (const auto& [name, v] : {std::pair{"--text", &text}, {"--transcript", &transcript}, {"--out", &out}}) {
-    if (!v->empty()) throw UsageError(fmt::format("align: {} is for --audio, not --dataset", name));
-  }
-  AlignDatasetOptions o;
   // The one [LAYOUT:]DIR parser (a folder named "/data/a:b" is a folder; a layout typo is named).
   const DatasetSpec spec = parse_dataset_spec(dataset);
   o.layout = spec.layout;
   o.root = spec.dir;
-  o.split = split;
-  o.transcripts = transcripts;
-  o.phones_from = phones_from;
-  o.out_dir = out_dir;
-  o.threads = static_cast<int>(p.to_int("--threads", threads, 1, 64));
-  o.force = force;
-  o.progress = !quiet;
-  o.aligner = ao;
+  o.phones_from = fo.phones_from;
   o.command = args;
   o.command.insert(o.command.begin(), "align");
   const AlignDatasetReport r = align_dataset(o);

@@ -35,13 +35,14 @@ bool all_digits(const std::string& s) {
 }  // namespace
 
 int run_mel(const Args& args) {
-  std::string audio_path, out, floor, subject, sentence, audio_out;
-  bool power = false;
+  std::filesystem::path audio_path, out, audio_out;
+  std::string subject, sentence;
+  MelOptions o;
   ArgParser p("mel", "The 80-bin log-Mel spectrum of an audio file, as the model's front end computes it.");
   p.positional("AUDIO", "an audio file libsndfile reads (wav, flac, ogg, ...) or a raw_audio_fixed.pkl", &audio_path);
   p.option("--out", "FILE.npy", "where to write the (frames, 80) float32 spectrum", &out, /*required=*/true);
-  p.flag("--power", "filter the power spectrum |X|^2 (default: the magnitude |X|)", &power);
-  p.option("--floor", "F", "floor of the natural log, ln(max(E, F)), in (0, 1] (default 1e-5)", &floor);
+  p.flag("--power", "filter the power spectrum |X|^2 (default: the magnitude |X|)", &o.power, SpectrumPower::kPower);
+  p.option("--floor", "F", "floor of the natural log, ln(max(E, F)), in (0, 1]", &o.log_floor, Range::left_open(0, 1));
   p.option("--subject", "S", "with a .pkl: the subject key (FaceTalk_170725_00137_TA)", &subject);
   p.option("--sentence", "N", "with a .pkl: the sentence key (sentence01; digits alone mean sentenceNN)", &sentence);
   p.option("--audio-out", "FILE.npy", "also write the normalised 16 kHz mono samples (float32) the spectrum is of",
@@ -57,19 +58,17 @@ int run_mel(const Args& args) {
       "  talkbench mel raw_audio_fixed.pkl --subject FaceTalk_170725_00137_TA --sentence 1 --out mel.npy\n");
   if (!p.parse(args)) return 0;
 
-  MelOptions o;
-  if (power) o.power = SpectrumPower::kPower;
-  if (!floor.empty()) o.log_floor = p.to_double("--floor", floor, 0.0, 1.0, /*lo_open=*/true);
-
   SpeechAudio audio;
   if (is_pickle(audio_path)) {
     if (subject.empty() || sentence.empty())
-      throw UsageError(fmt::format("mel: {} is a pickle: name its entry with --subject S --sentence N", audio_path));
+      throw UsageError(
+          fmt::format("mel: {} is a pickle: name its entry with --subject S --sentence N", audio_path.string()));
     if (all_digits(sentence)) sentence = fmt::format("sentence{:02d}", std::stoi(sentence.substr(0, 6)));
     audio = load_speech_audio_pickle(audio_path, subject, sentence);
   } else {
     if (!subject.empty() || !sentence.empty())
-      throw UsageError(fmt::format("mel: --subject and --sentence name an entry of a .pkl; {} is not one", audio_path));
+      throw UsageError(
+          fmt::format("mel: --subject and --sentence name an entry of a .pkl; {} is not one", audio_path.string()));
     audio = load_speech_audio(audio_path);
   }
   const MelSpectrogram mel(o);
@@ -77,14 +76,15 @@ int run_mel(const Args& args) {
   write_npy(out, spectrum.values.data(), {spectrum.frames, spectrum.n_mels});
   if (!audio_out.empty()) write_npy(audio_out, audio.samples.data(), {static_cast<std::int64_t>(audio.samples.size())});
 
+  const bool power = o.power == SpectrumPower::kPower;
   std::string from = fmt::format("{} Hz", audio.source_rate_hz);
   if (audio.source_channels > 1) from += fmt::format(", {} channels", audio.source_channels);
   const std::string line = fmt::format(
       "{}: {} frames x {} mels ({} spectrum, {:g} ms hop) of {:.2f} s of audio from {} ({} -> 16 kHz mono, gain "
       "{:.4g}){}\n",
-      out, spectrum.frames, spectrum.n_mels, power ? "power" : "magnitude", 1000.0 * o.hop / o.sample_rate_hz,
+      out.string(), spectrum.frames, spectrum.n_mels, power ? "power" : "magnitude", 1000.0 * o.hop / o.sample_rate_hz,
       audio.duration_s(), audio.source, from, audio.gain,
-      audio_out.empty() ? "" : fmt::format("; samples in {}", audio_out));
+      audio_out.empty() ? "" : fmt::format("; samples in {}", audio_out.string()));
   std::fputs(line.c_str(), stdout);
   return 0;
 }

@@ -14,14 +14,14 @@
 namespace tb {
 
 int run_merge(const Args& args) {
+  MergeOptions m;
   std::vector<std::string> dirs;
-  std::string out;
   bool render = false;
   ArgParser p("merge", "Join the shards of a score run (score --shard I/N) into one run folder, identical to a "
                        "single-machine run: summary.json, tables, report.html, maps/.");
   p.positionals("SHARD_DIR", "the shards' run folders (a folder whose shards/ holds them stands for them all)",
                 &dirs);
-  p.option("--out", "DIR", "the merged run folder", &out, true);
+  p.option("--out", "DIR", "the merged run folder", &m.out, true);
   p.flag("--render", "also render the merged run's heatmaps (needs an X display: xvfb-run -a)", &render);
   p.epilog(
       "Checks that the shards agree on dataset, split, metrics and options (naming the first difference), and that\n"
@@ -30,9 +30,7 @@ int run_merge(const Args& args) {
       "  talkbench merge /shared/run1/shards/1 /shared/run1/shards/2 --out /shared/run1\n");
   if (!p.parse(args)) return 0;
   if (render) render_plugin::require_display();
-  MergeOptions m;
-  for (const auto& d : dirs) m.shards.push_back(d);
-  m.out = out;
+  m.shards.assign(dirs.begin(), dirs.end());
   m.command = {"talkbench", "merge"};
   m.command.insert(m.command.end(), args.begin(), args.end());
   const ScoreResult r = merge_runs(m);

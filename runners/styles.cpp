@@ -23,28 +23,9 @@ namespace tb {
 
 namespace fs = std::filesystem;
 
-int run_styles(const Args& args) {
-  std::vector<std::string> checkpoints;
-  std::string dataset, out, split_name, part_name = "val", max_points_text, perplexity_text, seed_text,
-                                        threads_text;
-  ArgParser p("styles",
-              "Style vectors of a dataset split under one or two checkpoints (e.g. Stage I, then Stage II):\n"
-              "t-SNE maps by speaker and by emotion, and silhouette scores.");
-  p.multi("--checkpoint", "FILE", "a model checkpoint; give it twice to compare two (panels in that order)",
-          &checkpoints);
-  p.option("--dataset", "[LAYOUT:]DIR", "the corpus (any layout with audio: esd, ljspeech, vocaset, biwi)", &dataset,
-           true);
-  p.option("--out", "DIR", "where the outputs go", &out, true);
-  p.option("--split", "NAME", "the split (default: esd-default, ljspeech-2k, vocaset-paper-80-10-10 for VOCAset's subjects, else ratio:80-10-10)",
-           &split_name);
-  p.option("--part", "train|val|test|all", "the split's part (default val; all: the three together)", &part_name);
-  p.option("--max-points", "N", "at most N items (2 to 5000, default 2000): more are subsampled with --seed",
-           &max_points_text);
-  p.option("--perplexity", "P", "t-SNE perplexity (default 30; clamped to (n - 1) / 3 for small n)",
-           &perplexity_text);
-  p.option("--seed", "N", "seed of the subsample and of t-SNE's initial positions (default 0)", &seed_text);
-  p.option("--threads", "N", "libtorch threads, 1 to 64 (default 1: a second thread is slower on this 2-core machine)", &threads_text);
-  p.epilog(
+namespace {
+
+const char* const kEpilog =
       "Outputs in DIR:\n"
       "  styles_speaker.png   one t-SNE panel per checkpoint, points coloured by speaker\n"
       "  styles_emotion.png   the same coloured by emotion (corpora with emotions: ESD)\n"
@@ -59,45 +40,55 @@ int run_styles(const Args& args) {
       "audio is shorter than a style encoder's receptive field are left out and listed.\n"
       "Example (the styles before and after Stage II):\n"
       "  talkbench styles --checkpoint s1/checkpoint.safetensors --checkpoint s2/checkpoint.safetensors \\\n"
-      "    --dataset esd:ESD --part test --out styles/\n");
-  if (!p.parse(args)) return 0;
-  if (checkpoints.empty()) throw UsageError("styles: give --checkpoint FILE (once, or twice to compare two)");
+      "    --dataset esd:ESD --part test --out styles/\n";
+
+// --part: a part of the split, or all (none: the three together).
+std::optional<SplitPart> parse_part(const std::string& v) {
+  if (v == "all") return std::nullopt;
+  if (const auto part = split_part_names().find(v)) return part;
+  throw ConfigError("expected train, val, test or all");
+}
+std::string part_name(const std::optional<SplitPart>& part) { return part ? split_part_name(*part) : "all"; }
+
+}  // namespace
+
+int run_styles(const Args& args) {
   StylesOptions o;
-  o.checkpoints.assign(checkpoints.begin(), checkpoints.end());
-  o.out = out;
+  std::string dataset;
+  ArgParser p("styles",
+              "Style vectors of a dataset split under one or two checkpoints (e.g. Stage I, then Stage II):\n"
+              "t-SNE maps by speaker and by emotion, and silhouette scores.");
+  p.multi("--checkpoint", "FILE", "a model checkpoint; give it twice to compare two (panels in that order)",
+          &o.checkpoints);
+  p.option("--dataset", "[LAYOUT:]DIR", "the corpus (any layout with audio: esd, ljspeech, vocaset, biwi)", &dataset,
+           true);
+  p.option("--out", "DIR", "where the outputs go", &o.out, true);
+  p.option("--split", "NAME", "the split (default: esd-default, ljspeech-2k, vocaset-paper-80-10-10 for VOCAset's subjects, else ratio:80-10-10)",
+           &o.split);
+  p.option<std::optional<SplitPart>>("--part", "train|val|test|all",
+                                     "the split's part (default {}; all: the three together)", &o.part, parse_part,
+                                     part_name);
+  p.option("--max-points", "N", "at most N items (2 to 5000, default {}): more are subsampled with --seed",
+           &o.max_points, Range{2, 5000});
+  p.option("--perplexity", "P", "t-SNE perplexity (default {}; clamped to (n - 1) / 3 for small n)",
+           &o.tsne.perplexity, Range{1, 1e6});
+  p.seed("--seed", "N", "seed of the subsample and of t-SNE's initial positions", &o.seed);
+  p.option("--threads", "N", "libtorch threads, 1 to 64 (default {}: a second thread is slower on this 2-core machine)",
+           &o.threads, Range{1, 64});
+  p.epilog(kEpilog);
+  if (!p.parse(args)) return 0;
+  if (o.checkpoints.empty()) throw UsageError("styles: give --checkpoint FILE (once, or twice to compare two)");
   o.check();  // the count of checkpoints, before any file is looked at
-  for (const auto& c : checkpoints) {
-    TB_CHECK(fs::exists(c), IoError, "--checkpoint {}: no such file", c);
+  for (const auto& c : o.checkpoints) {
+    TB_CHECK(fs::exists(c), IoError, "--checkpoint {}: no such file", c.string());
     require_regular_file(c);  // a FIFO: one line, never a blocked open
   }
-  const int max_points =
-      max_points_text.empty() ? 2000 : static_cast<int>(p.to_int("--max-points", max_points_text, 2, 5000));
-  TsneOptions& tsne_options = o.tsne;
-  if (!perplexity_text.empty()) tsne_options.perplexity = p.to_double("--perplexity", perplexity_text, 1.0, 1e6);
-  const std::uint64_t seed = seed_text.empty() ? 0 : p.to_seed("--seed", seed_text);
-  tsne_options.seed = seed;
+  o.tsne.seed = o.seed;
   // sklearn's "auto" step, max(n / 12 / 4, 50): the default 200 oscillates for small n (metrics/embedding.h).
-  tsne_options.learning_rate = 0.0;
-  tsne_options.max_points = std::max(tsne_options.max_points, max_points);
-  tsne_options.check();
-  const int threads = threads_text.empty() ? 1 : static_cast<int>(p.to_int("--threads", threads_text, 1, 64));
-  const bool all_parts = part_name == "all";
-  SplitPart part = SplitPart::kVal;
-  if (!all_parts) {
-    try {
-      part = parse_split_part(part_name);
-    } catch (const ConfigError&) {
-      throw UsageError(fmt::format("styles: --part {}: expected train, val, test or all", part_name));
-    }
-  }
-
+  o.tsne.learning_rate = 0.0;
+  o.tsne.max_points = std::max(o.tsne.max_points, o.max_points);
+  o.tsne.check();
   o.dataset = parse_dataset_spec(dataset);
-  o.split = split_name;
-  o.all_parts = all_parts;
-  o.part = part;
-  o.max_points = max_points;
-  o.seed = seed;
-  o.threads = threads;
   o.command = {"talkbench", "styles"};
   o.command.insert(o.command.end(), args.begin(), args.end());
   const StylesResult r = run_styles_pipeline(o);

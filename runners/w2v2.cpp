@@ -24,7 +24,7 @@ namespace tb {
 namespace fs = std::filesystem;
 
 int run_w2v2(const Args& args) {
-  std::string weights, config, audio_path, out;
+  fs::path weights, config, audio_path, out;
   bool raw = false;
   ArgParser p("w2v2", "Run a Hugging Face Wav2Vec2 weights file on audio; write every hidden state as npy.");
   p.option("--weights", "FILE", "model.safetensors or pytorch_model.bin (Wav2Vec2Model or Wav2Vec2For*)", &weights,
@@ -52,8 +52,7 @@ int run_w2v2(const Args& args) {
   if (!p.parse(args)) return 0;
   std::string config_json, config_used = "Wav2Vec2 base (default)";
   fs::path cfg = config;
-  if (cfg.empty() && fs::exists(fs::path(weights).parent_path() / "config.json"))
-    cfg = fs::path(weights).parent_path() / "config.json";
+  if (cfg.empty() && fs::exists(weights.parent_path() / "config.json")) cfg = weights.parent_path() / "config.json";
   if (!cfg.empty()) {
     config_json = read_file(cfg);
     config_used = cfg.string();
@@ -74,14 +73,14 @@ int run_w2v2(const Args& args) {
   nlohmann::json report;
   const auto arrays = run_wav2vec2(weights, config_json, input, &report);
   fs::create_directories(out);
-  for (const auto& [name, a] : arrays) write_npy(fs::path(out) / (name + ".npy"), a.values.data(), a.shape);
+  for (const auto& [name, a] : arrays) write_npy(out / (name + ".npy"), a.values.data(), a.shape);
   report["config_file"] = config_used;
   report["audio"] = audio_record;
-  write_file_atomic(fs::path(out) / "w2v2.json", dump_json(report, 2) + "\n");
+  write_file_atomic(out / "w2v2.json", dump_json(report, 2) + "\n");
   const auto& last = arrays.rbegin()->second;
   std::fputs(fmt::format("{}: {} hidden states of {} frames x {} from {:.2f} s of audio ({} tensors used, {} unused; "
                          "config {})\n",
-                         out, arrays.size() - 1, last.shape[0], last.shape[1], audio.duration_s(),
+                         out.string(), arrays.size() - 1, last.shape[0], last.shape[1], audio.duration_s(),
                          report.value("tensors_used", 0LL), report["unused"].size(), config_used)
                  .c_str(),
              stdout);

@@ -95,7 +95,7 @@ TEST_F(AlignAuto, AlignsOnceSaysSoAndAgreesWithTheExactTextGrids) {
   EXPECT_EQ(geometry.summary.at("run").at("closure_events").at("geometry"), 4);
 
   ScoreOptions o = options("auto_run");
-  o.align = "auto";
+  o.align = AlignSource::kAuto;
   o.transcripts = dir_ / "transcripts.tsv";
   const ScoreResult aligned = score_run(o);
   const json& run = aligned.summary.at("run");
@@ -145,7 +145,7 @@ TEST_F(AlignAuto, AlignsOnceSaysSoAndAgreesWithTheExactTextGrids) {
 
 TEST_F(AlignAuto, WithoutTranscriptsTheEventsComeFromGeometryAndTheReportSaysWhy) {
   ScoreOptions o = options("no_tx");
-  o.align = "auto";
+  o.align = AlignSource::kAuto;
   const ScoreResult r = score_run(o);
   const json& run = r.summary.at("run");
   EXPECT_EQ(run.at("closure_events").at("geometry"), 4);
@@ -160,12 +160,11 @@ TEST(AlignAutoOptions, TranscriptsNeedAutoAndAlignIsChecked) {
   o.dataset_dir = "x";
   o.out = "y";
   o.preds = {parse_pred_spec("faceformer:p=a")};
-  o.align = "sometimes";
-  EXPECT_THROW(o.check(), ConfigError);
-  o.align = "given";
+  EXPECT_EQ(align_source_names().find("sometimes"), std::nullopt);  // refused where the name is read
+  o.align = AlignSource::kGiven;
   o.transcripts = "t.tsv";
   EXPECT_THROW(o.check(), ConfigError);
-  o.align = "auto";
+  o.align = AlignSource::kAuto;
   EXPECT_NO_THROW(o.check());
 }
 

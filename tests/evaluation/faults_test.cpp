@@ -118,7 +118,7 @@ TEST_F(Faults, AllNanPredictionsAreNoScoreNotAPerfectOne) {
 TEST_F(Faults, FixedIdentityThatMatchesNothingNamesTheConditionsThere) {
   ScoreOptions o = options(pristine(), "run_nobody");
   o.preds = {pred(predictions("p_ok", 0.001f), "OK")};
-  o.identity = "fixed:NOBODY";
+  o.identity = parse_identity("fixed:NOBODY");
   const std::string e = error_of(o);
   EXPECT_NE(e.find("OK: 0 of 4 scored"), std::string::npos) << e;
   EXPECT_NE(e.find("no prediction conditioned on NOBODY"), std::string::npos) << e;
@@ -278,7 +278,7 @@ TEST_F(Faults, FaceDiffuserSamplesAreScoredAsTheyAreNamed) {
   auto run = [&](const std::string& samples, const std::string& out) {
     ScoreOptions o = options(pristine(), out);
     o.metrics = "d_ver,lve_sq";
-    o.samples = samples;
+    o.samples = parse_sample_choice(samples);
     o.preds = {parse_pred_spec("facediffuser:" + dir.string() + "=FD")};
     return score_run(o).summary;
   };
@@ -321,7 +321,7 @@ TEST_F(Faults, PathsAndNamesOfAnyBytesSurvive) {
   testing::write_bytes(preds / ((*infos_)[0].id + "_condition_\xE9t\xE9.npy"), "not even an npy");
   ScoreOptions o = options(corpus, "out\xFE");
   o.metrics = "d_ver";
-  o.identity = "all";
+  o.identity = parse_identity("all");
   o.preds = {pred(preds, "M")};
   const ScoreResult r = score_run(o);
   write_run_reports(o.out, r.summary);
@@ -395,7 +395,7 @@ TEST_F(Faults, ALongConditionAndALongLabelFitTheirFileNames) {
   }
   ScoreOptions o = options(pristine(), "run_long_names");
   o.metrics = "d_ver";
-  o.identity = "all";
+  o.identity = parse_identity("all");
   const std::string label(100, 'L');
   o.preds = {pred(preds, label)};
   const ScoreResult r = score_run(o);
@@ -435,7 +435,7 @@ TEST_F(Faults, IdentityAllNamesTheConditionASequenceLacks) {
             {gts_->front().frames(), gts_->front().vertices() * 3});
   ScoreOptions o = options(pristine(), "run_all_partial");
   o.metrics = "d_ver";
-  o.identity = "all";
+  o.identity = parse_identity("all");
   o.preds = {pred(preds, "M")};
   const std::string what = error_of(o);  // no sequence is scored by every entry
   EXPECT_NE(what.find("no prediction conditioned on Extra in " + preds.string()), std::string::npos) << what;

@@ -149,7 +149,7 @@ class ShardRun : public ::testing::Test {
     o.dataset_dir = corpus();
     o.preds = {parse_pred_spec("faceformer:" + (root() / "A").string() + "=A"),
                parse_pred_spec("faceformer:" + (root() / "B").string() + "=B")};
-    o.identity = identity;
+    o.identity = parse_identity(identity);
     o.bootstrap_resamples = 300;
     o.out = out;
     o.quiet = true;
@@ -550,7 +550,7 @@ TEST_F(ShardRun, AShardRefusesAlignAutoAndABadSpec) {
   o.shard = {3, 2};
   EXPECT_THROW(o.check(), ConfigError);
   o.shard = {1, 2};
-  o.align = "auto";
+  o.align = AlignSource::kAuto;
   EXPECT_THROW(o.check(), ConfigError);
 }
 
@@ -563,16 +563,15 @@ TEST(MergeOptions, NoShardOrNoOutIsAConfigError) {
   EXPECT_NO_THROW(m.check());
 }
 
-TEST(SummaryOptions, AUnitPerMetricAKnownPoolingAndValidAggregateOptions) {
+TEST(SummaryOptions, AUnitPerMetricAndValidAggregateOptions) {
   SummaryOptions o;
   o.metrics = {"d_ver", "d_lmk"};
   o.units = {"cm"};
   EXPECT_THROW(o.check(), ConfigError);  // metrics_csv would read past the units
   o.units.push_back("cm");
   EXPECT_NO_THROW(o.check());
-  o.pooling = "frame";
-  EXPECT_THROW(o.check(), ConfigError);
-  o.pooling = "frames";
+  o.pooling = Pooling::kFrames;  // an enum: an unknown pooling is refused where its name is read
+  EXPECT_NO_THROW(o.check());
   o.aggregate.bootstrap_resamples = 0;
   EXPECT_THROW(o.check(), ConfigError);
   o.aggregate.bootstrap_resamples = 2000;

@@ -240,9 +240,9 @@ TEST(Losses, StageTwoLossEqualsTheReferenceFormulasAndTheirGradients) {
   std::vector<StageTwoLoss> options(5);
   options[1].temporal = false;
   options[2].vertex_mask = false;
-  options[2].regulariser = "tikhonov";
+  options[2].regulariser = Regulariser::kTikhonov;
   options[3].landmarks = false;
-  options[3].regulariser = "none";
+  options[3].regulariser = Regulariser::kNone;
   options[4].inner_mouth_weight = 3.0;
   const std::vector<nn::StageTwoScales> scales = {{}, {0.4, 0.3, false}};
   for (std::size_t i = 0; i < options.size(); ++i) {

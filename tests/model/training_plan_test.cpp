@@ -45,15 +45,15 @@ TEST(TrainingPlan, CosineWarmsUpLinearlyThenDecaysToZeroAfterTheLastStep) {
   }
   EXPECT_THROW(cosine_lr(0, 10, 110, 1), ConfigError);
   TrainOptions o;
-  EXPECT_EQ(o.schedule, "cosine");
+  EXPECT_EQ(o.schedule, LrSchedule::kCosine);
   EXPECT_DOUBLE_EQ(scheduled_lr(o, o.warmup, 64), o.lr);
-  o.schedule = "noam";
+  o.schedule = LrSchedule::kNoam;
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 4 * o.warmup, 64), o.lr / 2);
-  o.schedule = "linear";
-  EXPECT_THROW(o.check(), ConfigError);
-  o.schedule = "cosine";
-  o.style_reference = "self";
-  EXPECT_THROW(o.check(), ConfigError);
+  // Enums: another name is refused where it is read (a JSON file, the command line).
+  EXPECT_THROW(TrainOptions::from_json({{"schedule", "linear"}}, "t"), ConfigError);
+  EXPECT_THROW(TrainOptions::from_json({{"style_reference", "self"}}, "t"), ConfigError);
+  EXPECT_EQ(TrainOptions::from_json({{"schedule", "noam"}, {"style_reference", "own"}}, "t").style_reference,
+            StyleReference::kOwn);
 }
 
 TEST(TrainingPlan, BatchesBucketByLengthAndCoverEveryItemOncePerEpoch) {
@@ -81,7 +81,7 @@ TEST(TrainingPlan, BatchesBucketByLengthAndCoverEveryItemOncePerEpoch) {
 TEST(TrainingPlan, OptionsRoundTripAndNameTheBadField) {
   TrainOptions o;
   o.steps = 77;
-  o.loss.regulariser = "tikhonov";
+  o.loss.regulariser = Regulariser::kTikhonov;
   o.loss.lambda = 10;
   EXPECT_EQ(TrainOptions::from_json(o.to_json(), "t"), o);
   EXPECT_EQ(TrainOptions::from_json(nlohmann::json::object(), "t"), TrainOptions{});

@@ -228,7 +228,7 @@ TEST(Training, TheCheckpointHoldsTheBestValidationPassAndLastTheLastWeights) {
   torch::set_num_threads(1);
   const TrainData d = planted_data(2, 10, 11);
   TrainRequest r = request(2, fresh_dir("best_long"), 30);
-  r.options.schedule = "noam";
+  r.options.schedule = LrSchedule::kNoam;
   r.options.lr = 0.05;  // large, so validation goes up and down
   r.options.eval_every = 1;
   const nlohmann::json s = train_network(r, d, {});

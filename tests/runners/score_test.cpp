@@ -183,11 +183,11 @@ TEST_F(ScoreTest, GreedyPicksSmallestDVerCondition) {
   EXPECT_NEAR(mean_of(g.summary, "m", "d_ver"), 0.1, 1e-4);
   EXPECT_NEAR(mean_of(g.summary, "m", "lip_max_mm"), 1.0, 1e-3);  // scored on every metric
   EXPECT_EQ(g.summary.at("methods").at("m").at("conditions_chosen").at(subject(2)), 4);
-  o.identity = "fixed:" + subject(0);
+  o.identity = parse_identity("fixed:" + subject(0));
   o.out = root() / "run_fixed";
   const ScoreResult f = score_and_report(o);
   EXPECT_NEAR(mean_of(f.summary, "m", "d_ver"), 0.2, 1e-4);
-  o.identity = "all";
+  o.identity = parse_identity("all");
   o.out = root() / "run_all";
   const ScoreResult a = score_and_report(o);
   EXPECT_NEAR(mean_of(a.summary, "m@" + subject(0), "d_ver"), 0.2, 1e-4);
@@ -222,7 +222,7 @@ TEST_F(ScoreTest, ShortAndLongPredictionsFollowLengthPolicy) {
       << csv;
   EXPECT_NE(csv.find(fmt::format("{},{},d_ver,0,cm (m x 100),{},3", (*infos_)[1].id, subject(0), (*gts_)[1].frames())),
             std::string::npos);
-  o.length = "pred_to_gt";
+  o.length = LengthPolicy::kPredToGt;
   o.out = root() / "run_len_p2g";
   const ScoreResult p2g = score_and_report(o);
   EXPECT_EQ(p2g.sequences, 3);  // the short one is skipped, the long one truncated
@@ -599,7 +599,8 @@ TEST_F(ScoreTest, AFailedCheckLeavesNoRunFolderAndBadValuesAreRefused) {
                                        TB_TALKBENCH_BIN, corpus().string(), p.string());
   for (const auto& [args, code, text] : std::vector<std::tuple<std::string, int, std::string>>{
            {" --metrics d_vr --out " + out.string(), 1, "unknown metric 'd_vr'"},
-           {" --part bogus --out " + out.string(), 1, "score: --part bogus: expected train, val or test"},
+           // A name outside its option's names is bad usage, refused by the parser (exit 2).
+           {" --part bogus --out " + out.string(), 2, "score: --part bogus: expected train, val or test"},
            {" --shard '' --out " + out.string(), 2, "score: --shard needs a value (I/N), got an empty one"},
            // The generic and emotalk methods' options, without such a method.
            {" --fps 60 --out " + out.string(), 1, "score: --fps is the frame rate of a generic method's files"},
