@@ -33,6 +33,9 @@ struct LipPassResult {
 struct LipPassOptions {
   bool plain = true;    // max_l2 and max_sq
   bool centred = true;  // max_centred
+  // Nothing to refuse: two switches, every combination meaningful (neither:
+  // no lip item). There for the rule that every options struct has one.
+  void check() const {}
 };
 
 // Adds one frame's items from its lip differences d = P - G (L x 3 floats,

@@ -163,6 +163,11 @@ struct MetricEvaluator::Workspace {
   LandmarkEmbedding gathered_landmarks;
 };
 
+void EvaluateOptions::check() const {
+  TB_CHECK(length == LengthPolicy::kMin || length == LengthPolicy::kPredToGt, ConfigError,
+           "EvaluateOptions.length: {} is not a length policy (min or pred_to_gt)", static_cast<int>(length));
+}
+
 MetricEvaluator::MetricEvaluator(std::vector<std::string> metric_names, MetricContext context,
                                  EvaluateOptions options)
     : names_(std::move(metric_names)),
@@ -170,6 +175,7 @@ MetricEvaluator::MetricEvaluator(std::vector<std::string> metric_names, MetricCo
       options_(options),
       work_(std::make_unique<Workspace>()) {
   context_.check();
+  options_.check();
   TB_CHECK(!names_.empty(), ConfigError, "no metrics requested");
   for (const auto& n : names_) {
     const MetricDecl& d = find_metric(n);

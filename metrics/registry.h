@@ -75,6 +75,10 @@ struct EvaluateOptions {
   bool vertex_error_map = true;   // fill SequenceScores::vertex_error
   bool gt_variation_map = true;   // fill SequenceScores::gt_variation
   bool mouth_series = true;       // fill mouth_pred / mouth_gt (needs landmarks)
+  // Throws ConfigError for a length policy that is none of the enum's (a
+  // value cast from an integer); the switches take any combination
+  // (mouth_series without landmarks fills nothing).
+  void check() const;
 };
 
 struct SequenceScores {

@@ -267,18 +267,28 @@ void run_tile(TileJob& j) {
 
 }  // namespace
 
+void VertexPassOptions::check(std::int64_t vertices) const {
+  if (region != nullptr) check_set(*region, vertices);
+  if (upper_face != nullptr) {
+    check_set(*upper_face, vertices);
+    TB_CHECK(template_v3 != nullptr, ShapeError, "fdd needs the subject's template mesh");
+  }
+  if (lips != nullptr) {
+    TB_CHECK(!lips->empty(), ShapeError, "lip set '{}' is empty", lips->name());
+    check_set(*lips, vertices);
+  }
+  lip_options.check();
+  if (gather_ids != nullptr && !gather_ids->empty()) {
+    TB_CHECK(std::is_sorted(gather_ids->begin(), gather_ids->end()) && gather_ids->front() >= 0 &&
+                 gather_ids->back() < vertices,
+             ShapeError, "vertex pass: gathered ids must be sorted and within {} vertices", vertices);
+  }
+}
+
 VertexPassResult vertex_pass(const float* pred, const float* gt, std::int64_t frames, std::int64_t vertices,
                              const VertexPassOptions& options, VertexPassScratch& s) {
   TB_CHECK(frames >= 0 && vertices >= 0, ShapeError, "vertex pass: bad shape {} x {}", frames, vertices);
-  if (options.region != nullptr) check_set(*options.region, vertices);
-  if (options.upper_face != nullptr) {
-    check_set(*options.upper_face, vertices);
-    TB_CHECK(options.template_v3 != nullptr, ShapeError, "fdd needs the subject's template mesh");
-  }
-  if (options.lips != nullptr) {
-    TB_CHECK(!options.lips->empty(), ShapeError, "lip set '{}' is empty", options.lips->name());
-    check_set(*options.lips, vertices);
-  }
+  options.check(vertices);
   VertexPassResult r;
   const bool errors = options.errors || options.vertex_error_map;
   const bool region = options.errors && options.region != nullptr && !options.region->empty();
@@ -313,9 +323,6 @@ VertexPassResult vertex_pass(const float* pred, const float* gt, std::int64_t fr
   const bool gather = options.gather_ids != nullptr && !options.gather_ids->empty() && options.on_gathered;
   const auto K = static_cast<std::int64_t>(gather ? options.gather_ids->size() : 0);
   if (gather) {
-    TB_CHECK(std::is_sorted(options.gather_ids->begin(), options.gather_ids->end()) &&
-                 options.gather_ids->front() >= 0 && options.gather_ids->back() < vertices,
-             ShapeError, "vertex pass: gathered ids must be sorted and within {} vertices", vertices);
     s.gather_d.resize(static_cast<std::size_t>(std::min(frames, kFrameChunk) * K * 6));
   }
 

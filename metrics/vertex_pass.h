@@ -66,6 +66,10 @@ struct VertexPassOptions {
   // * K + k) * 6 + 0..5] = P then G position of gather_ids[k].
   const std::vector<std::int32_t>* gather_ids = nullptr;
   std::function<void(std::int64_t, std::int64_t, const float*)> on_gathered;
+  // Against a mesh of `vertices` vertices (vertex_pass calls it): every set
+  // within it, upper_face with its template_v3, lips not empty, gather_ids
+  // sorted and within it. Throws ShapeError naming what.
+  void check(std::int64_t vertices) const;
 };
 
 struct VertexPassResult {

@@ -82,6 +82,9 @@ MotionCurves motion_curves(const Alignment& alignment, const SubjectStyle& style
 struct AnimateOptions {
   bool head_motion = false;   // small rigid head rotation (a few tenths of a degree)
   std::uint64_t seed = 0;     // phases of the head motion
+  // Nothing to refuse: a switch and a seed, every value meaningful. There
+  // for the rule that every options struct has one.
+  void check() const {}
 };
 
 // template_v3: the subject's neutral head (V x 3, the head's units), same

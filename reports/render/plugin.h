@@ -60,6 +60,12 @@ struct TbRenderOptions {
   const double* mask_quantiles;        // mask_quantile_count quantiles; 0: j / K
   std::size_t mask_quantile_count;
   double error_max;                    // > 0 fixes the error colour range to [0, error_max]; 0: the run's maximum
+  // The host's check of the struct's form before the call (render_loader.cpp;
+  // no exception crosses the boundary): a count without its array is an
+  // InternalError. The values (size, error_max, the arrays') are
+  // RenderOptions::check's, in the plugin, whose errors come back with their
+  // place (one range, checked once).
+  void check() const;
 };
 
 // What render_run wrote (RenderResult of reports/render/render.h, counted).

@@ -57,6 +57,17 @@ void rethrow_render_error(const TbRenderError& error) {
   }
 }
 
+}  // namespace tb
+
+void TbRenderOptions::check() const {
+  TB_CHECK(mask_level_count == 0 || mask_levels != nullptr, tb::InternalError,
+           "render options: {} mask levels and no array", mask_level_count);
+  TB_CHECK(mask_quantile_count == 0 || mask_quantiles != nullptr, tb::InternalError,
+           "render options: {} mask quantiles and no array", mask_quantile_count);
+}
+
+namespace tb {
+
 namespace render_plugin {
 
 void require_display() {
@@ -75,6 +86,7 @@ RenderSummary render_run(const std::filesystem::path& run_dir, const RenderReque
   options.mask_quantiles = request.mask_quantiles.data();
   options.mask_quantile_count = request.mask_quantiles.size();
   options.error_max = request.error_max;
+  options.check();
   TbRenderSummary summary{};
   TbRenderError error{};
   if (load_render_plugin().plugin->render_run(dir.c_str(), &options, &summary, &error) != 0) {
