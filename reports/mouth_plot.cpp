@@ -11,18 +11,6 @@ namespace tb {
 
 namespace {
 
-// matplotlib's tab10 as plot.h documents it (method i's colour, as in the heatmaps' legends).
-constexpr std::array<std::array<std::uint8_t, 3>, 10> kMouthTab10{{{31, 119, 180},
-                                                              {255, 127, 14},
-                                                              {44, 160, 44},
-                                                              {214, 39, 40},
-                                                              {148, 103, 189},
-                                                              {140, 86, 75},
-                                                              {227, 119, 194},
-                                                              {127, 127, 127},
-                                                              {188, 189, 34},
-                                                              {23, 190, 207}}};
-
 // The finite values of v at their times i / fps.
 LineSeries timed(const std::vector<float>& v, double fps, std::string label, std::array<std::uint8_t, 3> colour) {
   LineSeries out;
@@ -74,7 +62,7 @@ LineChart mouth_chart(const MouthSeries& s, int width_px, int height_px) {
     c.series.push_back(std::move(line));
   }
   for (std::size_t i = 0; i < s.methods.size(); ++i) {
-    LineSeries m = timed(s.predicted[i], s.fps, s.methods[i], kMouthTab10[i % kMouthTab10.size()]);
+    LineSeries m = timed(s.predicted[i], s.fps, s.methods[i], tab10_colour(i));
     if (!m.x.empty()) c.series.push_back(std::move(m));
   }
   c.series.push_back(timed(s.gt, s.fps, "ground truth", {0, 0, 0}));

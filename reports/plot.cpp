@@ -105,6 +105,15 @@ constexpr std::array<Rgb, 10> kTab10{{{31, 119, 180},
 
 Rgb tab10(std::size_t i) { return kTab10[i % kTab10.size()]; }
 
+}  // namespace
+
+std::array<std::uint8_t, 3> tab10_colour(std::size_t i) {
+  const Rgb c = tab10(i);
+  return {c.r, c.g, c.b};
+}
+
+namespace {
+
 // A rectangle of pixels [x0, x1) x [y0, y1).
 struct Rect {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;

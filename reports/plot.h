@@ -119,6 +119,10 @@ struct LineChart {
 // The chart as an image of width_px x height_px. Calls chart.check().
 RgbImage draw_line_chart(const LineChart& chart);
 
+// matplotlib's tab10 colour i % 10 (R, G, B): the colour series i of a line
+// chart gets when it names none. Example: tab10_colour(11) == {255, 127, 14}.
+std::array<std::uint8_t, 3> tab10_colour(std::size_t i);
+
 // One scatter plot (a t-SNE embedding coloured by speaker, emotion, ...).
 struct ScatterPanel {
   std::string title;                         // above the panel; "" for none

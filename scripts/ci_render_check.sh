@@ -23,7 +23,8 @@ done
 command -v xvfb-run >/dev/null || { echo "ci_render_check: xvfb-run is missing (apt-get install xvfb)"; exit 1; }
 rm -rf "$out"
 mkdir -p "$out"
-xvfb() { xvfb-run -a -n 181 -s "-screen 0 1280x1024x24" "$@"; }
+# -noreset: Xvfb would reset whenever its last client disconnects (tests/render/CMakeLists.txt).
+xvfb() { xvfb-run -a -n 181 -s "-screen 0 1280x1024x24 -noreset" "$@"; }
 
 # 1. No display: one line, exit 1, no abort.
 "$check" synth "$out/nodisplay" 6 8

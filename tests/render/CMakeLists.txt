@@ -26,8 +26,12 @@ add_dependencies(render_tests talkbench tb_render_plugin)
 vtk_module_autoinit(TARGETS render_tests MODULES ${VTK_LIBRARIES})
 find_program(TB_XVFB_RUN xvfb-run)
 if(TB_XVFB_RUN)
-  # A server number of its own (-a searches upwards from it) and a 24-bit screen.
-  add_test(NAME render_tests COMMAND ${TB_XVFB_RUN} -a -n 173 -s "-screen 0 1280x1024x24"
+  # A server number of its own (-a searches upwards from it) and a 24-bit
+  # screen. -noreset: Xvfb resets when its last client disconnects, and a test
+  # that opens its window during the reset gets "bad X server connection" or
+  # a garbled frame; each test closes its windows, so without it the renders
+  # fail at random.
+  add_test(NAME render_tests COMMAND ${TB_XVFB_RUN} -a -n 173 -s "-screen 0 1280x1024x24 -noreset"
     $<TARGET_FILE:render_tests>)
 else()
   add_test(NAME render_tests COMMAND render_tests)

@@ -144,6 +144,13 @@ RgbImage decode_png(const std::string& png) {
 // ---------------------------------------------------------------------------
 // PNG
 
+TEST(LineChart, Tab10ColoursRepeatEveryTenSeries) {
+  using C = std::array<std::uint8_t, 3>;
+  EXPECT_EQ(tab10_colour(0), (C{31, 119, 180}));
+  EXPECT_EQ(tab10_colour(9), (C{23, 190, 207}));
+  EXPECT_EQ(tab10_colour(11), (C{255, 127, 14}));
+}
+
 TEST(Png, OnePixelRoundTrip) {
   const RgbImage red{1, 1, {255, 0, 0}};
   const std::string png = encode_png(red);
