@@ -38,10 +38,11 @@ if [ "$what" != clean ]; then
   t0=$(now)
   git clone --quiet --no-hardlinks "$repo" "$c"
   # Every line of run.sh's output with the seconds since the clone began; the
-  # first that is not cmake's, ninja's or setup's is talkbench's first output.
+  # first that is not cmake's, ninja's, setup's or the compiler's is talkbench's
+  # first output.
   first=$(cd "$c" && { scripts/run.sh demo --out out/demo 2>&1 || true; } | while IFS= read -r line; do
     case "$line" in
-      "-- "* | CMake* | "["* | ninja:* | setup:* | "" ) continue ;;
+      "-- "* | CMake* | "["* | ninja:* | setup:* | "" | " "* | /* | "In file included"* | *": note: "* | *": warning: "*) continue ;;
     esac
     printf '%s\t%s\n' "$(echo "$(now) - $t0" | bc)" "$line"
     break
