@@ -285,150 +285,186 @@ void VertexPassOptions::check(std::int64_t vertices) const {
   }
 }
 
-VertexPassResult vertex_pass(const float* pred, const float* gt, std::int64_t frames, std::int64_t vertices,
-                             const VertexPassOptions& options, VertexPassScratch& s) {
-  TB_CHECK(frames >= 0 && vertices >= 0, ShapeError, "vertex pass: bad shape {} x {}", frames, vertices);
-  options.check(vertices);
-  VertexPassResult r;
-  const bool errors = options.errors || options.vertex_error_map;
-  const bool region = options.errors && options.region != nullptr && !options.region->empty();
-  const bool sigma = options.sigma || options.gt_std_map;
-  const bool fdd = options.upper_face != nullptr && !options.upper_face->empty();
-  const bool lips = options.lips != nullptr;
-  if (options.vertex_error_map) r.vertex_error.assign(static_cast<std::size_t>(vertices), 0.0f);
-  if (options.gt_std_map) r.gt_std.assign(static_cast<std::size_t>(vertices), 0.0f);
-  if (frames == 0 || vertices == 0) return r;
+namespace {
 
-  const auto T = static_cast<std::size_t>(frames);
-  const auto V = static_cast<std::size_t>(vertices);
-  if (errors) s.frame_all.assign(T, 0.0);
-  if (region) {
-    s.frame_region.assign(T, 0.0);
-    s.region_mask.assign(V, 0.0f);
+// What one pass computes and where its accumulators lie in the scratch.
+struct PassPlan {
+  bool errors, region, sigma, fdd, lips, gather;
+  std::size_t T, V, U;  // frames, vertices, upper-face vertices
+  std::int64_t L, K;    // lip and gathered vertices
+  const std::vector<std::int32_t>* lip_ids;
+  double *emap, *sumP, *sumG, *sqG_v, *fdd_acc;
+};
+
+// Sizes the scratch for the pass and fills the parts of the tile job that
+// stay the same across tiles.
+TileJob plan_pass(std::int64_t frames, std::int64_t vertices, const VertexPassOptions& options, VertexPassScratch& s,
+                  PassPlan& p) {
+  p.errors = options.errors || options.vertex_error_map;
+  p.region = options.errors && options.region != nullptr && !options.region->empty();
+  p.sigma = options.sigma || options.gt_std_map;
+  p.fdd = options.upper_face != nullptr && !options.upper_face->empty();
+  p.lips = options.lips != nullptr;
+  p.gather = options.gather_ids != nullptr && !options.gather_ids->empty() && options.on_gathered;
+  p.T = static_cast<std::size_t>(frames);
+  p.V = static_cast<std::size_t>(vertices);
+  p.U = p.fdd ? options.upper_face->size() : 0;
+  p.lip_ids = p.lips ? &options.lips->ids() : nullptr;
+  p.L = static_cast<std::int64_t>(p.lips ? p.lip_ids->size() : 0);
+  p.K = static_cast<std::int64_t>(p.gather ? options.gather_ids->size() : 0);
+  if (p.errors) s.frame_all.assign(p.T, 0.0);
+  if (p.region) {
+    s.frame_region.assign(p.T, 0.0);
+    s.region_mask.assign(p.V, 0.0f);
     for (std::int32_t v : options.region->ids()) s.region_mask[v] = 1.0f;
   }
   // Per-vertex accumulators: emap (V), sumP, sumG (3V each), sqG_v (V), fdd (6 |U|).
-  const std::size_t U = fdd ? options.upper_face->size() : 0;
-  s.acc.assign(8 * V + 6 * U, 0.0);
-  double* emap = s.acc.data();
-  double* sumP = emap + V;
-  double* sumG = sumP + 3 * V;
-  double* sqG_v = sumG + 3 * V;
-  double* fdd_acc = sqG_v + V;
+  s.acc.assign(8 * p.V + 6 * p.U, 0.0);
+  p.emap = s.acc.data();
+  p.sumP = p.emap + p.V;
+  p.sumG = p.sumP + 3 * p.V;
+  p.sqG_v = p.sumG + 3 * p.V;
+  p.fdd_acc = p.sqG_v + p.V;
   const std::int64_t tile = kVertexTile;
   s.buf.resize(static_cast<std::size_t>(17 * tile));  // dsq 3, e 1, part 13 (x tile)
-  const std::vector<std::int32_t>* lip_ids = lips ? &options.lips->ids() : nullptr;
-  const auto L = static_cast<std::int64_t>(lips ? lip_ids->size() : 0);
-  if (lips) s.lip_d.resize(static_cast<std::size_t>(std::min(frames, kFrameChunk) * L * 3));
-  const bool gather = options.gather_ids != nullptr && !options.gather_ids->empty() && options.on_gathered;
-  const auto K = static_cast<std::int64_t>(gather ? options.gather_ids->size() : 0);
-  if (gather) {
-    s.gather_d.resize(static_cast<std::size_t>(std::min(frames, kFrameChunk) * K * 6));
-  }
+  const auto chunk = static_cast<std::size_t>(std::min(frames, kFrameChunk));
+  if (p.lips) s.lip_d.resize(chunk * static_cast<std::size_t>(p.L) * 3);
+  if (p.gather) s.gather_d.resize(chunk * static_cast<std::size_t>(p.K) * 6);
 
   TileJob j{};
   j.stride = 3 * vertices;
   j.vertices = vertices;
-  j.errors = errors;
+  j.errors = p.errors;
   j.map = options.vertex_error_map;
-  j.sigma = sigma;
+  j.sigma = p.sigma;
   j.gt_std = options.gt_std_map;
-  j.fdd = fdd;
+  j.fdd = p.fdd;
   j.frame_all = s.frame_all.data();
   j.frame_region = s.frame_region.data();
-  j.fdd_stride = static_cast<std::int64_t>(U);
-  j.fdd_acc = fdd_acc;
-  j.upper_ids = fdd ? options.upper_face->ids().data() : nullptr;
+  j.fdd_stride = static_cast<std::int64_t>(p.U);
+  j.fdd_acc = p.fdd_acc;
+  j.upper_ids = p.fdd ? options.upper_face->ids().data() : nullptr;
   j.dsq = s.buf.data();
   j.e = j.dsq + 3 * tile;
   j.part = j.e + tile;
-  j.lip_ids = lips ? lip_ids->data() : nullptr;
-  j.lip_count = L;
+  j.lip_ids = p.lips ? p.lip_ids->data() : nullptr;
+  j.lip_count = p.L;
   j.lip_d = s.lip_d.data();
-  j.gather_ids = gather ? options.gather_ids->data() : nullptr;
-  j.gather_count = K;
+  j.gather_ids = p.gather ? options.gather_ids->data() : nullptr;
+  j.gather_count = p.K;
   j.gather_d = s.gather_d.data();
+  return j;
+}
 
+// Frames in chunks of kFrameChunk, each chunk tile by tile; the lips and
+// gathered vertices of a chunk are handed on when its tiles are done.
+void sweep(const float* pred, const float* gt, std::int64_t frames, std::int64_t vertices,
+           const VertexPassOptions& options, const PassPlan& p, VertexPassScratch& s, TileJob& j,
+           VertexPassResult& r) {
+  const auto U = static_cast<std::int64_t>(p.U);
   for (std::int64_t f0 = 0; f0 < frames; f0 += kFrameChunk) {
     const std::int64_t f1 = std::min(frames, f0 + kFrameChunk);
     j.f0 = f0;
     j.f1 = f1;
     std::int64_t lip_k = 0, upper_k = 0, gather_k = 0;
-    for (std::int64_t v0 = 0; v0 < vertices; v0 += tile) {
-      const std::int64_t n = std::min(tile, vertices - v0);
+    for (std::int64_t v0 = 0; v0 < vertices; v0 += kVertexTile) {
+      const std::int64_t n = std::min(kVertexTile, vertices - v0);
       j.n = n;
       j.v0 = v0;
       j.pred = pred + 3 * v0;
       j.gt = gt + 3 * v0;
-      j.tmpl = fdd ? options.template_v3 + 3 * v0 : nullptr;
-      j.mask = region ? s.region_mask.data() + v0 : nullptr;
-      j.emap = emap + v0;
-      j.sumP = sumP + 3 * v0;
-      j.sumG = sumG + 3 * v0;
-      j.sqG_v = sqG_v + v0;
+      j.tmpl = p.fdd ? options.template_v3 + 3 * v0 : nullptr;
+      j.mask = p.region ? s.region_mask.data() + v0 : nullptr;
+      j.emap = p.emap + v0;
+      j.sumP = p.sumP + 3 * v0;
+      j.sumG = p.sumG + 3 * v0;
+      j.sqG_v = p.sqG_v + v0;
       j.upper_begin = upper_k;
-      while (fdd && upper_k < static_cast<std::int64_t>(U) && j.upper_ids[upper_k] < v0 + n) ++upper_k;
+      while (p.fdd && upper_k < U && j.upper_ids[upper_k] < v0 + n) ++upper_k;
       j.upper_end = upper_k;
       j.lip_begin = lip_k;
-      while (lips && lip_k < L && (*lip_ids)[lip_k] < v0 + n) ++lip_k;
+      while (p.lips && lip_k < p.L && (*p.lip_ids)[lip_k] < v0 + n) ++lip_k;
       j.lip_end = lip_k;
       j.gather_begin = gather_k;
-      while (gather && gather_k < K && j.gather_ids[gather_k] < v0 + n) ++gather_k;
+      while (p.gather && gather_k < p.K && j.gather_ids[gather_k] < v0 + n) ++gather_k;
       j.gather_end = gather_k;
       run_tile(j);
     }
-    if (gather) options.on_gathered(f0, f1, s.gather_d.data());
-    if (lips) {
+    if (p.gather) options.on_gathered(f0, f1, s.gather_d.data());
+    if (p.lips) {
       for (std::int64_t t = f0; t < f1; ++t) {
-        add_lip_frame(s.lip_d.data() + (t - f0) * L * 3, static_cast<std::size_t>(L), options.lip_options, r.lips);
+        add_lip_frame(s.lip_d.data() + (t - f0) * p.L * 3, static_cast<std::size_t>(p.L), options.lip_options,
+                      r.lips);
       }
     }
   }
+}
 
-  const double Tn = static_cast<double>(frames);
+// sum_v sum_a var_t = (sum of y^2) / T - sum_i mean_i^2 (i over the 3V coordinates).
+void finish_sigma(const VertexPassOptions& options, const PassPlan& p, const TileJob& j, VertexPassResult& r) {
+  const double Tn = static_cast<double>(p.T);
+  double mp = 0.0, mg = 0.0;
+  for (std::size_t i = 0; i < 3 * p.V; ++i) {
+    const double xp = p.sumP[i] / Tn, xg = p.sumG[i] / Tn;
+    mp += xp * xp;
+    mg += xg * xg;
+  }
+  r.s2_pred = std::max(0.0, j.sqP / Tn - mp) / static_cast<double>(p.V);
+  r.s2_gt = std::max(0.0, j.sqG / Tn - mg) / static_cast<double>(p.V);
+  if (!options.gt_std_map) return;
+  for (std::size_t v = 0; v < p.V; ++v) {
+    double m2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      const double x = p.sumG[3 * v + a] / Tn;
+      m2 += x * x;
+    }
+    r.gt_std[v] = static_cast<float>(std::sqrt(std::max(0.0, p.sqG_v[v] / Tn - m2)));
+  }
+}
+
+// Turns the accumulators into the result's means, variances and sequences.
+void finish_pass(const VertexPassOptions& options, const PassPlan& p, const VertexPassScratch& s, const TileJob& j,
+                 VertexPassResult& r) {
+  const double Tn = static_cast<double>(p.T);
   if (options.vertex_error_map) {
-    for (std::size_t v = 0; v < V; ++v) r.vertex_error[v] = static_cast<float>(emap[v] / Tn);
+    for (std::size_t v = 0; v < p.V; ++v) r.vertex_error[v] = static_cast<float>(p.emap[v] / Tn);
   }
-  if (sigma) {
-    // sum_v sum_a var_t = (sum of y^2) / T - sum_i mean_i^2 (i over the 3V coordinates).
-    double mp = 0.0, mg = 0.0;
-    for (std::size_t i = 0; i < 3 * V; ++i) {
-      const double xp = sumP[i] / Tn, xg = sumG[i] / Tn;
-      mp += xp * xp;
-      mg += xg * xg;
-    }
-    r.s2_pred = std::max(0.0, j.sqP / Tn - mp) / static_cast<double>(vertices);
-    r.s2_gt = std::max(0.0, j.sqG / Tn - mg) / static_cast<double>(vertices);
-    if (options.gt_std_map) {
-      for (std::size_t v = 0; v < V; ++v) {
-        double m2 = 0.0;
-        for (int a = 0; a < 3; ++a) {
-          const double x = sumG[3 * v + a] / Tn;
-          m2 += x * x;
-        }
-        r.gt_std[v] = static_cast<float>(std::sqrt(std::max(0.0, sqG_v[v] / Tn - m2)));
-      }
-    }
-  }
-  if (fdd) {
+  if (p.sigma) finish_sigma(options, p, j, r);
+  if (p.fdd) {
     double stdP = 0.0, stdG = 0.0;
-    for (std::size_t k = 0; k < U; ++k) {
-      const double* a = fdd_acc + k;
-      stdP += std::sqrt(population_variance(a[U], a[2 * U], Tn));
-      stdG += std::sqrt(population_variance(a[4 * U], a[5 * U], Tn));
+    for (std::size_t k = 0; k < p.U; ++k) {
+      const double* a = p.fdd_acc + k;
+      stdP += std::sqrt(population_variance(a[p.U], a[2 * p.U], Tn));
+      stdG += std::sqrt(population_variance(a[4 * p.U], a[5 * p.U], Tn));
     }
     const auto u = static_cast<double>(options.upper_face->size());
     r.motion_std_pred = stdP / u;
     r.motion_std_gt = stdG / u;
   }
-  if (errors && options.errors) {
-    const double inv_v = 1.0 / static_cast<double>(vertices);
-    for (std::size_t t = 0; t < T; ++t) r.all.add(s.frame_all[t] * inv_v);
+  if (p.errors && options.errors) {
+    const double inv_v = 1.0 / static_cast<double>(p.V);
+    for (std::size_t t = 0; t < p.T; ++t) r.all.add(s.frame_all[t] * inv_v);
   }
-  if (region) {
+  if (p.region) {
     const double inv_r = 1.0 / static_cast<double>(options.region->size());
-    for (std::size_t t = 0; t < T; ++t) r.region.add(s.frame_region[t] * inv_r);
+    for (std::size_t t = 0; t < p.T; ++t) r.region.add(s.frame_region[t] * inv_r);
   }
+}
+
+}  // namespace
+
+VertexPassResult vertex_pass(const float* pred, const float* gt, std::int64_t frames, std::int64_t vertices,
+                             const VertexPassOptions& options, VertexPassScratch& s) {
+  TB_CHECK(frames >= 0 && vertices >= 0, ShapeError, "vertex pass: bad shape {} x {}", frames, vertices);
+  options.check(vertices);
+  VertexPassResult r;
+  if (options.vertex_error_map) r.vertex_error.assign(static_cast<std::size_t>(vertices), 0.0f);
+  if (options.gt_std_map) r.gt_std.assign(static_cast<std::size_t>(vertices), 0.0f);
+  if (frames == 0 || vertices == 0) return r;
+  PassPlan p{};
+  TileJob j = plan_pass(frames, vertices, options, s, p);
+  sweep(pred, gt, frames, vertices, options, p, s, j, r);
+  finish_pass(options, p, s, j, r);
   return r;
 }
 

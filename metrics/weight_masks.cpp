@@ -8,7 +8,6 @@
 #include <fmt/ranges.h>
 
 #include "core/error.h"
-#include "core/strings.h"
 #include "metrics/aggregate.h"
 
 namespace tb {
@@ -41,11 +40,6 @@ std::vector<double> WeightMaskOptions::effective_quantiles() const {
   const double k = static_cast<double>(levels.size());
   for (std::size_t j = 1; j < levels.size(); ++j) q.push_back(static_cast<double>(j) / k);
   return q;
-}
-
-std::vector<double> default_mask_levels(const std::string& layout) {
-  if (ascii_lower(layout).find("biwi") != std::string::npos) return {0.5, 1.0, 2.0, 4.0};
-  return {0.5, 1.5};
 }
 
 WeightMask derive_weight_mask(const std::vector<float>& variation, const WeightMaskOptions& options) {

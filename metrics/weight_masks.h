@@ -10,8 +10,8 @@
 //   level(v) = #{ j : variation_v > t_j }   (strictly greater: ties stay low,
 //   so a mesh that does not move at all gets the lowest weight everywhere);
 //   weight(v) = w_{level(v)}.
-// Defaults by dataset: VOCAset two levels [0.5, 1.5], BIWI four [0.5, 1, 2, 4]
-// (the paper's values).
+// The paper's levels: VOCAset two [0.5, 1.5] (the default here), BIWI four
+// [0.5, 1, 2, 4]; each family's are in datasets/family.h.
 //
 // Example (a unit test): variation {0, 1, 2, 3}, levels {0.5, 1.5}, default
 // quantile 0.5 -> threshold 1.5 -> level {0, 0, 1, 1}, weight {0.5, 0.5, 1.5, 1.5}.
@@ -41,10 +41,6 @@ struct WeightMask {
   std::vector<float> weight;        // V: levels[level[v]]
   std::vector<std::int64_t> counts; // K: vertices per level
 };
-
-// The dataset's default levels: {0.5, 1, 2, 4} when `layout` names BIWI
-// (case-insensitive "biwi" anywhere in it), else VOCAset's {0.5, 1.5}.
-std::vector<double> default_mask_levels(const std::string& layout);
 
 // Applies the rule above. variation: V >= 1 finite values >= 0 (any units).
 // Throws ShapeError on an empty or non-finite variation, ConfigError through

@@ -621,8 +621,8 @@ json Ablation::report(bool measured) {
 
 void AblateOptions::check() const {
   TB_CHECK(!out.empty(), ConfigError, "ablate: give --out");
-  TB_CHECK(layout.empty() || layout == "vocaset" || layout == "biwi", ConfigError,
-           "ablate: layout {}: vocaset or biwi", layout);
+  TB_CHECK(layout.empty() || is_family_name(layout), ConfigError, "ablate: layout {}: {}", layout,
+           family_names_or());
   TB_CHECK(seeds >= 0 && seeds <= 100, ConfigError, "ablate: seeds {} is outside [0, 100] (0: the config's)", seeds);
   TB_CHECK(threads >= 1 && threads <= 64, ConfigError, "ablate: threads {} is outside [1, 64]", threads);
 }

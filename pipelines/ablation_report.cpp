@@ -11,6 +11,7 @@
 #include "core/input_file.h"
 #include "core/json_text.h"
 #include "core/strings.h"
+#include "datasets/family.h"
 #include "reports/gallery.h"
 #include "reports/paper_tables.h"
 
@@ -306,7 +307,8 @@ std::string ablation_html(const fs::path& out, const json& a, const std::string&
 
 void write_ablation_reports(const fs::path& out, const json& a) {
   const bool synthetic = a["dataset"].value("synthetic", false);
-  const std::string family = a["dataset"].value("layout", "").rfind("biwi", 0) == 0 ? "BIWI" : "VOCAset";
+  const DatasetFamily* of = family_of_layout(a["dataset"].value("layout", ""));
+  const std::string family = of != nullptr ? of->paper_name : find_family("vocaset").paper_name;
   const std::string paper_note =
       synthetic ? fmt::format("paper (not comparable: real {}, the synthetic corpus here)", family) : "paper";
   std::string md = intro_markdown(a) + learned_markdown(a);

@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/progress.h"
 #include "datasets/dataset.h"
+#include "datasets/family.h"
 #include "datasets/formats/npy.h"
 #include "datasets/synth/synth.h"
 #include "evaluation/inputs.h"
@@ -106,7 +107,7 @@ std::vector<std::pair<std::string, std::string>> demo_simulations(double fps) {
 
 void DemoOptions::check() const {
   TB_CHECK(!out.empty(), ConfigError, "demo: out is empty");
-  TB_CHECK(layout == "vocaset" || layout == "biwi", ConfigError, "demo: layout '{}': expected vocaset or biwi", layout);
+  TB_CHECK(is_family_name(layout), ConfigError, "demo: layout '{}': expected {}", layout, family_names_or());
   TB_CHECK(subjects >= 2 && subjects <= 12, ConfigError, "demo: subjects {}: expected 2..12", subjects);
   TB_CHECK(sentences >= 1 && sentences <= 40, ConfigError, "demo: sentences {}: expected 1..40", sentences);
   TB_CHECK(bootstrap_resamples >= 1, ConfigError, "demo: bootstrap_resamples {}: expected >= 1", bootstrap_resamples);

@@ -251,7 +251,7 @@ void add_stage_two_data(PreparedTraining& out, const TrainingDataOptions& option
   for (std::size_t i = 0; i < sums.var_sum.size(); ++i)
     variation[i] = static_cast<float>(sums.var_sum[i] / sums.var_n);
   WeightMaskOptions mo;
-  mo.levels = options.mask_levels.empty() ? default_mask_levels(out.layout) : options.mask_levels;
+  mo.levels = options.mask_levels.empty() ? family_mask_levels(out.layout, mo.levels) : options.mask_levels;
   const WeightMask mask = derive_weight_mask(variation, mo);
   out.data.vertex_weights = mask.weight;
   out.info["mask"] = {{"levels", mo.levels}, {"thresholds", mask.thresholds}, {"counts", mask.counts}};

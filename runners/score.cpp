@@ -6,11 +6,14 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/strings.h"
 #include "datasets/dataset.h"
+#include "datasets/family.h"
 #include "evaluation/shard.h"
 #include "pipelines/score_command.h"
 #include "reports/render/render_loader.h"
@@ -84,6 +87,23 @@ void write_outputs(const ScoreOptions& o, const ScoreResult& r, bool render) {
               o.shard.index, o.shard.count, r.summary["assigned"].size(), o.out.string().c_str());
 }
 
+// The layouts of every family: "vocaset, vocaset-original, biwi, biwi-raw".
+std::string face_layouts() {
+  std::vector<std::string> names;
+  for (const DatasetFamily& f : dataset_families()) names.insert(names.end(), f.layouts.begin(), f.layouts.end());
+  return join(names, ", ");
+}
+
+// A default that depends on the family, for the help: "vocaset 100, else 1"
+// (the families whose value is not `usual`, then what the rest get).
+std::string by_family(double DatasetFamily::*field, double usual, const std::string& usual_text) {
+  std::string text;
+  for (const DatasetFamily& f : dataset_families()) {
+    if (f.*field != usual) text += fmt::format("{} {:g}, ", f.name, f.*field);
+  }
+  return text + "else " + usual_text;
+}
+
 }  // namespace
 
 int run_score(const Args& args_in) {
@@ -94,8 +114,9 @@ int run_score(const Args& args_in) {
   std::string dataset, shard;
   bool render = false;
   ArgParser p("score", "Score methods' predictions against a dataset split; write tables and report.html into --out.");
-  p.option("--dataset", "LAYOUT:DIR", "the dataset (layouts: vocaset, vocaset-original, biwi, biwi-raw; LAYOUT may be "
-                                      "left out: DIR alone detects it)", &dataset, true);
+  p.option("--dataset", "LAYOUT:DIR",
+           fmt::format("the dataset (layouts: {}; LAYOUT may be left out: DIR alone detects it)", face_layouts()),
+           &dataset, true);
   p.option("--split", "NAME|all", "split name (vocaset-faceformer, biwi-test-a, ratio:80-10-10, "
            "sentences:train=A-B:val=C-D[:test=E-F] holding out whole sentences for every subject, ...) or all (default)",
            &o.split);
@@ -135,9 +156,10 @@ int run_score(const Args& args_in) {
            &o.align, align_source_names());
   p.option("--transcripts", "DIR|FILE.tsv", "--align auto: transcripts kept apart (<id>.txt, or id TAB text lines)",
            &o.transcripts);
-  p.option("--scale", "X", "factor of the paper metrics, in (0, 1e6] (default vocaset 100, else 1)", &o.scale,
+  p.option("--scale", "X", fmt::format("factor of the paper metrics, in (0, 1e6] (default {})", by_family(&DatasetFamily::scale, 1.0, "1")), &o.scale,
            Range::left_open(0, 1e6));
-  p.option("--mm-per-unit", "Y", "millimetres per dataset unit, in (0, 1e9] (default vocaset 1000, else unknown)",
+  p.option("--mm-per-unit", "Y", fmt::format("millimetres per dataset unit, in (0, 1e9] (default {})",
+                       by_family(&DatasetFamily::mm_per_unit, 0.0, "unknown")),
            &o.mm_per_unit, Range::left_open(0, 1e9));
   p.seed("--seed", "N", "bootstrap seed, in [0, 2^64 - 1] (default {})", &o.seed);
   p.option("--bootstrap", "B", fmt::format("bootstrap resamples, in [1, {}] (default {{}})", kMaxBootstrapResamples),

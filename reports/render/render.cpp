@@ -48,6 +48,7 @@
 #include "core/json_text.h"
 #include "core/progress.h"
 #include "core/strings.h"
+#include "datasets/family.h"
 #include "datasets/formats/npy.h"
 #include "evaluation/run_dir.h"
 #include "metrics/weight_masks.h"
@@ -589,7 +590,7 @@ RenderMaps read_render_maps(const RunDir& run, const RenderMeta& meta, const Ren
     m.diffs.push_back(std::move(diff));
   }
   m.d = d <= 0 ? 1 : d;
-  m.mask_options.levels = options.mask_levels.empty() ? default_mask_levels(meta.layout) : options.mask_levels;
+  m.mask_options.levels = options.mask_levels.empty() ? family_mask_levels(meta.layout, m.mask_options.levels) : options.mask_levels;
   m.mask_options.quantiles = options.mask_quantiles;
   m.mask = derive_weight_mask(m.variation, m.mask_options);
   const double var_hi = *std::max_element(m.variation.begin(), m.variation.end());

@@ -8,4 +8,5 @@ tb_add_test(datasets_tests
     split_test.cpp
     toy_layout_test.cpp  # a layout added by one row (register_layout)
     input_files_test.cpp  # FIFOs inside dataset folders
+    family_test.cpp
   DEPS tb_datasets)

@@ -21,8 +21,7 @@ TEST(WeightMasks, HeaderExampleTwoLevels) {
 
 TEST(WeightMasks, BiwiFourLevelsByQuartiles) {
   WeightMaskOptions o;
-  o.levels = default_mask_levels("biwi_processed");
-  ASSERT_EQ(o.levels, (std::vector<double>{0.5, 1, 2, 4}));
+  o.levels = {0.5, 1, 2, 4};  // BIWI's (datasets/family.h)
   // Variation in shuffled order: 0..7. Quartile thresholds at 1.75, 3.5, 5.25.
   const WeightMask m = derive_weight_mask({7, 0, 5, 2, 6, 1, 4, 3}, o);
   ASSERT_EQ(m.thresholds.size(), 3u);
@@ -55,10 +54,8 @@ TEST(WeightMasks, TiesStayAtTheLowerLevel) {
   EXPECT_EQ(u.weight, (std::vector<float>{1, 1}));
 }
 
-TEST(WeightMasks, DefaultLevelsByLayout) {
-  EXPECT_EQ(default_mask_levels("vocaset"), (std::vector<double>{0.5, 1.5}));
-  EXPECT_EQ(default_mask_levels("BIWI"), (std::vector<double>{0.5, 1, 2, 4}));
-  EXPECT_EQ(default_mask_levels(""), (std::vector<double>{0.5, 1.5}));
+TEST(WeightMasks, DefaultLevelsAreVocasets) {
+  EXPECT_EQ(WeightMaskOptions{}.levels, (std::vector<double>{0.5, 1.5}));
 }
 
 TEST(WeightMasks, QuantileMatchesNumpyLinear) {
