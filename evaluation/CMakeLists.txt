@@ -11,4 +11,5 @@ tb_add_library(tb_evaluation
     run_output.cpp    # metrics.csv, maps/ and summary.json from the outcomes (a run and a merge)
     score.cpp         # the run
     shard.cpp         # --shard I/N and merge
+    compare.cpp       # two runs side by side: talkbench compare's gate
   DEPS tb_baselines tb_datasets tb_metrics tb_speech)

@@ -91,11 +91,12 @@ json seq_result_json(const SeqResult& r, const std::string& fingerprint, const s
   return j;
 }
 
-std::optional<SeqResult> seq_result_from(const json& j, const std::string& fingerprint, ResultState& state) {
+// fingerprint null: a result of any configuration.
+std::optional<SeqResult> seq_result_from(const json& j, const std::string* fingerprint, ResultState& state) {
   state = ResultState::kChanged;
   try {
     if (!content_digest_matches(j)) return std::nullopt;
-    if (j.at("fingerprint").get<std::string>() != fingerprint) {
+    if (fingerprint != nullptr && j.at("fingerprint").get<std::string>() != *fingerprint) {
       state = ResultState::kOther;
       return std::nullopt;
     }
@@ -169,7 +170,9 @@ void write_result(const fs::path& path, const SeqResult& r, const std::string& f
                     Durability::kResumePoint);
 }
 
-std::optional<SeqResult> read_result(const fs::path& path, const std::string& fingerprint, ResultState* state) {
+namespace {
+
+std::optional<SeqResult> read_result_file(const fs::path& path, const std::string* fingerprint, ResultState* state) {
   ResultState local = ResultState::kAbsent;
   ResultState& st = state ? *state : local;
   st = ResultState::kAbsent;
@@ -181,6 +184,16 @@ std::optional<SeqResult> read_result(const fs::path& path, const std::string& fi
   } catch (const Error&) {
     return std::nullopt;
   }
+}
+
+}  // namespace
+
+std::optional<SeqResult> read_result(const fs::path& path, const std::string& fingerprint, ResultState* state) {
+  return read_result_file(path, &fingerprint, state);
+}
+
+std::optional<SeqResult> read_result_as_written(const fs::path& path, ResultState* state) {
+  return read_result_file(path, nullptr, state);
 }
 
 std::vector<float> read_vertex_map(const fs::path& p, std::int64_t expected) {

@@ -90,6 +90,9 @@ enum class ResultState {
 // `state`. Throws nothing.
 std::optional<SeqResult> read_result(const std::filesystem::path& path, const std::string& fingerprint,
                                      ResultState* state = nullptr);
+// The same for a result of any configuration (another run's, as `talkbench
+// compare` reads them): nullopt when absent, damaged or edited.
+std::optional<SeqResult> read_result_as_written(const std::filesystem::path& path, ResultState* state = nullptr);
 
 // A per-vertex map (float32, (V,)): read back, or empty when its size is not
 // `expected` (> 0) or it is damaged; written atomically, returning the

@@ -23,6 +23,13 @@ using nlohmann::json;
 
 namespace {
 
+// Each metric's revision (MetricDecl::revision), for `talkbench compare`.
+json metric_revisions(const std::vector<std::string>& metrics) {
+  json r = json::object();
+  for (const auto& m : metrics) r[m] = find_metric(m).revision;
+  return r;
+}
+
 using Clock = std::chrono::steady_clock;
 
 // The mean of the per-vertex maps in `files` (V floats each, read back as
@@ -403,6 +410,7 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
       {"dataset_skipped", facts.dataset_skipped},
       {"dataset_notes", facts.dataset_notes},
       {"metric_order", facts.metrics},
+      {"metric_revisions", metric_revisions(facts.metrics)},
       {"notes", notes},
       {"timing_s",
        {{"read", result.read_s},

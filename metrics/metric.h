@@ -104,6 +104,10 @@ struct MetricDecl {
   int parameter = 0;                  // d_close_k: k
   MetricGroup group = MetricGroup::kPeer;
   std::string latex;  // its column head in LaTeX tables ("$d_{\mathrm{ver}}$"); "": the name, escaped
+  // Raised whenever a change to the metric's definition or computation
+  // changes its values: summary.json records it (run.metric_revisions) and
+  // `talkbench compare` refuses runs whose revisions differ.
+  int revision = 1;
 };
 
 // Everything constant over a split. Pointers are borrowed: they must outlive

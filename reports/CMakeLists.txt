@@ -14,5 +14,6 @@ tb_add_library(tb_reports
     gallery.cpp  # renders/index.json for report.html
     plot.cpp     # headless PNG line charts and scatter panels
     mouth_plot.cpp  # the inner-mouth distance plot, a line chart
+    compare_report.cpp  # talkbench compare: compare.md, compare.json, JUnit XML
   DEPS tb_metrics tb_evaluation
   PRIVATE_DEPS ZLIB::ZLIB)

@@ -6,6 +6,7 @@ tb_add_library(tb_runners
     render.cpp
     score.cpp                # talkbench score
     merge.cpp                # talkbench merge
+    compare.cpp              # talkbench compare
     score_reports.cpp        # the tables, report.html and renders after score and merge
     demo.cpp                 # talkbench demo
     synth.cpp                # talkbench synth

@@ -21,6 +21,8 @@ const std::vector<Command>& commands() {
       {"score", "score methods' predictions against a dataset split; tables and report.html", run_score},
       {"merge", "join the shards of a score run (score --shard I/N) into one run, as a single machine writes it",
        run_merge},
+      {"compare", "a new score run against a baseline: paired changes with CIs, pass/fail rules for CI (exit 3)",
+       run_compare},
       {"synth", "write a synthetic corpus in a chosen dataset layout", run_synth},
       {"inspect", "print what a file or a dataset folder holds", run_inspect},
       {"render", "error heatmaps, variation maps, masks and mouth plots of a scored run", run_render},

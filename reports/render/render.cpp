@@ -63,14 +63,21 @@ void require_display() {
   if (display == nullptr || *display == '\0') {
     throw IoError("render: no X display (DISPLAY is unset); VTK here renders through X, run under xvfb-run -a");
   }
-  Display* dpy = XOpenDisplay(nullptr);
+  // The connection stays open for the life of the process, never closed: an
+  // X server started by xvfb-run resets when its last client disconnects,
+  // and a render window opened during the reset gets "bad X server
+  // connection" and aborts. With this client always connected, a command
+  // that renders several times (compare: the means, then each worst
+  // sequence) never meets a reset.
+  static Display* held = nullptr;
+  if (held == nullptr) held = XOpenDisplay(nullptr);
+  Display* dpy = held;
   if (dpy == nullptr) {
     throw IoError(fmt::format(
         "render: no X display (cannot connect to DISPLAY={}); run under xvfb-run -a", display));
   }
   int opcode = 0, event = 0, error = 0;
   const bool glx = XQueryExtension(dpy, "GLX", &opcode, &event, &error) != 0;
-  XCloseDisplay(dpy);
   if (!glx) {
     throw IoError(fmt::format("render: the X display DISPLAY={} has no GLX; run under xvfb-run -a", display));
   }

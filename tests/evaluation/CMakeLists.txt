@@ -7,4 +7,5 @@ tb_add_test(evaluation_tests
     align_auto_test.cpp  # score --align auto
     shard_test.cpp    # score --shard I/N and merge against one machine
     still_test.cpp    # the still template: what it predicts, its metrics by hand
+    compare_test.cpp  # talkbench compare: the change, its CI, the rules, the refusals
   DEPS tb_evaluation tb_reports tb_synth)

@@ -8,6 +8,8 @@ tb_add_test(runners_tests
     ablate_test.cpp               # ablate: the quick built-in end to end, killed and resumed; bad configs; the sweep's tasks
     documented_forms_test.cpp     # every documented form of every file, folder or spec option, through the binary
     inputs_test.cpp               # FIFOs, /dev/zero, text beyond its cap, deep JSON in checkpoints, layout typos
+    compare_test.cpp              # compare: the gate end to end, exit codes, bad inputs, every option
+    ci_recipe_test.cpp            # docs/ci/ recipes run as written: a damaged checkpoint fails the gate
   DEPS tb_runners)
 # The CLI tests run the real binary: exit codes, one-line errors, no libtorch at link time.
 add_dependencies(runners_tests talkbench)

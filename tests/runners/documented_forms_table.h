@@ -42,7 +42,7 @@ struct Entry {
 // The tests of documented_forms_test.cpp, one per group of cases.
 inline const std::vector<std::string>& groups() {
   static const std::vector<std::string> g = {
-      "score", "score-biwi", "score-model", "merge", "train",  "ablate", "styles",     "render", "align",
+      "score", "score-biwi", "score-model", "merge", "compare", "train",  "ablate", "styles",     "render", "align",
       "infer", "edit",       "checkpoint",  "w2v2",  "demo",   "synth",  "inspect",    "mel",    "g2p"};
   return g;
 }
@@ -206,6 +206,24 @@ inline const std::vector<Entry>& table() {
       {"styles", "--perplexity P", "", {}},
       {"styles", "--seed N", "", {}},
       {"styles", "--threads N", "", {}},
+      // --- compare ---
+      {"compare", "BASE", "the baseline's run folder (or its stored summary.json, metrics.csv and results/)",
+       {{"a score run (VOCAset)", "compare/vocaset"}, {"a score run (BIWI)", "compare/biwi"},
+        {"its stored summary.json, metrics.csv and results/", "compare/stored"}}},
+      {"compare", "NEW", "the new run folder",
+       {{"a score run (VOCAset)", "compare/vocaset"}, {"a score run (BIWI)", "compare/biwi"}}},
+      {"compare", "--fail-if RULE", "a rule, e.g. 'd_ver>+2%', 'd_close_3>+0.005', 'lip_max_mm>+0.1mm' (repeatable)",
+       {{"METRIC>+X%", "compare/vocaset"}, {"METRIC>+X", "compare/vocaset"}, {"METRIC>+XUNIT", "compare/biwi"}}},
+      {"compare", "--rules FILE", "more rules, one per line ('#' comments)", {{"FILE", "compare/rules-file"}}},
+      {"compare", "--methods BASE_LABEL=NEW_LABEL", "pair these methods (default: the labels in both runs) (repeatable)",
+       {{"BASE_LABEL=NEW_LABEL", "compare/methods"}}},
+      {"compare", "--allow FIELD", "", {}},
+      {"compare", "--on ci|mean", "", {}},
+      {"compare", "--worst K", "", {}},
+      {"compare", "--out DIR",
+       "where compare.md, compare.json, compare.junit.xml and change/ go (default NEW/compare)",
+       {{"DIR", "compare/vocaset"}, {"NEW/compare (left out)", "compare/rules-file"}}},
+      {"compare", "--render", "", {}},
       // --- render ---
       {"render", "RUN_DIR", "a run folder written by score or demo (reads RUN_DIR/maps)",
        {{"a score run (VOCAset)", "render/score-vocaset"}, {"a score run (BIWI)", "render/score-biwi"},

@@ -902,6 +902,88 @@ TEST(DocumentedForms, Merge) {
   run_cases("merge", cases);
 }
 
+// --- compare -----------------------------------------------------------------
+
+// BASE and NEW of one layout: the same predictions scored twice (no change),
+// and the still template under the same label (much worse).
+struct CompareRuns {
+  fs::path base, same, worse;
+};
+CompareRuns compare_runs_of(const std::string& layout, const fs::path& corpus, const fs::path& dir) {
+  const std::string score = "score --dataset " + layout + ":" + q(corpus) + " --bootstrap 300";
+  const fs::path ff = predictions(layout, corpus, "faceformer");
+  CompareRuns r{dir / "base", dir / "same", dir / "worse"};
+  ok(score + " --pred faceformer:" + q(ff) + "=FF --out " + q(r.base));
+  ok(score + " --pred faceformer:" + q(ff) + "=FF --out " + q(r.same));
+  ok(score + " --pred still=FF --out " + q(r.worse));
+  return r;
+}
+
+// Runs compare, expecting `code`; returns compare.json of `out`.
+json compared(const std::string& args, int code, const fs::path& out) {
+  const auto r = talkbench("compare " + args);
+  EXPECT_EQ(r.exit_code, code) << args << "\n" << r.out;
+  return read_json(out / "compare.json");
+}
+
+// The gate on one layout: each rule form passes the unchanged run and the
+// relative one fails the still template.
+void compare_layout(const std::string& layout, const fs::path& corpus, const fs::path& dir) {
+  const CompareRuns r = compare_runs_of(layout, corpus, dir);
+  // The unit word of lip_max_mm in this layout ("mm" on VOCAset, BIWI's own units).
+  const std::string unit = summary(r.base)["methods"]["FF"]["metrics"]["lip_max_mm"]["unit"].get<std::string>();
+  const std::string word = unit.substr(0, unit.find(' '));
+  const std::string rules = " --fail-if 'd_ver>+2%' --fail-if 'd_close_3>+0.005' --fail-if 'lip_max_mm>+0.1" + word + "'";
+  json j = compared(q(r.base) + " " + q(r.same) + rules + " --out " + q(dir / "gate-same"), 0, dir / "gate-same");
+  EXPECT_EQ(j["counts"]["pass"], 3) << j.dump(2);
+  for (const auto& m : j["methods"][0]["metrics"]) {
+    if (!m["change"].is_null()) EXPECT_EQ(m["change"].get<double>(), 0.0) << m.dump();
+  }
+  j = compared(q(r.base) + " " + q(r.worse) + " --fail-if 'd_ver>+2%' --out " + q(dir / "gate-worse"), 3,
+               dir / "gate-worse");
+  EXPECT_EQ(j["rules"][0]["verdict"], "fail");
+  EXPECT_GT(j["methods"][0]["metrics"][0]["change"].get<double>(), 0.0);
+}
+
+TEST(DocumentedForms, Compare) {
+  const fs::path out = world().dir / "compare";
+  Cases cases;
+  cases["compare/vocaset"] = [&] { compare_layout("vocaset", voca(), out / "voca"); };
+  cases["compare/biwi"] = [&] { compare_layout("biwi", biwi(), out / "biwi"); };
+  cases["compare/stored"] = [&] {
+    const CompareRuns r = compare_runs_of("vocaset", voca(), out / "stored");
+    // The baseline as a CI artifact: summary.json, metrics.csv and results/ only.
+    const fs::path kept = out / "stored" / "artifact";
+    fs::create_directories(kept);
+    fs::copy_file(r.base / "summary.json", kept / "summary.json");
+    fs::copy_file(r.base / "metrics.csv", kept / "metrics.csv");
+    fs::copy(r.base / "results", kept / "results", fs::copy_options::recursive);
+    const json j = compared(q(kept) + " " + q(r.worse) + " --fail-if 'd_ver>+2%' --out " + q(out / "stored" / "g"), 3,
+                            out / "stored" / "g");
+    EXPECT_EQ(j["methods"][0]["paired"], 4);
+    EXPECT_NE(j["notes"].dump().find("no change map for FF: BASE has no"), std::string::npos) << j["notes"];
+  };
+  cases["compare/rules-file"] = [&] {
+    const CompareRuns r = compare_runs_of("vocaset", voca(), out / "rules");
+    const fs::path file = out / "rules" / "gate.rules";
+    testing::write_bytes(file, "# the gate\nd_ver>+2%\nlip_max_mm>+0.1mm  # absolute\n");
+    const json j = compared(q(r.base) + " " + q(r.worse) + " --rules " + q(file), 3, r.worse / "compare");
+    EXPECT_EQ(j["rules"].size(), 2u);
+    EXPECT_EQ(j["rules"][1]["rule"], "lip_max_mm>+0.1mm");
+  };
+  cases["compare/methods"] = [&] {
+    const CompareRuns r = compare_runs_of("vocaset", voca(), out / "methods");
+    const fs::path other = out / "methods" / "other";
+    ok("score --dataset vocaset:" + q(voca()) + " --bootstrap 300 --pred still=Still --out " + q(other));
+    const json j = compared(q(r.base) + " " + q(other) + " --methods FF=Still --fail-if 'd_ver>+2%' --out " +
+                                q(out / "methods" / "g"),
+                            3, out / "methods" / "g");
+    EXPECT_EQ(j["methods"][0]["base_label"], "FF");
+    EXPECT_EQ(j["methods"][0]["new_label"], "Still");
+  };
+  run_cases("compare", cases);
+}
+
 // --- train -------------------------------------------------------------------
 
 // A training run's train.json, after checking that it ended.
