@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "core/strings.h"
+#include "reports/gallery.h"
 #include "reports/tables.h"
 
 namespace tb {
@@ -43,14 +44,8 @@ std::string direction_text(const MetricChange& m) {
   return worse ? "▲ worse" : "▼ better";
 }
 
-std::string verdict_text(Verdict v) {
-  switch (v) {
-    case Verdict::kPass: return "pass";
-    case Verdict::kFail: return "**FAIL**";
-    case Verdict::kCannotTell: return "cannot tell";
-  }
-  return "cannot tell";
-}
+// A verdict in the table: a failure in bold, so it stands out in a comment.
+std::string verdict_text(Verdict v) { return v == Verdict::kFail ? "**FAIL**" : std::string(verdict_name(v)); }
 
 std::string run_line(const std::string& side, const RunRecord& r) {
   const json prov = r.summary.value("provenance", json::object());
@@ -213,19 +208,12 @@ json compare_json(const Comparison& c, const RunRecord& base, const RunRecord& n
 }
 
 std::string xml_escape(const std::string& text) {
-  std::string out;
-  for (const char ch : text) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (ch) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
-      default: out += (c < 0x20 && c != '\t' && c != '\n' && c != '\r') || c == 0x7F ? '?' : ch;
-    }
+  std::string t = text;
+  for (char& c : t) {
+    const auto u = static_cast<unsigned char>(c);
+    if ((u < 0x20 && c != '\t' && c != '\n' && c != '\r') || u == 0x7F) c = '?';
   }
-  return out;
+  return html_escape(t);  // & < > " ' as entities and invalid UTF-8 as \xNN: what XML needs too
 }
 
 std::string compare_junit(const Comparison& c) {

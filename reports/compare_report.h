@@ -39,8 +39,10 @@ nlohmann::json compare_json(const Comparison& c, const RunRecord& base, const Ru
                             const CompareLinks& links);
 std::string compare_junit(const Comparison& c);
 
-// `text` for XML content and attribute values: & < > " ' escaped, and the
-// bytes XML 1.0 forbids (controls other than tab, LF, CR) written as "?".
+// `text` for XML content and attribute values: html_escape (reports/gallery.h:
+// & < > " ' as entities, invalid UTF-8 as \xNN) after the bytes XML 1.0
+// forbids (controls other than tab, LF, CR) are written as "?".
+// Example: xml_escape("a<b\x01") == "a&lt;b?".
 std::string xml_escape(const std::string& text);
 
 }  // namespace tb

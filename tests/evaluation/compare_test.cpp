@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "reports/compare_report.h"
 #include "tests/support/test_support.h"
 
 namespace tb {
@@ -296,6 +297,19 @@ TEST(Compare, AMetricNoPairedSequenceDefinesCannotTell) {
   const Comparison c = compare_runs(base, now, rules({"lip_max_mm>+0.1mm"}), {});
   EXPECT_EQ(c.outcomes[0].verdict, Verdict::kCannotTell);
   EXPECT_EQ(c.methods[0].find("lip_max_mm")->n, 0);
+}
+
+TEST(CompareReport, JunitIsValidXmlWhateverTheNamesHold) {
+  EXPECT_EQ(xml_escape("a<b\x01&\"'"), "a&lt;b?&amp;&quot;&#39;");
+  EXPECT_EQ(xml_escape("\xFF"), "\\xFF");
+  const RunRecord base = record("BASE", ramp(1.0, 0.1, 10), "m<&>");
+  const RunRecord now = record("NEW", ramp(2.0, 0.1, 10), "m<&>");
+  const Comparison c = compare_runs(base, now, rules({"d_ver>+2%", "d_ver>+500%"}), {});
+  const std::string x = compare_junit(c);
+  EXPECT_NE(x.find("tests=\"3\" failures=\"1\" errors=\"0\" skipped=\"0\""), std::string::npos) << x;
+  EXPECT_NE(x.find("classname=\"talkbench.compare.m&lt;&amp;&gt;\" name=\"d_ver&gt;+2%\""), std::string::npos) << x;
+  EXPECT_EQ(x.find("m<&>"), std::string::npos) << x;
+  EXPECT_EQ(verdict_line(c), "FAIL: 1 of 2 rule checks failed (d_ver>+2% on m<&>)");
 }
 
 }  // namespace
