@@ -4,6 +4,9 @@
 # this order, by tests/runners/ci_recipe_test.cpp on the synthetic corpus.
 name: talkbench gate
 on: [pull_request]
+permissions:
+  contents: read
+  pull-requests: write  # the comment
 jobs:
   gate:
     runs-on: ubuntu-latest
@@ -38,8 +41,14 @@ jobs:
             runs/new/report.html
             runs/new/tables.md
             runs/new/summary.json
-      - name: post compare.md on the pull request
+      - name: show compare.md as the job summary
         if: always()
-        run: gh pr comment "${{ github.event.pull_request.number }}" --body-file runs/gate/compare.md
-        env:
-          GH_TOKEN: ${{ github.token }}
+        run: cat runs/gate/compare.md >> "$GITHUB_STEP_SUMMARY"
+      - name: post compare.md on the pull request
+        if: always() && github.event_name == 'pull_request'
+        uses: actions/github-script@v7
+        with:
+          script: |
+            const body = require('fs').readFileSync('runs/gate/compare.md', 'utf8');
+            await github.rest.issues.createComment({
+              owner: context.repo.owner, repo: context.repo.repo, issue_number: context.issue.number, body});

@@ -21,6 +21,7 @@ talkbench-gate:
     # compare.md as a merge-request note (needs a project access token in TB_NOTE_TOKEN)
     - >
       test -n "$CI_MERGE_REQUEST_IID" && test -n "$TB_NOTE_TOKEN" &&
+      (command -v curl > /dev/null || apt-get install -y -q curl > /dev/null) &&
       curl --silent --request POST --header "PRIVATE-TOKEN: $TB_NOTE_TOKEN"
       --data-urlencode "body@runs/gate/compare.md"
       "$CI_API_V4_URL/projects/$CI_PROJECT_ID/merge_requests/$CI_MERGE_REQUEST_IID/notes" || true
