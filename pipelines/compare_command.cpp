@@ -174,6 +174,7 @@ CompareOutcome run_compare_command(const CompareCommand& command) {
     std::string base_name, new_name;
     const fs::path dir = write_change_maps(b, n, m, vertices, o.out, base_name, new_name);
     o.change_maps.push_back(dir);
+    links.maps[m.new_label] = fs::relative(dir, o.out).generic_string();
     if (command.render) render_change(dir, m, o.out, links, o.images);
     if (progress) progress->tick();
   }

@@ -73,6 +73,10 @@ std::string method_section(const MethodComparison& m, const CompareLinks& links)
   md += ".";
   if (const auto it = links.mean.find(m.new_label); it != links.mean.end()) {
     md += fmt::format(" [Per-vertex change, NEW minus BASE]({})", it->second);
+  } else if (const auto f = links.maps.find(m.new_label); f != links.maps.end()) {
+    md += fmt::format(" Per-vertex change maps in `{}`: `talkbench render` draws them (under xvfb-run -a), or give "
+                      "compare --render.",
+                      markdown_line(f->second));
   }
   md += "\n\n| metric | unit | BASE | NEW | change | 95% CI | |\n|---|---|---:|---:|---:|---|---|\n";
   for (const auto& x : m.metrics) {
@@ -189,6 +193,7 @@ json compare_json(const Comparison& c, const RunRecord& base, const RunRecord& n
                {"only_base", m.only_base},   {"only_new", m.only_new},   {"metrics", metrics},
                {"focus_metric", m.focus_metric}, {"worst", worst}};
     if (const auto it = links.mean.find(m.new_label); it != links.mean.end()) mj["change_map"] = it->second;
+    if (const auto it = links.maps.find(m.new_label); it != links.maps.end()) mj["change_maps_dir"] = it->second;
     methods.push_back(mj);
   }
   return {{"verdict", c.failed() ? "fail" : "pass"},

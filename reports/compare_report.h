@@ -26,6 +26,7 @@ namespace tb {
 struct CompareLinks {
   std::map<std::string, std::string> mean;  // NEW's method label -> its mean change map
   std::map<std::pair<std::string, std::string>, std::string> rows;  // (label, sequence) -> that sequence's
+  std::map<std::string, std::string> maps;  // NEW's method label -> its change maps' folder (a run-like folder)
 };
 
 // The verdict in one line: "FAIL: 1 of 3 rule checks failed (d_ver>+2% on

@@ -119,6 +119,8 @@ TEST_F(CompareCli, AnUnchangedRunPassesAndAWorseOneFailsWithExitThree) {
   EXPECT_TRUE(fs::exists(bad / "change" / "model" / "maps" / "meta.json"));
   EXPECT_TRUE(fs::exists(bad / "change" / "model" / "maps" / "NEW-model.npy"));
   EXPECT_TRUE(fs::exists(bad / "change" / "model" / "maps" / "template.ply"));
+  EXPECT_EQ(j["methods"][0]["change_maps_dir"], "change/model");
+  EXPECT_NE(md.find("Per-vertex change maps in `change/model`"), std::string::npos) << md;
 }
 
 TEST_F(CompareCli, EveryOptionsForm) {
