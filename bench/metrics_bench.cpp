@@ -27,7 +27,7 @@ using namespace tb;
 struct Data {
   std::vector<VertexSequence> pred, gt;
   std::vector<float> tmpl;
-  VertexSet lips, upper;
+  VertexSet lips, upper, lip_pair;
   LandmarkEmbedding landmarks;
   std::int64_t bytes = 0;
 };
@@ -60,6 +60,7 @@ Data make_data(int sequences, std::int64_t frames, std::int64_t vertices, std::i
   }
   d.lips = random_set("lips", vertices, lips, 2);
   d.upper = random_set("upper", vertices, upper, 3);
+  d.lip_pair = random_set("lip_pair", vertices, 2, 4);
   std::vector<LandmarkEmbedding::Landmark> lm(68);
   std::uniform_int_distribution<std::int32_t> vid(0, static_cast<std::int32_t>(vertices - 1));
   for (auto& l : lm) {
@@ -87,6 +88,7 @@ MetricContext context_of(const Data& d) {
   c.lips = &d.lips;
   c.upper_face = &d.upper;
   c.landmarks = &d.landmarks;
+  c.lip_pair = &d.lip_pair;
   return c;
 }
 

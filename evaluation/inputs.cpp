@@ -205,6 +205,11 @@ void read_vertex_sets(const ScoreOptions& options, ScoreInputs& in) {
   };
   in.lips = vertex_set(options.lips, "lips.txt", "lips");
   in.upper_face = vertex_set(options.upper_face, "upper_face.txt", "upper_face");
+  in.lip_pair = vertex_set(options.lip_pair, "lip_pair.txt", "lip_pair");
+  if (in.lip_pair && in.lip_pair->size() != 2)
+    throw ConfigError(fmt::format("{}: the lip pair holds {} vertices; it needs exactly two, the upper and the lower "
+                                  "lip's centre (--lip-pair; FLAME: 3531, 3504)",
+                                  in.input_files["lip_pair"].get<std::string>(), in.lip_pair->size()));
   const fs::path landmarks = !options.landmarks.empty() ? fs::path(options.landmarks) : root / "landmarks_68.txt";
   if (!options.landmarks.empty() || fs::exists(landmarks)) {
     FileDigest d;
@@ -243,6 +248,8 @@ void choose_metrics(const ScoreOptions& options, ScoreInputs& in) {
       why = "no upper-face vertex set (--upper-face)";
     else if ((d.needs & kNeedsLandmarks) && !ctx.landmarks)
       why = "no landmark embedding (--landmarks)";
+    else if ((d.needs & kNeedsLipPair) && !ctx.lip_pair)
+      why = "no lip pair (--lip-pair: the upper and the lower lip's centre vertex)";
     if (why.empty())
       kept.push_back(name);
     else
@@ -263,6 +270,7 @@ void check_topology(ScoreInputs& in) {
   if (V > 0) {
     if (ctx.lips) ctx.lips->check_within(V);
     if (ctx.upper_face) ctx.upper_face->check_within(V);
+    if (ctx.lip_pair) ctx.lip_pair->check_within(V);
     if (ctx.landmarks) ctx.landmarks->check_within(V);
   }
   if (!in.mesh_path.empty()) {
@@ -326,6 +334,7 @@ std::unique_ptr<ScoreInputs> open_score_inputs(const ScoreOptions& options) {
   ctx.mm_per_unit = options.mm_per_unit >= 0 ? options.mm_per_unit : (family ? family->mm_per_unit : 0.0);
   ctx.lips = in->lips ? &*in->lips : nullptr;
   ctx.upper_face = in->upper_face ? &*in->upper_face : nullptr;
+  ctx.lip_pair = in->lip_pair ? &*in->lip_pair : nullptr;
   ctx.landmarks = in->landmarks ? &*in->landmarks : nullptr;
   ctx.check();
 

@@ -102,6 +102,7 @@ struct ScoreOptions {
   std::filesystem::path blendshape_basis;
   std::string lips;                      // vertex-set spec (datasets/formats/index_list.h); "" = default
   std::string upper_face;                // vertex-set spec; "" = default
+  std::string lip_pair;                  // vertex-set spec of two outer-lip vertices (mtm); "" = default
   std::string landmarks;                 // landmark embedding file (core/landmarks.h); "" = default
   std::filesystem::path mesh;            // a PLY/OBJ with the faces the maps are drawn on; "" = default
   std::filesystem::path alignments_dir;  // "" = the dataset's alignments/
@@ -143,7 +144,7 @@ struct ScoreInputs {
   std::vector<SkippedItem> dataset_skipped;
   std::vector<std::string> conditions;  // the split's condition (train) subjects
   bool synthetic = false;               // the dataset is the synthetic corpus
-  std::optional<VertexSet> lips, upper_face;
+  std::optional<VertexSet> lips, upper_face, lip_pair;
   std::optional<LandmarkEmbedding> landmarks;
   std::filesystem::path mesh_path;                        // "" when there is none
   std::optional<Mesh> mesh;                               // read from mesh_path (its vertex count checked)

@@ -19,7 +19,12 @@ Pooling parse_pooling(std::string_view name) {
 }
 
 std::string_view table_group_title(MetricGroup group) {
-  return group == MetricGroup::kPaper ? "Paper metrics" : "Peer-convention metrics";
+  switch (group) {
+    case MetricGroup::kPaper: return "Paper metrics";
+    case MetricGroup::kPeer: return "Peer-convention metrics";
+    case MetricGroup::kPerceptual: return "Perceptual lip-sync metrics (CVPR 2025)";
+  }
+  return "Peer-convention metrics";
 }
 
 std::string_view direction_name(Direction direction) {
@@ -32,6 +37,9 @@ void MetricContext::check() const {
   TB_CHECK(std::isfinite(mm_per_unit) && mm_per_unit >= 0.0, ConfigError,
            "metric context: mm_per_unit must be >= 0 (0 = unknown), got {}", mm_per_unit);
   TB_CHECK(!units.empty(), ConfigError, "metric context: units must not be empty");
+  TB_CHECK(lip_pair == nullptr || lip_pair->size() == 2, ConfigError,
+           "metric context: the lip pair needs exactly two vertices (the upper and the lower lip's centre), got {}",
+           lip_pair == nullptr ? 0 : lip_pair->size());
   TB_CHECK(std::isfinite(closure_threshold_units), ConfigError,
            "metric context: closure_threshold_units must be finite, got {}", closure_threshold_units);
   TB_CHECK(closure_threshold_fraction >= 0.0 && closure_threshold_fraction <= 1.0, ConfigError,
@@ -59,6 +67,8 @@ std::string unit_label(const MetricDecl& metric, const MetricContext& context) {
       return context.units;
     case UnitKind::kRawSquared:
       return context.units + "^2";
+    case UnitKind::kFrames:
+      return "frames";
   }
   return context.units;
 }
@@ -71,6 +81,7 @@ double unit_factor(const MetricDecl& metric, const MetricContext& context) {
       return context.mm_per_unit > 0.0 ? context.mm_per_unit : 1.0;
     case UnitKind::kRaw:
     case UnitKind::kRawSquared:
+    case UnitKind::kFrames:
       return 1.0;
   }
   return 1.0;

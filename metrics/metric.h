@@ -45,7 +45,7 @@ enum class Pooling {
   kFrames,     // items (frames, events) pooled over all sequences (CodeTalker's LVE)
 };
 
-enum class UnitKind { kScaled, kMillimetres, kRaw, kRawSquared };
+enum class UnitKind { kScaled, kMillimetres, kRaw, kRawSquared, kFrames };
 
 // "sequences" / "frames"; parse_pooling throws ConfigError on anything else.
 const EnumNames<Pooling>& pooling_names();
@@ -61,6 +61,7 @@ enum Needs : unsigned {
   kNeedsLandmarks = 1u << 2,   // MetricContext::landmarks (68 iBUG)
   kNeedsTemplate = 1u << 3,    // SequenceInput::template_v3
   kNeedsEvents = 1u << 4,      // closure events (alignment or geometry)
+  kNeedsLipPair = 1u << 5,     // MetricContext::lip_pair (two outer-lip vertices)
 };
 
 // What the one pass over a sequence must gather for a metric (the pass
@@ -75,11 +76,13 @@ enum Gathers : unsigned {
   kGatherLipCentred = 1u << 5,   // the same after centring the lips
   kGatherLandmarks = 1u << 6,    // per-frame mouth-20 and all-68 landmark errors
   kGatherMouth = 1u << 7,        // inner-mouth distance per frame and the closure events
+  kGatherLipPair = 1u << 8,      // the distance of the two lip-pair vertices per frame, of P and G
 };
 
 // Which results table a metric's column belongs to.
-enum class MetricGroup { kPaper, kPeer };
-std::string_view table_group_title(MetricGroup group);  // "Paper metrics" / "Peer-convention metrics"
+enum class MetricGroup { kPaper, kPeer, kPerceptual };
+// "Paper metrics" / "Peer-convention metrics" / "Perceptual lip-sync metrics (CVPR 2025)"
+std::string_view table_group_title(MetricGroup group);
 
 struct PassOutputs;  // what a pass gathered (metrics/registry.h)
 struct MetricDecl;
@@ -120,6 +123,9 @@ struct MetricContext {
   const VertexSet* upper_face = nullptr;
   // The 68 iBUG landmarks (d_lmk: 48-67; d_lmk_all68: all; inner mouth m_t).
   const LandmarkEmbedding* landmarks = nullptr;
+  // Two outer-lip vertices, the upper and the lower lip's centre (mtm):
+  // FLAME's 3531 and 3504 in the metric's published code.
+  const VertexSet* lip_pair = nullptr;
   // Optional vertex subset for d_ver (null: every vertex). mve never uses it.
   const VertexSet* d_ver_region = nullptr;
   std::string units = "units";  // the dataset's unit name ("m" for VOCAset)

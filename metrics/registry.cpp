@@ -7,6 +7,7 @@
 #include "core/strings.h"
 #include "metrics/landmark_error.h"
 #include "metrics/lip.h"
+#include "metrics/mtm.h"
 #include "metrics/vertex_pass.h"
 
 namespace tb {
@@ -50,6 +51,10 @@ SequenceValue fdd_value(const MetricDecl&, const PassOutputs& o, double f) {
 }
 SequenceValue fdd_abs_value(const MetricDecl&, const PassOutputs& o, double f) {
   return per_sequence(std::abs(o.vertex.fdd()) * f, o.frames > 0);
+}
+SequenceValue mtm_value(const MetricDecl&, const PassOutputs& o, double f) {
+  const MtmValue v = mean_temporal_misalignment(o.pair_gt, o.pair_pred);
+  return per_sequence(v.mean_frames * f, v.defined);
 }
 SequenceValue d_close_value(const MetricDecl& self, const PassOutputs& o, double f) {
   const CloseSum c = d_close(o.mouth_pred, o.events, self.parameter);
@@ -108,6 +113,13 @@ std::vector<MetricDecl> make_metrics() {
                  "the paper: per sequence the mean over its closure events, then the mean over sequences", kGatherMouth,
                  d_close_value, k, P, fmt::format("$d_{{\\mathrm{{close}}}}^{{{}}}$", k)});
   }
+  m.push_back({"mtm",
+               "Mean Temporal Misalignment: frames between matched extrema of the smoothed outer-lip distance "
+               "curves of P and G after derivative DTW (metrics/mtm.h)",
+               U::kFrames, D::kLowerIsBetter, S, false, kNeedsLipPair,
+               "Chae-Yeon et al. (CVPR 2025), evaluation/evaluate_MTM.py of kaist-ami/Perceptual-3D-Talking-Head "
+               "(488a198): per sequence, then the mean over the sequences with a matched extremum",
+               kGatherLipPair, mtm_value, 0, MetricGroup::kPerceptual, "MTM"});
   for (const MetricDecl& d : m) {
     TB_CHECK(d.finalise != nullptr && d.gathers != kGatherNothing && !d.convention.empty(), InternalError,
              "metric {}: a declaration needs what it gathers, its finalise function and its convention", d.name);
@@ -160,7 +172,7 @@ namespace {
 // kGather* bits of every metric, or-ed); region errors only with a region.
 struct Wanted {
   bool region = false, sigma = false, fdd = false, lip = false, lip_centred = false, landmarks = false,
-       mouth = false;
+       mouth = false, lip_pair = false;
 };
 Wanted wanted_of(const std::vector<const MetricDecl*>& metrics, const MetricContext& context) {
   unsigned want = 0;
@@ -173,7 +185,27 @@ Wanted wanted_of(const std::vector<const MetricDecl*>& metrics, const MetricCont
   g.lip_centred = (want & kGatherLipCentred) != 0;
   g.landmarks = (want & kGatherLandmarks) != 0;
   g.mouth = (want & kGatherMouth) != 0;
+  g.lip_pair = (want & kGatherLipPair) && context.lip_pair != nullptr;
   return g;
+}
+
+// The distance of the lip pair's two vertices in each of the T aligned
+// frames of P and of G (frames of 3V floats).
+void lip_pair_distances(const VertexSet& pair, const float* P, const float* G, std::int64_t T, std::int64_t V,
+                        std::vector<double>& pred, std::vector<double>& gt) {
+  const std::int64_t a = pair.ids()[0], b = pair.ids()[1];
+  auto distance = [&](const float* frame) {
+    double s = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = static_cast<double>(frame[3 * a + k]) - static_cast<double>(frame[3 * b + k]);
+      s += d * d;
+    }
+    return std::sqrt(s);
+  };
+  for (std::int64_t t = 0; t < T; ++t) {
+    pred.push_back(distance(P + t * 3 * V));
+    gt.push_back(distance(G + t * 3 * V));
+  }
 }
 
 // One chunk of frames' landmark results added to the sequence's: the sums and
@@ -244,6 +276,8 @@ MetricEvaluator::MetricEvaluator(std::vector<std::string> metric_names, MetricCo
              ConfigError, "metric {} needs an upper-face vertex set (context upper_face)", d.name);
     TB_CHECK(!(d.needs & kNeedsLandmarks) || (context_.landmarks != nullptr && context_.landmarks->size() >= 68),
              ConfigError, "metric {} needs the 68 iBUG landmarks (context landmarks)", d.name);
+    TB_CHECK(!(d.needs & kNeedsLipPair) || context_.lip_pair != nullptr, ConfigError,
+             "metric {} needs the lip pair: the upper and the lower lip's centre vertex (context lip_pair)", d.name);
     metrics_.push_back(&d);
   }
   if (context_.landmarks != nullptr && context_.landmarks->size() >= 68) {
@@ -326,7 +360,11 @@ SequenceScores MetricEvaluator::evaluate(const SequenceInput& input) {
   if (want_close || mouth) find_closure_events(input, gt.fps(), T, mouth, context_, out);
 
   out.finite = std::isfinite(vr.all.sum) && (!want_region || std::isfinite(vr.region.sum));
-  const PassOutputs outputs{vr, lr68, out.mouth_pred, out.events, T, V, context_.d_ver_region != nullptr};
+  std::vector<double> pair_pred, pair_gt;
+  if (want.lip_pair) context_.lip_pair->check_within(V);
+  if (want.lip_pair) lip_pair_distances(*context_.lip_pair, P, G, T, V, pair_pred, pair_gt);
+  const PassOutputs outputs{vr,   lr68, out.mouth_pred, out.events, T, V, context_.d_ver_region != nullptr,
+                            pair_pred, pair_gt};
   for (const MetricDecl* d : metrics_) out.values.push_back(d->finalise(*d, outputs, unit_factor(*d, context_)));
   if (!options_.mouth_series) {
     out.mouth_pred.clear();

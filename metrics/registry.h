@@ -56,6 +56,8 @@ struct PassOutputs {
   std::int64_t frames = 0;                   // aligned
   std::int64_t vertices = 0;
   bool region = false;                       // d_ver over MetricContext::d_ver_region
+  const std::vector<double>& pair_pred;      // |P_upper - P_lower| per frame (lip pair), dataset units
+  const std::vector<double>& pair_gt;        // the same of G
 };
 
 // One sequence to score.

@@ -123,8 +123,12 @@ std::vector<TableGroup> table_groups(const json& summary) {
   // metrics the registry does not know join the peer-convention table.
   TableGroup paper{std::string(table_group_title(MetricGroup::kPaper)), {}};
   TableGroup peers{std::string(table_group_title(MetricGroup::kPeer)), {}};
-  for (const MetricDecl& d : all_metrics())
-    if (present.count(d.name)) (d.group == MetricGroup::kPaper ? paper : peers).metrics.push_back(d.name);
+  TableGroup perceptual{std::string(table_group_title(MetricGroup::kPerceptual)), {}};
+  for (const MetricDecl& d : all_metrics()) {
+    if (!present.count(d.name)) continue;
+    (d.group == MetricGroup::kPaper ? paper : d.group == MetricGroup::kPerceptual ? perceptual : peers)
+        .metrics.push_back(d.name);
+  }
   for (const auto& name : first_seen) {
     const auto& all = all_metrics();
     if (std::none_of(all.begin(), all.end(), [&](const MetricDecl& d) { return d.name == name; }))
@@ -133,6 +137,7 @@ std::vector<TableGroup> table_groups(const json& summary) {
   std::vector<TableGroup> out;
   if (!paper.metrics.empty()) out.push_back(paper);
   if (!peers.metrics.empty()) out.push_back(peers);
+  if (!perceptual.metrics.empty()) out.push_back(perceptual);
   return out;
 }
 
@@ -276,6 +281,13 @@ std::string markdown_tables(const json& summary) {
     out += fmt::format("\nUnits: {}. {} [95% bootstrap CI]; best per column in bold; ↓ lower is "
                        "better, →0 closer to zero is better.\n\n",
                        fmt::join(parts, "; "), pooling_text(summary, group.metrics));
+    // The perceptual metrics are new to most readers: what each measures and whose code it follows.
+    if (group.title == table_group_title(MetricGroup::kPerceptual)) {
+      for (const auto& m : group.metrics) {
+        const MetricDecl& d = find_metric(m);
+        out += fmt::format("{}: {}. As in {}.\n\n", m, d.description, d.convention);
+      }
+    }
   }
   return out;
 }

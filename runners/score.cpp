@@ -147,6 +147,7 @@ int run_score(const Args& args_in) {
            "offsets in EmoTalk's order) that turns their weights into vertices", &o.blendshape_basis);
   p.option("--lips", "SPEC", "lip vertex set (list.txt, mask.txt@0.1, FILE.pkl:KEY, A+B)", &o.lips);
   p.option("--upper-face", "SPEC", "upper-face vertex set for fdd (same forms as --lips)", &o.upper_face);
+  p.option("--lip-pair", "SPEC", "the upper and the lower lip's centre vertex, for mtm (same forms as --lips; FLAME: 3531, 3504)", &o.lip_pair);
   p.option("--landmarks", "FILE", "68-landmark embedding (lmk face v0 v1 v2 b0 b1 b2 per line, or one id per line)",
            &o.landmarks);
   p.option("--mesh", "FILE", "PLY/OBJ with the faces the error maps are drawn on", &o.mesh);

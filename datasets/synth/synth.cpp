@@ -523,6 +523,10 @@ void write_mesh_files(const Corpus& c) {
   write_file_atomic(c.out / "landmarks_68.txt", landmarks_text(*c.head));
   write_index_list(c.out / "regions" / "lips.txt", c.head->lips.ids());
   write_index_list(c.out / "regions" / "upper_face.txt", c.head->upper_face.ids());
+  // The outer lips' centres (iBUG 51 and 57), for mtm.
+  std::vector<std::int32_t> pair = {c.head->landmark_vertices[51], c.head->landmark_vertices[57]};
+  std::sort(pair.begin(), pair.end());
+  write_index_list(c.out / "regions" / "lip_pair.txt", pair);
 }
 
 // synth.json: what was made and how (no clock time: bytes depend on the options only).
@@ -566,7 +570,8 @@ void write_manifest(const Corpus& c) {
     manifest["mesh"] = {{"faces", "head.ply"},
                         {"landmarks", "landmarks_68.txt"},
                         {"lips", "regions/lips.txt"},
-                        {"upper_face", "regions/upper_face.txt"}};
+                        {"upper_face", "regions/upper_face.txt"},
+                        {"lip_pair", "regions/lip_pair.txt"}};
   }
   write_file_atomic(c.out / "synth.json", dump_json(manifest, 2) + "\n");
 }

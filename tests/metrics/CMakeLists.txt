@@ -9,6 +9,7 @@ tb_add_test(metrics_tests
     parity_test.cpp
     registry_test.cpp
     vertex_pass_test.cpp
+    mtm_test.cpp  # Mean Temporal Misalignment: parts by hand, parity with the published code
     weight_masks_test.cpp
     worked_example_test.cpp
   DEPS tb_metrics)

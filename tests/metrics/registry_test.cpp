@@ -17,7 +17,7 @@ TEST(Registry, ExplicitListUnderTheDocumentedNames) {
   EXPECT_EQ(metric_names(),
             (std::vector<std::string>{"d_ver", "mve", "d_lmk", "d_lmk_all68", "lip_max_mm", "lip_max_centred_mm",
                                       "lve_sq", "d_sigma", "fdd", "fdd_abs", "d_close_0", "d_close_1",
-                                      "d_close_2", "d_close_3"}));
+                                      "d_close_2", "d_close_3", "mtm"}));
   EXPECT_EQ(find_metric("fdd").direction, Direction::kCloserToZeroIsBetter);
   EXPECT_FALSE(find_metric("fdd").poolable);
   EXPECT_FALSE(find_metric("d_sigma").poolable);

@@ -55,6 +55,7 @@ TEST(WorkedExample, EveryMetricByHand) {
   const LandmarkEmbedding lmk = LandmarkEmbedding::from_vertex_ids(lmk_ids);
   const VertexSet lips = VertexSet::from_ids("lips", {1, 2});
   const VertexSet upper = VertexSet::from_ids("upper", {0});
+  const VertexSet pair = VertexSet::from_ids("lip_pair", {1, 2});
   const std::vector<float> tmpl(9, 0.0f);
   MetricContext ctx;
   ctx.units = "m";
@@ -63,6 +64,7 @@ TEST(WorkedExample, EveryMetricByHand) {
   ctx.lips = &lips;
   ctx.upper_face = &upper;
   ctx.landmarks = &lmk;
+  ctx.lip_pair = &pair;
   MetricEvaluator eval(metric_names(), ctx);
   const SequenceScores s = eval.evaluate({&pred, &gt, tmpl.data()});
   auto value = [&](const std::string& name) {
@@ -86,6 +88,12 @@ TEST(WorkedExample, EveryMetricByHand) {
   EXPECT_NEAR(value("d_close_0"), 100.0, tol);
   EXPECT_NEAR(value("d_close_1"), 0.0, tol);
   EXPECT_NEAR(value("d_close_3"), 0.0, tol);
+  // mtm: the pair's distance is 2, 0, 2, 2 (G) and 2, 1, 0, 2 (P); smoothed
+  // with sigma 2 over 4 frames both curves are monotone, so neither has an
+  // extremum and no pair matches: no value (the reference's None).
+  for (std::size_t i = 0; i < eval.metrics().size(); ++i) {
+    if (eval.metrics()[i]->name == "mtm") EXPECT_FALSE(s.values[i].defined);
+  }
   EXPECT_EQ(s.events, (std::vector<std::int64_t>{1}));
   EXPECT_EQ(s.events_source, EventsSource::kGeometry);
   ASSERT_EQ(s.vertex_error.size(), 3u);
@@ -100,6 +108,7 @@ TEST(WorkedExample, EveryMetricByHand) {
   EXPECT_EQ(units[1], "m");
   EXPECT_EQ(units[4], "mm");
   EXPECT_EQ(units[6], "m^2");
+  EXPECT_EQ(units.back(), "frames");  // mtm
 }
 
 }  // namespace

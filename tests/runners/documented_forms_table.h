@@ -94,6 +94,8 @@ inline const std::vector<Entry>& table() {
         {"A+B", "score/vertex-sets"},
         {"FLAME_masks.pkl:forehead+FLAME_masks.pkl:eye_region (the real file)", "score/flame-masks"},
         {"BIWI fdd.txt (the real file)", "score-biwi/biwi-regions"}}},
+      {"score", "--lip-pair SPEC", "the upper and the lower lip's centre vertex, for mtm (same forms as --lips; FLAME: 3531, 3504)",
+       {{"list.txt (two ids)", "score/lip-pair"}, {"left out: DIR/regions/lip_pair.txt", "score/lip-pair"}}},
       {"score", "--landmarks FILE", "68-landmark embedding (lmk face v0 v1 v2 b0 b1 b2 per line, or one id per line)",
        {{"lmk face v0 v1 v2 b0 b1 b2 per line", "score/landmarks"}, {"one id per line", "score/landmarks"}}},
       {"score", "--mesh FILE", "PLY/OBJ with the faces the error maps are drawn on",

@@ -605,6 +605,38 @@ TEST(DocumentedForms, Score) {
     const json methods = summary(out / "id-all")["methods"];
     EXPECT_TRUE(methods.contains("FF@" + a) && methods.contains("FF@" + b)) << methods.dump().substr(0, 300);
   };
+  cases["score/lip-pair"] = [&] {
+    // The corpus's own pair (the default) and the same two ids given as a
+    // file give the same mtm; three ids are refused in one line.
+    const auto pair = read_index_list(V / "regions" / "lip_pair.txt");
+    ASSERT_EQ(pair.size(), 2u);
+    const fs::path d = world().dir / "lip-pair";
+    fs::create_directories(d);
+    testing::write_bytes(d / "pair.txt", fmt::format("{}, {}\n", pair[1], pair[0]));
+    testing::write_bytes(d / "three.txt", fmt::format("{}, {}, 7\n", pair[0], pair[1]));
+    const fs::path ff = predictions("vocaset", V, "faceformer");
+    const std::string base = "score --dataset vocaset:" + q(V) + " --pred faceformer:" + q(ff) + "=FF --metrics mtm";
+    ok(base + " --out " + q(d / "default"));
+    ok(base + " --lip-pair " + q(d / "pair.txt") + " --out " + q(d / "given"));
+    const double a = mean_of(d / "default", "FF", "mtm"), b = mean_of(d / "given", "FF", "mtm");
+    EXPECT_TRUE(std::isfinite(a));
+    EXPECT_EQ(a, b);
+    const auto r = talkbench(base + " --lip-pair " + q(d / "three.txt") + " --out " + q(d / "three"));
+    EXPECT_EQ(r.exit_code, 1) << r.out;
+    EXPECT_NE(r.out.find("the lip pair holds 3 vertices; it needs exactly two"), std::string::npos) << r.out;
+    // A dataset without a pair: mtm is left out with a note, or refused by name.
+    const fs::path bare = d / "bare";
+    fs::copy(V, bare, fs::copy_options::recursive);
+    fs::remove(bare / "regions" / "lip_pair.txt");
+    const std::string on_bare = "score --dataset vocaset:" + q(bare) + " --pred faceformer:" + q(ff) + "=FF";
+    ok(on_bare + " --out " + q(d / "bare-run"));
+    const json s = summary(d / "bare-run");
+    EXPECT_FALSE(s["methods"]["FF"]["metrics"].contains("mtm"));
+    EXPECT_NE(s["run"]["notes"].dump().find("left out mtm: no lip pair"), std::string::npos) << s["run"]["notes"];
+    const auto named = talkbench(on_bare + " --metrics mtm --out " + q(d / "bare-named"));
+    EXPECT_EQ(named.exit_code, 1) << named.out;
+    EXPECT_NE(named.out.find("metric mtm needs the lip pair"), std::string::npos) << named.out;
+  };
   cases["score/vertex-sets"] = [&] {
     // The corpus's own lip and upper-face ids, spelled in every documented
     // form: the same set gives the same lip_max_mm and fdd.
