@@ -47,6 +47,12 @@ TEST(Demo, RankingFollowsThePlantedDegradations) {
   EXPECT_GT(mean(s, "sim-damped", "d_close_2"), 2.0 * mean(s, "sim-lag2", "d_close_2"));
   EXPECT_GT(mean(s, "sim-damped", "d_close_3"), mean(s, "sim-lag2", "d_close_3"));
   EXPECT_GT(mean(s, "sim-damped", "lip_max_mm"), 0.5);
+  // mtm finds the planted timing: the 2-frame lag is 2 frames out of sync,
+  // the damped mouth (same timing, smaller motion) 0; the still template's
+  // mouth never moves, so it has no extremum and no value.
+  EXPECT_EQ(mean(s, "sim-lag2", "mtm"), 2.0);
+  EXPECT_EQ(mean(s, "sim-damped", "mtm"), 0.0);
+  EXPECT_TRUE(s.at("methods").at("still-template").at("metrics").at("mtm").at("mean").is_null());
   // Over-smoothing removes temporal variation: d_sigma moves the most there.
   EXPECT_GT(mean(s, "sim-smooth", "d_sigma"), 2.0 * mean(s, "sim-lag2", "d_sigma"));
   // Outputs and labels.
