@@ -22,6 +22,10 @@ std::vector<std::string> split_fields(std::string_view text, char sep);
 // join({"", "x"}, "|") == "|x".
 std::string join(const std::vector<std::string>& items, std::string_view sep);
 
+// `s` without the spaces, tabs, CRs and LFs at either end.
+// Example: trim_space(" a b\r\n") == "a b"; trim_space("\t") == "".
+std::string_view trim_space(std::string_view s);
+
 // `s` with A-Z made a-z; every other byte (UTF-8 included) is kept.
 // Example: ascii_lower(".PLY") == ".ply"; ascii_lower("Caf\xC3\x89") == "caf\xC3\x89".
 std::string ascii_lower(std::string_view s);

@@ -34,14 +34,6 @@ std::string emotion_key(const std::string& e) {
   return ascii_lower(e);
 }
 
-std::string trim(const std::string& s) {
-  std::size_t b = 0;
-  std::size_t e = s.size();
-  while (b < e && (s[b] == ' ' || s[b] == '\r' || s[b] == '\n' || s[b] == '\t')) ++b;
-  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\r' || s[e - 1] == '\n' || s[e - 1] == '\t')) --e;
-  return s.substr(b, e - b);
-}
-
 class Esd final : public DatasetBase {
  public:
   Esd(const fs::path& root, const DatasetOptions& options) : DatasetBase("esd", root, options) {
@@ -132,14 +124,14 @@ class Esd final : public DatasetBase {
     for (std::size_t k = 0; k < text_lines.size(); ++k) {
       std::string line = text_lines[k];
       if (!line.empty() && line.back() == '\r') line.pop_back();
-      if (trim(line).empty()) continue;
+      if (trim_space(line).empty()) continue;
       const std::vector<std::string> fields = split_fields(line, '\t');
       const std::string where = fmt::format("{}:{}", txt.string(), k + 1);
       if (fields.size() != 3) {
         skip(where, fmt::format("expected 3 tab-separated fields (id, text, emotion), got {}", fields.size()));
         continue;
       }
-      const std::string id = trim(fields[0]);
+      const std::string id(trim_space(fields[0]));
       if (id.empty() || id.rfind(spk + "_", 0) != 0) {
         skip(where, fmt::format("id '{}' does not start with '{}_'", id, spk));
         continue;
@@ -148,7 +140,7 @@ class Esd final : public DatasetBase {
         skip(where, fmt::format("id {} listed twice; the first line is kept", id));
         continue;
       }
-      lines[id] = Line{trim(fields[1]), trim(fields[2]), false};
+      lines[id] = Line{std::string(trim_space(fields[1])), std::string(trim_space(fields[2])), false};
     }
     return lines;
   }

@@ -25,12 +25,6 @@ using json = nlohmann::json;
 
 namespace {
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
-  return s;
-}
-
 constexpr const char* kKeep = "a baseline keeps summary.json, metrics.csv and results/ of its run folder";
 
 const json& at_path(const json& j, std::initializer_list<const char*> keys, const std::string& file) {
@@ -153,9 +147,9 @@ GateRule parse_gate_rule(const std::string& text) {
   const std::size_t op = text.find_first_of("<>");
   if (op == std::string::npos) throw bad("no > or <");
   g.above = text[op] == '>';
-  g.metric = std::string(trim(text.substr(0, op)));
+  g.metric = std::string(trim_space(text.substr(0, op)));
   if (g.metric.empty()) throw bad("no metric before the " + std::string(1, text[op]));
-  std::string rest(trim(text.substr(op + 1)));
+  std::string rest(trim_space(text.substr(op + 1)));
   if (rest.empty()) throw bad("no threshold");
   const char* begin = rest.c_str();
   char* end = nullptr;
@@ -163,7 +157,7 @@ GateRule parse_gate_rule(const std::string& text) {
   if (end == begin || !std::isfinite(g.threshold)) throw bad("the threshold is not a finite number");
   if (std::string_view(begin, static_cast<std::size_t>(end - begin)).find_first_of("xXpPnNiI") != std::string::npos)
     throw bad("the threshold is not a plain decimal number");
-  std::string suffix(trim(std::string_view(end)));
+  std::string suffix(trim_space(std::string_view(end)));
   if (suffix == "%") {
     g.relative = true;
   } else if (!suffix.empty()) {
@@ -184,7 +178,7 @@ std::vector<GateRule> read_gate_rules(const fs::path& path) {
   for (std::string line : split_fields(text, '\n')) {
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string_view body = trim(std::string_view(line).substr(0, line.find('#')));
+    const std::string_view body = trim_space(std::string_view(line).substr(0, line.find('#')));
     if (body.empty()) continue;
     try {
       rules.push_back(parse_gate_rule(std::string(body)));

@@ -206,6 +206,23 @@ std::vector<float> read_vertex_map(const fs::path& p, std::int64_t expected) {
   }
 }
 
+std::vector<float> mean_vertex_map(const std::vector<fs::path>& files, std::int64_t expected, std::int64_t* used) {
+  std::vector<double> sum;
+  std::int64_t n = 0;
+  for (const auto& f : files) {
+    const std::vector<float> v = read_vertex_map(f, expected);
+    if (v.empty()) continue;
+    if (sum.empty()) sum.assign(v.size(), 0.0);
+    if (v.size() != sum.size()) continue;
+    for (std::size_t i = 0; i < v.size(); ++i) sum[i] += v[i];
+    ++n;
+  }
+  if (used != nullptr) *used = n;
+  std::vector<float> mean(n > 0 ? sum.size() : 0);
+  for (std::size_t i = 0; i < mean.size(); ++i) mean[i] = static_cast<float>(sum[i] / static_cast<double>(n));
+  return mean;
+}
+
 FileDigest write_vertex_map(const fs::path& p, const std::vector<float>& v, Durability durability) {
   write_npy(p, v.data(), {static_cast<std::int64_t>(v.size())}, durability);
   FileDigest d = digest_file(p);

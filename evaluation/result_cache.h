@@ -100,6 +100,11 @@ std::optional<SeqResult> read_result_as_written(const std::filesystem::path& pat
 std::vector<float> read_vertex_map(const std::filesystem::path& p, std::int64_t expected);
 FileDigest write_vertex_map(const std::filesystem::path& p, const std::vector<float>& v,
                             Durability durability = Durability::kDurable);
+// The mean of the maps of `files` that read back (read_vertex_map; a missing
+// or damaged one is left out), in double, stored as float; empty when none
+// does. `used`: how many went into it.
+std::vector<float> mean_vertex_map(const std::vector<std::filesystem::path>& files, std::int64_t expected,
+                                   std::int64_t* used = nullptr);
 // Whether the file at `p` holds the bytes `recorded` describes (bytes and
 // xxh3; the path is not compared). Throws nothing.
 bool map_matches(const std::filesystem::path& p, const FileDigest& recorded);

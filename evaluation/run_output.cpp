@@ -34,22 +34,6 @@ using Clock = std::chrono::steady_clock;
 
 // The mean of the per-vertex maps in `files` (V floats each, read back as
 // written; a missing or damaged one is left out); empty when there is none.
-std::vector<float> mean_map(const std::vector<std::filesystem::path>& files, std::int64_t V) {
-  std::vector<double> sum;
-  std::int64_t n = 0;
-  for (const auto& f : files) {
-    const std::vector<float> v = read_vertex_map(f, V);
-    if (v.empty()) continue;
-    if (sum.empty()) sum.assign(v.size(), 0.0);
-    if (v.size() != sum.size()) continue;
-    for (std::size_t i = 0; i < v.size(); ++i) sum[i] += v[i];
-    ++n;
-  }
-  std::vector<float> mean(n > 0 ? sum.size() : 0);
-  for (std::size_t i = 0; i < mean.size(); ++i) mean[i] = static_cast<float>(sum[i] / static_cast<double>(n));
-  return mean;
-}
-
 // "each metric's default (sequences; frames for mve, lve_sq)".
 std::string default_pooling_text(const std::vector<std::string>& metrics) {
   std::vector<std::string> frames;
@@ -345,13 +329,13 @@ json write_run_outputs(const RunFacts& facts, RunResults& rr, const std::vector<
     for (const auto& e : rr.entries) {
       std::vector<std::filesystem::path> maps;
       for (const auto& id : common) maps.push_back(run.sequence_map(e.label, id));
-      const std::vector<float> mean = mean_map(maps, facts.vertices);
+      const std::vector<float> mean = mean_vertex_map(maps, facts.vertices);
       if (!mean.empty()) write_vertex_map(run.method_map(e.label), mean);
     }
     {
       std::vector<std::filesystem::path> maps;
       for (const auto& id : common) maps.push_back(run.gt_variation_of(id));
-      const std::vector<float> mean = mean_map(maps, facts.vertices);
+      const std::vector<float> mean = mean_vertex_map(maps, facts.vertices);
       if (!mean.empty()) write_vertex_map(run.gt_variation_map(), mean);
     }
     if (!extras.write_template || !extras.write_template()) {

@@ -38,19 +38,6 @@ std::vector<GateRule> gate_rules(const CompareCommand& c) {
   return rules;
 }
 
-// The mean of per-sequence maps; empty when one is missing or of another size.
-std::vector<float> mean_of_maps(const std::vector<fs::path>& maps, std::int64_t vertices) {
-  std::vector<double> sum(static_cast<std::size_t>(vertices), 0.0);
-  for (const auto& p : maps) {
-    const std::vector<float> m = read_vertex_map(p, vertices);
-    if (m.empty()) return {};
-    for (std::size_t v = 0; v < m.size(); ++v) sum[v] += m[v];
-  }
-  std::vector<float> mean(sum.size());
-  for (std::size_t v = 0; v < sum.size(); ++v) mean[v] = static_cast<float>(sum[v] / static_cast<double>(maps.size()));
-  return mean;
-}
-
 // Why a change map cannot be written for a method ("" when it can).
 std::string change_map_problem(const RunDir& b, const RunDir& n, const MethodComparison& m, std::int64_t vertices) {
   std::error_code ec;
@@ -86,8 +73,9 @@ fs::path write_change_maps(const RunDir& b, const RunDir& n, const MethodCompari
     bm.push_back(b.sequence_map(m.base_label, s));
     nm.push_back(n.sequence_map(m.new_label, s));
   }
-  const std::vector<float> bmean = mean_of_maps(bm, vertices), nmean = mean_of_maps(nm, vertices);
-  TB_CHECK(!bmean.empty() && !nmean.empty(), FormatError,
+  std::int64_t bused = 0, nused = 0;
+  const std::vector<float> bmean = mean_vertex_map(bm, vertices, &bused), nmean = mean_vertex_map(nm, vertices, &nused);
+  TB_CHECK(bused == static_cast<std::int64_t>(bm.size()) && nused == static_cast<std::int64_t>(nm.size()), FormatError,
            "{}: a per-sequence error map of {} is not a float32 map of {} vertices", out.string(), m.new_label,
            vertices);
   fs::create_directories(c.maps_dir());

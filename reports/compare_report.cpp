@@ -14,16 +14,6 @@ using json = nlohmann::json;
 
 namespace {
 
-// A Markdown table cell: one line, '|' escaped.
-std::string cell(const std::string& text) {
-  std::string out;
-  for (char c : markdown_line(text)) {
-    if (c == '|') out += '\\';
-    out += c;
-  }
-  return out;
-}
-
 std::string signed_value(double v) {
   const std::string s = format_value(v);
   return v > 0 ? "+" + s : s;
@@ -57,8 +47,8 @@ std::string rules_table(const Comparison& c) {
   if (c.outcomes.empty()) return "No rules were given: the changes only.\n\n";
   std::string md = "| rule | method | verdict | why |\n|---|---|---|---|\n";
   for (const auto& o : c.outcomes) {
-    md += fmt::format("| `{}` | {} | {} | {} |\n", cell(o.rule.text), cell(o.method), verdict_text(o.verdict),
-                      cell(o.detail));
+    md += fmt::format("| `{}` | {} | {} | {} |\n", markdown_cell(o.rule.text), markdown_cell(o.method), verdict_text(o.verdict),
+                      markdown_cell(o.detail));
   }
   return md + "\n";
 }
@@ -81,11 +71,11 @@ std::string method_section(const MethodComparison& m, const CompareLinks& links)
   md += "\n\n| metric | unit | BASE | NEW | change | 95% CI | |\n|---|---|---:|---:|---:|---|---|\n";
   for (const auto& x : m.metrics) {
     if (x.n == 0) {
-      md += fmt::format("| {} | {} | {} | {} | | | no value |\n", x.metric, cell(x.unit), kNoValue, kNoValue);
+      md += fmt::format("| {} | {} | {} | {} | | | no value |\n", x.metric, markdown_cell(x.unit), kNoValue, kNoValue);
       continue;
     }
     const std::string pct = percent_of(x.change, x.base_mean);
-    md += fmt::format("| {} | {} | {} | {} | {}{} | [{}, {}] | {} |\n", x.metric, cell(x.unit),
+    md += fmt::format("| {} | {} | {} | {} | {}{} | [{}, {}] | {} |\n", x.metric, markdown_cell(x.unit),
                       format_value(x.base_mean), format_value(x.new_mean), signed_value(x.change),
                       pct.empty() ? "" : " (" + pct + ")", signed_value(x.ci_low), signed_value(x.ci_high),
                       direction_text(x));

@@ -53,7 +53,9 @@ std::string metric_unit(const json& summary, const std::string& metric) {
 std::string arrow(const std::string& direction) { return direction == "closer_to_zero" ? "→0" : "↓"; }
 
 // A table cell: '|' escaped, line breaks as spaces (a cell is one line).
-std::string md_escape(const std::string& raw) {
+}  // namespace
+
+std::string markdown_cell(const std::string& raw) {
   const std::string s = markdown_line(raw);
   std::string out;
   for (char c : s) {
@@ -62,8 +64,6 @@ std::string md_escape(const std::string& raw) {
   }
   return out;
 }
-
-}  // namespace
 
 std::string markdown_line(const std::string& text) {
   std::string out = printable_utf8(text);
@@ -248,7 +248,7 @@ std::string markdown_tables(const json& summary) {
     std::map<std::string, std::vector<std::string>> best;
     for (const auto& m : group.metrics) best[m] = best_methods(summary, m);
     for (const auto& label : methods) {
-      out += fmt::format("| {} |", md_escape(row_name(summary, label)));
+      out += fmt::format("| {} |", markdown_cell(row_name(summary, label)));
       for (const auto& m : group.metrics) {
         const json* e = metric_entry(summary, label, m);
         if (!e) {
@@ -423,7 +423,7 @@ std::string comparisons_markdown(const nlohmann::json& summary) {
     for (std::size_t i = 0; i < group.metrics.size(); ++i) out += "---:|";
     out += "\n";
     for (const auto& key : pairs) {
-      out += fmt::format("| {} - {} |", md_escape(key.first), md_escape(key.second));
+      out += fmt::format("| {} - {} |", markdown_cell(key.first), markdown_cell(key.second));
       for (const auto& m : group.metrics) {
         auto it = cells[key].find(m);
         if (it == cells[key].end()) {

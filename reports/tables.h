@@ -70,6 +70,8 @@ std::string latex_escape(const std::string& text);
 // \xNN, each line break a space, so a newline in a condition, a label or a
 // folder never starts a line of its own. Example: markdown_line("a\nb") == "a b".
 std::string markdown_line(const std::string& text);
+// The same for a Markdown table cell: '|' also escaped, as "\|".
+std::string markdown_cell(const std::string& text);
 
 std::string markdown_tables(const nlohmann::json& summary);
 // "Mean over sequences", or which of `metrics` pool the frames instead (from

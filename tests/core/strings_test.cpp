@@ -25,6 +25,13 @@ TEST(Strings, SplitFieldsKeepsEverythingButTheSeparator) {
   EXPECT_EQ(split_fields("no separator", ':'), (Fields{"no separator"}));
 }
 
+TEST(Strings, TrimSpaceHeaderExamples) {
+  EXPECT_EQ(trim_space(" a b\r\n"), "a b");
+  EXPECT_EQ(trim_space("\t"), "");
+  EXPECT_EQ(trim_space(""), "");
+  EXPECT_EQ(trim_space("\va\f"), "\va\f");  // only space, tab, CR and LF
+}
+
 TEST(Strings, Join) {
   EXPECT_EQ(join({"a", "b", "c"}, ", "), "a, b, c");
   EXPECT_EQ(join({}, ", "), "");

@@ -969,7 +969,9 @@ void compare_layout(const std::string& layout, const fs::path& corpus, const fs:
   json j = compared(q(r.base) + " " + q(r.same) + rules + " --out " + q(dir / "gate-same"), 0, dir / "gate-same");
   EXPECT_EQ(j["counts"]["pass"], 3) << j.dump(2);
   for (const auto& m : j["methods"][0]["metrics"]) {
-    if (!m["change"].is_null()) EXPECT_EQ(m["change"].get<double>(), 0.0) << m.dump();
+    if (!m["change"].is_null()) {
+      EXPECT_EQ(m["change"].get<double>(), 0.0) << m.dump();
+    }
   }
   j = compared(q(r.base) + " " + q(r.worse) + " --fail-if 'd_ver>+2%' --out " + q(dir / "gate-worse"), 3,
                dir / "gate-worse");
